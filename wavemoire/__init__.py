@@ -1,0 +1,27 @@
+"""wavemoire: differentiable wave optics of layered, patterned, semi-transparent curved surfaces.
+
+The public API is what this module re-exports; everything else is private. Conventions (SI units, centred grids,
+dtype follows input, residual phases) are in DESIGN.md §2.
+"""
+
+from .elements.aperture import circular_aperture as circular_aperture
+from .elements.aperture import rect_aperture as rect_aperture
+from .elements.lens import thin_lens as thin_lens
+from .propagation.fresnel import fresnel as fresnel
+from .propagation.fresnel import sft_pitch as sft_pitch
+from .propagation.transfer import asm as asm
+from .propagation.transfer import fresnel_transfer as fresnel_transfer
+from .propagation.zoom import fresnel_zoom as fresnel_zoom
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "asm",
+    "fresnel",
+    "fresnel_transfer",
+    "fresnel_zoom",
+    "sft_pitch",
+    "thin_lens",
+    "circular_aperture",
+    "rect_aperture",
+]

@@ -1,0 +1,68 @@
+"""Centred sample grids, FFT frequency grids and explicit batch broadcasting.
+
+Sample ``(i, j)`` of a centred grid sits at ``x = (j - nx//2) dx``, ``y = (i - ny//2) dy`` (DESIGN §2). Arrays are
+``(..., ny, nx)`` with batch axes leading; physical parameters broadcast over the batch axes only, and every
+broadcast is written out so that ``jax_numpy_rank_promotion="raise"`` holds.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from jaxtyping import Array, Float, Shaped
+
+
+def coords(n: int, d: Float[Array, ""]) -> Float[Array, " n"]:
+    """Centred sample positions ``(j - n//2) d`` for ``j = 0..n-1`` (same unit as ``d``)."""
+    return (jnp.arange(n) - n // 2).astype(jnp.result_type(d)) * d
+
+
+def fft_freqs(n: int, d: Float[Array, ""]) -> Float[Array, " n"]:
+    """Frequencies of an unshifted length-``n`` DFT of samples at pitch ``d``: ``k / (n d)`` in FFT order (cycles/unit)."""
+    return jnp.fft.fftfreq(n).astype(jnp.result_type(d)) / d
+
+
+def batch_broadcast(u: Shaped[Array, "... ny nx"], *params):
+    """Broadcast ``u`` and per-batch parameters to one batch shape.
+
+    ``u`` has shape ``(*b, ny, nx)``; each parameter is a scalar or an array broadcastable to the batch shape.
+    Returns ``u`` with the full batch shape and each parameter reshaped to ``(*batch, 1, 1)`` so it multiplies the
+    grid axes without implicit rank promotion.
+    """
+    batch = jnp.broadcast_shapes(u.shape[:-2], *(jnp.shape(p) for p in params))
+    if u.shape[:-2] != batch:
+        u = jnp.broadcast_to(u, batch + u.shape[-2:])
+    return u, batch_params(*params, batch=batch)
+
+
+def batch_params(*params, batch: tuple[int, ...] | None = None) -> list:
+    """Parameters broadcast to one batch shape (theirs, or ``batch``) and reshaped to ``(*batch, 1, 1)``."""
+    if batch is None:
+        batch = jnp.broadcast_shapes(*(jnp.shape(p) for p in params))
+    return [jnp.broadcast_to(p, batch)[..., None, None] for p in params]
+
+
+def lift(a: Shaped[Array, "ny nx"], nbatch: int) -> Shaped[Array, "..."]:
+    """Prepend ``nbatch`` unit axes to a grid array so it broadcasts against ``(*batch, 1, 1)`` parameters."""
+    return a.reshape((1,) * nbatch + a.shape)
+
+
+def outer(ay: Shaped[Array, "*b ny"], ax: Shaped[Array, "*b nx"]) -> Shaped[Array, "*b ny nx"]:
+    """Separable grid ``ay[..., :, None] * ax[..., None, :]``."""
+    return ay[..., :, None] * ax[..., None, :]
+
+
+def centre_phase(n: int, dtype) -> Float[Array, " n"]:
+    """Phase ``2π c j / n`` (radians, reduced mod 2π exactly in integers) with ``c = n//2``.
+
+    A centred DFT ``Σ_j x_j exp(-i2π (j-c)(m-c)/n)`` equals ``exp(-i2π c²/n) e_m Σ_j (x_j e_j) exp(-i2π jm/n)`` with
+    ``e_j = exp(i 2π c j / n)``: modulating by this phase before and after a plain FFT replaces two fftshifts.
+    """
+    c = n // 2
+    j = jnp.arange(n)
+    return (2 * jnp.pi / n) * ((c * j) % n).astype(dtype)
+
+
+def centre_constant_phase(n: int, dtype) -> Float[Array, ""]:
+    """The constant ``-2π c²/n`` (radians, mod 2π) of :func:`centre_phase`'s identity."""
+    c = n // 2
+    return jnp.asarray(-2 * jnp.pi * ((c * c) % n) / n, dtype)

@@ -1,0 +1,1 @@
+"""Thin optical elements on sample grids: lenses and apertures."""

@@ -1,0 +1,141 @@
+"""Apertures with area-weighted edges: each sample holds the fraction of its pixel that the aperture covers.
+
+Point-sampled apertures jump by whole pixels as the size or position changes, so their fields (and gradients) are
+staircases. Area weighting makes the transmittance continuous and piecewise smooth in diameter, size and centre:
+a rectangle's coverage is exact (product of 1D overlaps); a circle's uses the exact coverage of the pixel by the
+tangent half-plane at the nearest edge point, moved inwards by the pixel-averaged sagitta, so that the total area
+is exact to a relative ``O((dx/D)⁴)``.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from jaxtyping import Array, ArrayLike, Float
+
+from .. import _checks
+from .._grid import batch_params, coords, lift
+from .._numerics import real_dtype, safe_div, safe_sqrt
+
+__all__ = ["circular_aperture", "rect_aperture"]
+
+
+def _real_dtype(fn, dtype, *inputs):
+    if dtype is None:
+        return real_dtype(*inputs)
+    dt = jnp.dtype(dtype)
+    if not jnp.issubdtype(dt, jnp.floating):
+        raise ValueError(f"{fn}: dtype must be float32 or float64; got {dt}")
+    return jnp.result_type(dt)
+
+
+def _centre(fn, center, rd):
+    c = jnp.asarray(center, rd)
+    if c.shape[-1:] != (2,):
+        raise ValueError(f"{fn}: center must be a pair (y0, x0) in metres (or a batch of pairs); got shape {c.shape}")
+    return _checks.finite(fn, "center", c, rd)
+
+
+def _overlap(x: Float[Array, "..."], pitch, lo, hi) -> Float[Array, "..."]:
+    """Fraction of the pixel ``[x - pitch/2, x + pitch/2]`` inside ``[lo, hi]``."""
+    inside = jnp.minimum(x + pitch / 2, hi) - jnp.maximum(x - pitch / 2, lo)
+    return jnp.clip(inside / pitch, 0, 1)
+
+
+def rect_aperture(
+    shape: tuple[int, int],
+    dx: float | Float[ArrayLike, "2"],
+    size: float | Float[ArrayLike, "... 2"],
+    *,
+    center: Float[ArrayLike, "... 2"] = (0.0, 0.0),
+    dtype=None,
+) -> Float[Array, "... ny nx"]:
+    """Axis-aligned rectangular aperture with exact pixel-area coverage.
+
+    Args:
+        shape: grid ``(ny, nx)`` (centred, DESIGN §2).
+        dx: pitch in metres, a scalar or ``(dy, dx)``.
+        size: full side lengths ``(height, width)`` in metres, or one side for a square; batch axes lead.
+        center: ``(y0, x0)`` in metres; batch axes lead.
+        dtype: real dtype of the result; default follows the inputs.
+
+    Returns:
+        Transmittance in ``[0, 1]``, shape ``(*batch, ny, nx)``.
+    """
+    fn = "rect_aperture"
+    ny, nx = _checks.shape2(fn, shape)
+    rd = _real_dtype(fn, dtype, dx, size, center)
+    d = _checks.pitch(fn, dx, rd)
+    s = jnp.asarray(size, rd)
+    s = jnp.stack([s, s], axis=-1) if s.ndim == 0 else s
+    if s.shape[-1:] != (2,):
+        raise ValueError(f"{fn}: size must be a side length or a pair (height, width) in metres; got shape {s.shape}")
+    s = _checks.positive(fn, "size", s, rd)
+    c = _centre(fn, center, rd)
+    hy, hx, cy, cx = batch_params(s[..., 0], s[..., 1], c[..., 0], c[..., 1])
+    nb = hy.ndim - 2
+    y = lift(coords(ny, d[0])[:, None], nb)
+    x = lift(coords(nx, d[1])[None, :], nb)
+    return _overlap(y, d[0], cy - hy / 2, cy + hy / 2) * _overlap(x, d[1], cx - hx / 2, cx + hx / 2)
+
+
+def circular_aperture(
+    shape: tuple[int, int],
+    dx: float | Float[ArrayLike, "2"],
+    diameter: Float[ArrayLike, "..."],
+    *,
+    center: Float[ArrayLike, "... 2"] = (0.0, 0.0),
+    dtype=None,
+) -> Float[Array, "... ny nx"]:
+    """Circular aperture (pupil) with area-weighted edge pixels.
+
+    Each pixel's value is the exact area fraction of the pixel on the inner side of the circle's tangent line at
+    the edge point nearest the pixel centre: the CDF of the sum of the pixel's two projected half-widths along the
+    normal, a piecewise quadratic in the signed distance ``R - r`` (C¹, so gradients in the diameter and centre are
+    continuous).
+
+    Args:
+        shape: grid ``(ny, nx)``.
+        dx: pitch in metres, a scalar or ``(dy, dx)``.
+        diameter: diameter in metres (scalar or batch array).
+        center: ``(y0, x0)`` in metres; batch axes lead.
+        dtype: real dtype of the result; default follows the inputs.
+
+    Returns:
+        Transmittance in ``[0, 1]``, shape ``(*batch, ny, nx)``.
+    """
+    fn = "circular_aperture"
+    ny, nx = _checks.shape2(fn, shape)
+    rd = _real_dtype(fn, dtype, dx, diameter, center)
+    d = _checks.pitch(fn, dx, rd)
+    diam = _checks.positive(fn, "diameter", diameter, rd)
+    c = _centre(fn, center, rd)
+    radius, cy, cx = batch_params(diam / 2, c[..., 0], c[..., 1])
+    nb = radius.ndim - 2
+    y = lift(coords(ny, d[0])[:, None], nb) - cy
+    x = lift(coords(nx, d[1])[None, :], nb) - cx
+    r2 = y**2 + x**2
+    r = safe_sqrt(r2)
+    # Projected pixel extents along the radial normal (the pixel at the exact centre takes the x axis).
+    p = jnp.where(r2 > 0, safe_div(jnp.abs(x), r), 1.0) * d[1]
+    q = jnp.where(r2 > 0, safe_div(jnp.abs(y), r), 0.0) * d[0]
+    a, b = jnp.maximum(p, q), jnp.minimum(p, q)
+    # Curvature: the circle lies a distance t²/(2R) inside its tangent at a tangential offset t; averaged over the
+    # pixel (tangential variance (q_t² + p_t²)/12 with the roles of the axes swapped) this removes the area bias
+    # (dx/D)²/3 of the plain tangent rule, leaving a relative area error of order (dx/D)⁴.
+    p_t = jnp.where(r2 > 0, safe_div(jnp.abs(y), r), 0.0) * d[1]
+    q_t = jnp.where(r2 > 0, safe_div(jnp.abs(x), r), 1.0) * d[0]
+    sagitta = (p_t**2 + q_t**2) / (24 * radius)
+    return _box_sum_cdf(radius - r - sagitta, a, b)
+
+
+def _box_sum_cdf(s, a, b):
+    """``P(U_a + U_b <= s)`` for independent ``U_a ~ U(-a/2, a/2)``, ``U_b ~ U(-b/2, b/2)``, ``a >= b >= 0``, ``a > 0``.
+
+    Linear for ``|s| <= (a-b)/2``, quadratic tails ``t²/(2ab)`` with ``t = (a+b)/2 - |s|`` up to ``|s| = (a+b)/2``;
+    written without cancellation so that ``b -> 0`` (axis-aligned normals) is exact.
+    """
+    t = (a + b) / 2 - jnp.abs(s)
+    tail = safe_div(jnp.maximum(t, 0) ** 2, 2 * a * b)  # only used where t < b, i.e. b > 0
+    linear = 0.5 + s / a
+    upper = jnp.where(s > 0, 1 - tail, tail)
+    return jnp.where(jnp.abs(s) <= (a - b) / 2, linear, jnp.where(t > 0, upper, jnp.where(s > 0, 1.0, 0.0)))

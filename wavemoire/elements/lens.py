@@ -1,0 +1,47 @@
+"""Thin-lens transmittance on a centred grid."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from jaxtyping import Array, ArrayLike, Complex, Float
+
+from .. import _checks
+from .._grid import batch_params, coords, lift, outer
+from .._numerics import expi, real_dtype
+
+__all__ = ["thin_lens"]
+
+
+def thin_lens(
+    shape: tuple[int, int],
+    dx: float | Float[ArrayLike, "2"],
+    wavelength: Float[ArrayLike, "..."],
+    focal_length: Float[ArrayLike, "..."],
+    *,
+    dtype=None,
+) -> Complex[Array, "... ny nx"]:
+    """Paraxial thin lens ``exp(-iπ (x² + y²) / (λ f))`` on a centred ``(ny, nx)`` grid.
+
+    Args:
+        shape: grid ``(ny, nx)``.
+        dx: pitch in metres, a scalar or ``(dy, dx)``.
+        wavelength: wavelength in metres (scalar or batch array).
+        focal_length: focal length in metres, nonzero; negative for a diverging lens (scalar or batch array).
+        dtype: complex dtype of the result; default follows the inputs (complex64 unless an input is 64-bit).
+
+    Returns:
+        The transmittance ``(*batch, ny, nx)``, a separable outer product of two 1D chirps.
+    """
+    fn = "thin_lens"
+    ny, nx = _checks.shape2(fn, shape)
+    cd = _checks.dtype(fn, dtype, dx, wavelength, focal_length)
+    rd = real_dtype(cd)
+    d = _checks.pitch(fn, dx, rd)
+    lam = _checks.positive(fn, "wavelength", wavelength, rd)
+    f = _checks.finite(fn, "focal_length", focal_length, rd)
+    f = _checks.require(f, f != 0, f"{fn}: focal_length must be nonzero (m)")
+    lam, f = batch_params(lam, f)
+    nb = lam.ndim - 2
+    lf = (lam * f)[..., 0]
+    y, x = lift(coords(ny, d[0]), nb), lift(coords(nx, d[1]), nb)
+    return outer(expi(-jnp.pi * y**2 / lf, cd), expi(-jnp.pi * x**2 / lf, cd))

@@ -1,0 +1,1 @@
+"""Free-space propagation kernels (pure, jittable; public names are re-exported by :mod:`wavemoire`)."""

@@ -1,0 +1,140 @@
+"""Same-grid propagation by a transfer function: band-limited angular spectrum and Fresnel.
+
+Both kernels compute ``u_z = F⁻¹{ H · F{u} }`` on a 2x zero-padded grid, which makes the circular convolution
+linear: the output on the original window is the exact propagation of the field in that window (up to the band
+limit). ``periodic=True`` skips the padding and treats the window as one period of a periodic field.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Complex, Float
+
+from .. import _checks
+from .._fft import cropped_ifft2, padded_fft2
+from .._grid import batch_broadcast, fft_freqs, lift, outer
+from .._numerics import carrier, expi, propagation_residual, real_dtype
+
+__all__ = ["asm", "fresnel_transfer"]
+
+
+def _prepare(fn, u, dx, wavelength, z):
+    u = _checks.field(fn, u)
+    rd = real_dtype(u)
+    d = _checks.pitch(fn, dx, rd)
+    lam = _checks.positive(fn, "wavelength", wavelength, rd)
+    z = _checks.finite(fn, "z", z, rd)
+    u, (lam, z) = batch_broadcast(u, lam, z)
+    return u, d, lam, z
+
+
+def _check_band(fn, u, keeps_two, zmax):
+    """Refuse a distance at which the band limit keeps fewer than 2 frequency samples on each side of DC.
+
+    ``zmax`` is the largest allowed ``|z|`` in metres (an array over the batch); it is quoted when concrete.
+    """
+    ny, nx = u.shape[-2:]
+    zmax = _checks.concrete(zmax)
+    limit = f"|z| <= {float(np.min(zmax)):.4g} m" if zmax is not None else "a shorter |z|"
+    return _checks.require(
+        u,
+        keeps_two,
+        f"{fn}: z is too far for this grid: the band limit keeps fewer than 2 frequency samples on each side of "
+        f"DC (grid {ny}x{nx}, padded x2); use {limit}, a larger window, or fresnel() for the far field",
+    )
+
+
+def asm(
+    u: Complex[ArrayLike, "... ny nx"],
+    dx: float | Float[ArrayLike, "2"],
+    wavelength: Float[ArrayLike, "..."],
+    z: Float[ArrayLike, "..."],
+    *,
+    bandlimit: bool = True,
+    periodic: bool = False,
+) -> Complex[Array, "... ny nx"]:
+    """Angular-spectrum propagation of a sampled field by a distance ``z``, output on the same grid.
+
+    ``H(u, v) = exp(i2π z w)``, ``w = sqrt(1/λ² - u² - v²)``, evanescent components dropped. With ``bandlimit`` the
+    transfer function is also cut to ``|u| < 1/(λ sqrt((2Δu z)² + 1))`` (Matsushima & Shimobaba 2009,
+    ``Δu = 1/(2 N dx)``), which removes the aliased part of the sampled chirp. The large phase ``k z`` is kept apart
+    as a carrier and only the residual ``2π z (w - 1/λ)`` is exponentiated.
+
+    Args:
+        u: complex field ``(..., ny, nx)`` (real input is promoted); leading axes are batch axes.
+        dx: sample pitch in metres, a scalar or ``(dy, dx)``.
+        wavelength: wavelength in metres, scalar or broadcastable to the batch axes.
+        z: propagation distance in metres (negative propagates backwards), scalar or batch-broadcastable.
+        bandlimit: apply the band limit (default). ``False`` is the unfiltered exact ASM.
+        periodic: treat the window as one period of a periodic field: no zero padding and no band limit.
+
+    Returns:
+        The field at distance ``z`` on the input grid, complex with the input's precision.
+    """
+    fn = "asm"
+    u, d, lam, z = _prepare(fn, u, dx, wavelength, z)
+    ny, nx = u.shape[-2:]
+    my, mx = (ny, nx) if periodic else (2 * ny, 2 * nx)
+    fy, fx = fft_freqs(my, d[0]), fft_freqs(mx, d[1])
+    nb = u.ndim - 2
+    s = lift(outer(fy**2, jnp.ones_like(fx)) + outer(jnp.ones_like(fy), fx**2), nb) * lam**2
+    phase, propagating = propagation_residual(s, z / lam)
+    keep = propagating
+    if bandlimit and not periodic:
+        # (λ f)² (1 + (2 Δu z)²) < 1 along each axis, Δu = 1 / (padded width).
+        gy = 1 + (2 * z / (my * d[0])) ** 2
+        gx = 1 + (2 * z / (mx * d[1])) ** 2
+        ky = lift(outer(fy**2, jnp.ones_like(fx)), nb) * lam**2 * gy < 1
+        kx = lift(outer(jnp.ones_like(fy), fx**2), nb) * lam**2 * gx < 1
+        keep = keep & ky & kx
+        # 2 Δu passes while (2 λ Δu)² (1 + (2 Δu z)²) < 1, i.e. |z| < sqrt(1/(2λΔu)² - 1) / (2Δu).
+        du = lift(1 / (jnp.asarray([my, mx], d.dtype) * d), nb)
+        zmax = jnp.min(jnp.sqrt(jnp.maximum(1 / (2 * lam[..., 0] * du) ** 2 - 1, 0)) / (2 * du), axis=-1)
+        u = _check_band(fn, u, jnp.abs(z[..., 0, 0]) < zmax, zmax)
+    H = jnp.where(keep, expi(phase, u.dtype), 0) * carrier(z / lam, u.dtype)
+    if periodic:
+        return jnp.fft.ifft2(jnp.fft.fft2(u) * H)
+    return cropped_ifft2(padded_fft2(u, (my, mx)) * H, (ny, nx))
+
+
+def fresnel_transfer(
+    u: Complex[ArrayLike, "... ny nx"],
+    dx: float | Float[ArrayLike, "2"],
+    wavelength: Float[ArrayLike, "..."],
+    z: Float[ArrayLike, "..."],
+    *,
+    bandlimit: bool = True,
+    periodic: bool = False,
+) -> Complex[Array, "... ny nx"]:
+    """Fresnel (paraxial) propagation by its transfer function, output on the same grid.
+
+    ``H(u, v) = exp(ikz) exp(-iπ λ z (u² + v²))``; separable, so it costs two 1D chirps and an outer product.
+    With ``bandlimit`` the chirp is cut where its local impulse-response position ``λ z u`` leaves the padded window,
+    ``|u| < 1/(2 Δu λ |z|)`` (the paraxial form of the ASM band limit). Arguments as for :func:`asm`.
+
+    Returns:
+        The paraxial field at distance ``z`` on the input grid.
+    """
+    fn = "fresnel_transfer"
+    u, d, lam, z = _prepare(fn, u, dx, wavelength, z)
+    ny, nx = u.shape[-2:]
+    my, mx = (ny, nx) if periodic else (2 * ny, 2 * nx)
+    fy, fx = fft_freqs(my, d[0]), fft_freqs(mx, d[1])
+    # Per-axis factors with the batch parameters' (..., 1) shape: (..., my) and (..., mx).
+    nb = u.ndim - 2
+    lz = (lam * z)[..., 0]
+    fy, fx = lift(fy, nb), lift(fx, nb)
+    hy = expi(-jnp.pi * lz * fy**2, u.dtype)
+    hx = expi(-jnp.pi * lz * fx**2, u.dtype)
+    if bandlimit and not periodic:
+        duy, dux = 1 / (my * d[0]), 1 / (mx * d[1])
+        hy = jnp.where((2 * duy * lz * fy) ** 2 < 1, hy, 0)
+        hx = jnp.where((2 * dux * lz * fx) ** 2 < 1, hx, 0)
+        # 2 Δu passes while 4 Δu² λ |z| < 1.
+        zmax = jnp.minimum(1 / (4 * duy**2), 1 / (4 * dux**2)) / lam[..., 0, 0]
+        u = _check_band(fn, u, jnp.abs(z[..., 0, 0]) < zmax, zmax)
+    H = outer(hy, hx) * carrier(z / lam, u.dtype)
+    if periodic:
+        return jnp.fft.ifft2(jnp.fft.fft2(u) * H)
+    return cropped_ifft2(padded_fft2(u, (my, mx)) * H, (ny, nx))
