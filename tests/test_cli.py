@@ -1,0 +1,44 @@
+"""The main job: `wavemoire render` writes its PNG atomically and its checks agree with the closed forms."""
+
+import os
+
+import numpy as np
+import pytest
+from skimage import io
+
+from wavemoire._io import atomic_path
+from wavemoire.cli import main
+from wavemoire.demo import run_demo
+
+
+def test_render_writes_a_png(tmp_path, capsys):
+    out = tmp_path / "sub" / "demo.png"
+    assert main(["render", "--out", str(out), "--n", "256"]) == 0
+    img = io.imread(out)
+    assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
+    assert sorted(os.listdir(out.parent)) == ["demo.png"]  # no temporary file left behind
+    assert "Airy first zero" in capsys.readouterr().out
+
+
+def test_demo_checks_match_closed_forms():
+    res = run_demo(n=256)
+    zero, ref, _ = res.checks["Airy first zero"]
+    assert abs(zero - ref) <= 0.1 * 2.5 * 0.6e-3 / 256  # a tenth of the sample pitch
+    talbot, _, _ = res.checks["Talbot self-image (rel. L2 of intensity)"]
+    assert talbot <= 1e-5  # float32
+
+
+def test_bad_grid_size_is_refused(capsys):
+    with pytest.raises(SystemExit):
+        main(["render", "--n", "12"])
+    assert "grid size must be an int in [64, 8192]" in capsys.readouterr().err
+
+
+def test_atomic_write_leaves_nothing_on_failure(tmp_path):
+    target = tmp_path / "x.txt"
+    with pytest.raises(RuntimeError):
+        with atomic_path(target) as tmp:
+            tmp.write_text("half")
+            raise RuntimeError("interrupted")
+    assert not target.exists() and os.listdir(tmp_path) == []
+    np.testing.assert_equal(len(os.listdir(tmp_path)), 0)
