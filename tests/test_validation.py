@@ -92,5 +92,16 @@ def test_traced_bad_values_raise_at_run_time():
         jax.block_until_ready(f(-1.0))
     assert np.all(np.isfinite(np.asarray(f(5e-7))))
     g = eqx.filter_jit(lambda z: wm.asm(U, 2e-6, 5e-7, z))
-    with pytest.raises(eqx.EquinoxRuntimeError, match=r"asm: z is too far for this grid"):
-        jax.block_until_ready(g(0.5))
+    with pytest.raises((eqx.EquinoxRuntimeError, jax.errors.JaxRuntimeError), match=r"asm: z is too far for this"):
+        jax.block_until_ready(g(jnp.asarray(0.5)))
+
+
+def test_constants_inside_jit_are_refused_at_trace_time():
+    # A Python-float wavelength or distance captured by a jitted function is known while tracing: ValueError.
+    with pytest.raises(ValueError, match=r"asm: wavelength must be finite and > 0"):
+        jax.jit(lambda u: wm.asm(u, 2e-6, -5e-7, 1e-3))(U)
+    with pytest.raises(ValueError, match=r"fresnel: the input chirp is under-sampled"):
+        jax.jit(lambda u: wm.fresnel(u, 2e-6, 5e-7, 1e-4))(U)
+    with pytest.raises(ValueError, match=r"asm: u must be finite"):
+        bad = U.at[1, 1].set(jnp.nan)
+        jax.jit(lambda z: wm.asm(bad, 2e-6, 5e-7, z))(1e-3)

@@ -26,7 +26,14 @@ def concrete(x) -> np.ndarray | None:
 
 
 def require(x, ok, message: str):
-    """Return ``x``; raise ``ValueError(message)`` if ``ok`` is concretely false anywhere, else attach ``error_if``."""
+    """Return ``x``; raise ``ValueError(message)`` if ``ok`` is concretely false anywhere, else attach ``error_if``.
+
+    ``ok`` may be a zero-argument function; it is then evaluated under ``jax.ensure_compile_time_eval`` so that
+    constants inside a jitted function (a Python float wavelength, a fixed grid) are still refused at trace time.
+    """
+    if callable(ok):
+        with jax.ensure_compile_time_eval():
+            ok = ok()
     ok_value = concrete(ok)
     if ok_value is not None:
         if not bool(np.all(ok_value)):
@@ -45,7 +52,11 @@ def _describe(x) -> str:
 
 
 def field(fn: str, u, name: str = "u", min_ndim: int = 2):
-    """A complex field ``(..., ny, nx)``: at least ``min_ndim`` axes, none empty, all values finite."""
+    """A complex field ``(..., ny, nx)``: at least ``min_ndim`` axes, none empty, all values finite.
+
+    Finiteness is checked when the field is concrete (an eager call). A traced field is not scanned: that would add
+    a full pass (and a copy) to every jitted kernel call, and a NaN field gives a visibly NaN result anyway.
+    """
     if not hasattr(u, "shape"):
         u = jnp.asarray(u)
     if len(u.shape) < min_ndim:
@@ -53,34 +64,41 @@ def field(fn: str, u, name: str = "u", min_ndim: int = 2):
     if any(n == 0 for n in u.shape):
         raise ValueError(f"{fn}: {name} must not have an empty axis; got shape {tuple(u.shape)}")
     dtype = jnp.result_type(u)
-    if not (jnp.issubdtype(dtype, jnp.number) or jnp.issubdtype(dtype, jnp.bool_)):
+    if not jnp.issubdtype(dtype, jnp.number):
         raise ValueError(f"{fn}: {name} must be numeric; got dtype {dtype}")
-    u = jnp.asarray(u, complex_dtype(u))
-    return require(u, jnp.all(jnp.isfinite(u)), f"{fn}: {name} must be finite everywhere (found NaN or inf)")
+    if not isinstance(u, jax.core.Tracer):
+        with jax.ensure_compile_time_eval():  # a constant captured by a jitted caller is still concrete
+            finite_everywhere = bool(jnp.all(jnp.isfinite(u)))
+        if not finite_everywhere:
+            raise ValueError(f"{fn}: {name} must be finite everywhere (found NaN or inf)")
+    return jnp.asarray(u, complex_dtype(u))
 
 
 def positive(fn: str, name: str, x, dtype, unit: str = "m"):
     """A finite, strictly positive physical quantity (scalar or batch array) cast to ``dtype``."""
-    x = jnp.asarray(x, dtype)
+    with jax.ensure_compile_time_eval():
+        x = jnp.asarray(x, dtype)
     return require(
         x,
-        jnp.isfinite(x) & (x > 0),
+        lambda: jnp.isfinite(x) & (x > 0),
         f"{fn}: {name} must be finite and > 0 ({unit}); got {_describe(x)}",
     )
 
 
 def finite(fn: str, name: str, x, dtype, unit: str = "m"):
     """A finite physical quantity of any sign (scalar or batch array) cast to ``dtype``."""
-    x = jnp.asarray(x, dtype)
-    return require(x, jnp.isfinite(x), f"{fn}: {name} must be finite ({unit}); got {_describe(x)}")
+    with jax.ensure_compile_time_eval():
+        x = jnp.asarray(x, dtype)
+    return require(x, lambda: jnp.isfinite(x), f"{fn}: {name} must be finite ({unit}); got {_describe(x)}")
 
 
 def pitch(fn: str, dx, dtype, name: str = "dx"):
     """Sample pitch as a ``(dy, dx)`` array in metres; a scalar means square pixels."""
-    d = jnp.asarray(dx, dtype)
-    if d.shape == ():
-        d = jnp.stack([d, d])
-    elif d.shape != (2,):
+    with jax.ensure_compile_time_eval():
+        d = jnp.asarray(dx, dtype)
+        if d.shape == ():
+            d = jnp.stack([d, d])
+    if d.shape != (2,):
         raise ValueError(f"{fn}: {name} must be a scalar or a pair (dy, dx) in metres; got shape {d.shape}")
     return positive(fn, name, d, dtype)
 

@@ -1,9 +1,11 @@
-"""Zero-padded 2D FFTs that skip the transforms of known-zero rows and of discarded output rows.
+"""Zero-padded 2D FFTs for linear convolution, and fast FFT lengths.
 
 A linear convolution of an ``(ny, nx)`` field by an impulse response shorter than the window is exact on a
-``(2ny, 2nx)`` circular grid when the field sits in the corner ``[:ny, :nx]``: no centring shifts are needed. Half of
-the rows of the padded input are zero and half of the output rows are thrown away, so transforming the axes one at a
-time, pruned, does 3/4 of the work of a full padded ``fft2`` + ``ifft2``.
+``(2ny, 2nx)`` circular grid when the field sits in the corner ``[:ny, :nx]``: no centring shifts are needed.
+
+Pruning (transforming only the non-zero input rows and the kept output rows, 3/4 of the flops) was measured and
+dropped: on XLA's CPU backend a transform along a non-minor axis costs two transposes, and the pruned pair was
+no faster than one native multi-axis ``fft2`` + ``ifft2`` at N >= 2048 (benchmarks/propagation.py).
 """
 
 from __future__ import annotations
@@ -14,14 +16,13 @@ from jaxtyping import Array, Complex
 
 def padded_fft2(u: Complex[Array, "... ny nx"], shape: tuple[int, int]) -> Complex[Array, "... my mx"]:
     """``fft2`` of ``u`` zero-padded at the end to ``shape = (my, mx)`` (``my >= ny``, ``mx >= nx``)."""
-    my, mx = shape
-    return jnp.fft.fft(jnp.fft.fft(u, n=mx, axis=-1), n=my, axis=-2)
+    return jnp.fft.fft2(u, s=shape)
 
 
 def cropped_ifft2(U: Complex[Array, "... my mx"], shape: tuple[int, int]) -> Complex[Array, "... ny nx"]:
-    """``ifft2(U)[..., :ny, :nx]`` for ``shape = (ny, nx)``, transforming only the rows that are kept."""
+    """``ifft2(U)[..., :ny, :nx]`` for ``shape = (ny, nx)``."""
     ny, nx = shape
-    return jnp.fft.ifft(jnp.fft.ifft(U, axis=-2)[..., :ny, :], axis=-1)[..., :nx]
+    return jnp.fft.ifft2(U)[..., :ny, :nx]
 
 
 def fast_length(n: int) -> int:

@@ -7,8 +7,11 @@ broadcast is written out so that ``jax_numpy_rank_promotion="raise"`` holds.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Shaped
+
+from ._numerics import materialize
 
 
 def coords(n: int, d: Float[Array, ""]) -> Float[Array, " n"]:
@@ -35,10 +38,14 @@ def batch_broadcast(u: Shaped[Array, "... ny nx"], *params):
 
 
 def batch_params(*params, batch: tuple[int, ...] | None = None) -> list:
-    """Parameters broadcast to one batch shape (theirs, or ``batch``) and reshaped to ``(*batch, 1, 1)``."""
+    """Parameters broadcast to one batch shape (theirs, or ``batch``) and reshaped to ``(*batch, 1, 1)``.
+
+    Concrete parameters stay concrete inside a jitted caller, so their validation still happens at trace time.
+    """
     if batch is None:
         batch = jnp.broadcast_shapes(*(jnp.shape(p) for p in params))
-    return [jnp.broadcast_to(p, batch)[..., None, None] for p in params]
+    with jax.ensure_compile_time_eval():
+        return [jnp.broadcast_to(p, batch)[..., None, None] for p in params]
 
 
 def lift(a: Shaped[Array, "ny nx"], nbatch: int) -> Shaped[Array, "..."]:
@@ -49,6 +56,16 @@ def lift(a: Shaped[Array, "ny nx"], nbatch: int) -> Shaped[Array, "..."]:
 def outer(ay: Shaped[Array, "*b ny"], ax: Shaped[Array, "*b nx"]) -> Shaped[Array, "*b ny nx"]:
     """Separable grid ``ay[..., :, None] * ax[..., None, :]``."""
     return ay[..., :, None] * ax[..., None, :]
+
+
+def separable(u: Shaped[Array, "*b ny nx"], ay: Shaped[Array, "*b ny"], ax: Shaped[Array, "*b nx"]):
+    """``u * ay[..., :, None] * ax[..., None, :]`` without forming the outer product.
+
+    The factors are materialised first (see :func:`~wavemoire._numerics.materialize`) and applied as two broadcast
+    multiplies, which XLA fuses with neighbouring elementwise work into one pass over ``u``.
+    """
+    ay, ax = materialize(ay, ax)
+    return (u * ay[..., :, None]) * ax[..., None, :]
 
 
 def centre_phase(n: int, dtype) -> Float[Array, " n"]:

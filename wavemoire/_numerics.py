@@ -7,6 +7,7 @@ pattern ``where(ok, f(where(ok, x, safe)), fallback)`` so that neither the value
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 from jax import lax
 from jaxtyping import Array, Bool, Float, Inexact
@@ -20,13 +21,15 @@ __all__ = [
     "propagation_residual",
     "carrier",
     "expi",
+    "materialize",
 ]
 
 
 def complex_dtype(*xs) -> jnp.dtype:
     """Complex dtype that the inputs ask for: complex64, or complex128 when x64 is on and an input is 64-bit.
 
-    Python numbers (also inside tuples and lists) are weak and do not raise the precision.
+    Python numbers (also inside tuples and lists) are weak: beside an array they take its precision; on their own
+    they take JAX's default float (float64 with x64 on), as ``jnp.asarray(0.1)`` does.
     """
     flat = []
     for x in xs:
@@ -34,7 +37,7 @@ def complex_dtype(*xs) -> jnp.dtype:
             flat.extend(x)
         elif x is not None:
             flat.append(x)
-    return jnp.result_type(*flat, jnp.complex64)
+    return jnp.result_type(jnp.result_type(*flat) if flat else float, jnp.complex64)
 
 
 def real_dtype(*xs) -> jnp.dtype:
@@ -86,6 +89,19 @@ def carrier(z_over_wavelength: Float[Array, "..."], dtype) -> Inexact[Array, "..
     """
     frac = z_over_wavelength - jnp.round(z_over_wavelength)
     return expi(2 * jnp.pi * frac, dtype)
+
+
+def materialize(*xs):
+    """Return ``xs`` unchanged, but computed once into buffers before any consumer uses them.
+
+    XLA fuses cheap-looking producers into their consumers: a 1D chirp ``exp(iπx²/(λz))`` broadcast over a 2D field
+    is then re-evaluated (cos and sin) for every element, which costs 3x the multiply itself on the CPU. A
+    conditional is never fused, so passing the factors through one (with a predicate XLA cannot fold) makes them
+    plain buffers. Transparent to jit, vmap (the predicate is unbatched) and autodiff.
+    """
+    pred = jax.lax.optimization_barrier(jnp.asarray(True))
+    out = jax.lax.cond(pred, lambda *a: a, lambda *a: tuple(jnp.zeros_like(v) for v in a), *xs)
+    return out if len(xs) > 1 else out[0]
 
 
 def expi(phase: Float[Array, "..."], dtype) -> Inexact[Array, "..."]:

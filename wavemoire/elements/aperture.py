@@ -3,8 +3,9 @@
 Point-sampled apertures jump by whole pixels as the size or position changes, so their fields (and gradients) are
 staircases. Area weighting makes the transmittance continuous and piecewise smooth in diameter, size and centre:
 a rectangle's coverage is exact (product of 1D overlaps); a circle's uses the exact coverage of the pixel by the
-tangent half-plane at the nearest edge point, moved inwards by the pixel-averaged sagitta, so that the total area
-is exact to a relative ``O((dx/D)⁴)``.
+tangent half-plane at the nearest edge point, moved inwards by the pixel-averaged sagitta. The plain tangent rule
+over-counts the area by ``(dx/D)²/3``; the corrected rule's residual is below ``0.1 (dx/D)²`` even at 5 pixels
+across and about 1e-7 at 200 (tests/test_elements.py).
 """
 
 from __future__ import annotations
@@ -113,17 +114,25 @@ def circular_aperture(
     nb = radius.ndim - 2
     y = lift(coords(ny, d[0])[:, None], nb) - cy
     x = lift(coords(nx, d[1])[None, :], nb) - cx
+    return circle_coverage(y, x, radius, d[0], d[1])
+
+
+def circle_coverage(y, x, radius, dy, dx):
+    """Area fraction of the pixels centred at ``(y, x)`` (relative to the circle's centre) inside a circle.
+
+    All arguments broadcast (metres); kernels that build pupils on wavelength-dependent grids call this directly.
+    """
     r2 = y**2 + x**2
     r = safe_sqrt(r2)
     # Projected pixel extents along the radial normal (the pixel at the exact centre takes the x axis).
-    p = jnp.where(r2 > 0, safe_div(jnp.abs(x), r), 1.0) * d[1]
-    q = jnp.where(r2 > 0, safe_div(jnp.abs(y), r), 0.0) * d[0]
+    p = jnp.where(r2 > 0, safe_div(jnp.abs(x), r), 1.0) * dx
+    q = jnp.where(r2 > 0, safe_div(jnp.abs(y), r), 0.0) * dy
     a, b = jnp.maximum(p, q), jnp.minimum(p, q)
     # Curvature: the circle lies a distance t²/(2R) inside its tangent at a tangential offset t; averaged over the
     # pixel (tangential variance (q_t² + p_t²)/12 with the roles of the axes swapped) this removes the area bias
-    # (dx/D)²/3 of the plain tangent rule, leaving a relative area error of order (dx/D)⁴.
-    p_t = jnp.where(r2 > 0, safe_div(jnp.abs(y), r), 0.0) * d[1]
-    q_t = jnp.where(r2 > 0, safe_div(jnp.abs(x), r), 1.0) * d[0]
+    # (dx/D)²/3 of the plain tangent rule.
+    p_t = jnp.where(r2 > 0, safe_div(jnp.abs(y), r), 0.0) * dx
+    q_t = jnp.where(r2 > 0, safe_div(jnp.abs(x), r), 1.0) * dy
     sagitta = (p_t**2 + q_t**2) / (24 * radius)
     return _box_sum_cdf(radius - r - sagitta, a, b)
 

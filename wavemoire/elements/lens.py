@@ -39,7 +39,7 @@ def thin_lens(
     d = _checks.pitch(fn, dx, rd)
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
     f = _checks.finite(fn, "focal_length", focal_length, rd)
-    f = _checks.require(f, f != 0, f"{fn}: focal_length must be nonzero (m)")
+    f = _checks.require(f, lambda: f != 0, f"{fn}: focal_length must be nonzero (m)")
     lam, f = batch_params(lam, f)
     nb = lam.ndim - 2
     lf = (lam * f)[..., 0]

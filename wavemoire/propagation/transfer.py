@@ -7,13 +7,14 @@ limit). ``periodic=True`` skips the padding and treats the window as one period 
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Complex, Float
 
 from .. import _checks
 from .._fft import cropped_ifft2, padded_fft2
-from .._grid import batch_broadcast, fft_freqs, lift, outer
+from .._grid import batch_broadcast, fft_freqs, lift, outer, separable
 from .._numerics import carrier, expi, propagation_residual, real_dtype
 
 __all__ = ["asm", "fresnel_transfer"]
@@ -29,16 +30,20 @@ def _prepare(fn, u, dx, wavelength, z):
     return u, d, lam, z
 
 
-def _check_band(fn, u, keeps_two, zmax):
+def _check_band(fn, shape, z, zmax_fn):
     """Refuse a distance at which the band limit keeps fewer than 2 frequency samples on each side of DC.
 
-    ``zmax`` is the largest allowed ``|z|`` in metres (an array over the batch); it is quoted when concrete.
+    ``zmax_fn()`` gives the largest allowed ``|z|`` in metres over the batch; it is quoted when concrete. Returns
+    ``z`` (a traced check rides on the scalar, not on the field, so it costs no pass over the field).
     """
-    ny, nx = u.shape[-2:]
+    ny, nx = shape
+    with jax.ensure_compile_time_eval():
+        zmax = zmax_fn()
+        keeps_two = jnp.abs(z[..., 0, 0]) < zmax
     zmax = _checks.concrete(zmax)
     limit = f"|z| <= {float(np.min(zmax)):.4g} m" if zmax is not None else "a shorter |z|"
     return _checks.require(
-        u,
+        z,
         keeps_two,
         f"{fn}: z is too far for this grid: the band limit keeps fewer than 2 frequency samples on each side of "
         f"DC (grid {ny}x{nx}, padded x2); use {limit}, a larger window, or fresnel() for the far field",
@@ -89,9 +94,11 @@ def asm(
         kx = lift(outer(jnp.ones_like(fy), fx**2), nb) * lam**2 * gx < 1
         keep = keep & ky & kx
         # 2 Δu passes while (2 λ Δu)² (1 + (2 Δu z)²) < 1, i.e. |z| < sqrt(1/(2λΔu)² - 1) / (2Δu).
-        du = lift(1 / (jnp.asarray([my, mx], d.dtype) * d), nb)
-        zmax = jnp.min(jnp.sqrt(jnp.maximum(1 / (2 * lam[..., 0] * du) ** 2 - 1, 0)) / (2 * du), axis=-1)
-        u = _check_band(fn, u, jnp.abs(z[..., 0, 0]) < zmax, zmax)
+        def zmax():
+            du = lift(1 / (jnp.asarray([my, mx], d.dtype) * d), nb)
+            return jnp.min(jnp.sqrt(jnp.maximum(1 / (2 * lam[..., 0] * du) ** 2 - 1, 0)) / (2 * du), axis=-1)
+
+        z = _check_band(fn, (ny, nx), z, zmax)
     H = jnp.where(keep, expi(phase, u.dtype), 0) * carrier(z / lam, u.dtype)
     if periodic:
         return jnp.fft.ifft2(jnp.fft.fft2(u) * H)
@@ -132,9 +139,8 @@ def fresnel_transfer(
         hy = jnp.where((2 * duy * lz * fy) ** 2 < 1, hy, 0)
         hx = jnp.where((2 * dux * lz * fx) ** 2 < 1, hx, 0)
         # 2 Δu passes while 4 Δu² λ |z| < 1.
-        zmax = jnp.minimum(1 / (4 * duy**2), 1 / (4 * dux**2)) / lam[..., 0, 0]
-        u = _check_band(fn, u, jnp.abs(z[..., 0, 0]) < zmax, zmax)
-    H = outer(hy, hx) * carrier(z / lam, u.dtype)
+        z = _check_band(fn, (ny, nx), z, lambda: jnp.minimum(1 / (4 * duy**2), 1 / (4 * dux**2)) / lam[..., 0, 0])
+    c = carrier(z / lam, u.dtype)
     if periodic:
-        return jnp.fft.ifft2(jnp.fft.fft2(u) * H)
-    return cropped_ifft2(padded_fft2(u, (my, mx)) * H, (ny, nx))
+        return jnp.fft.ifft2(separable(jnp.fft.fft2(u), hy, hx) * c)
+    return cropped_ifft2(separable(padded_fft2(u, (my, mx)), hy, hx) * c, (ny, nx))

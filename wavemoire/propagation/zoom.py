@@ -7,12 +7,13 @@ view of the single-FFT result, at about the cost of a 2x padded FFT pair, withou
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Complex, Float
 
 from .. import _checks
 from .._czt import zoom_dft2
-from .._grid import batch_broadcast, coords, lift, outer
+from .._grid import batch_broadcast, coords, lift, separable
 from .._numerics import carrier, expi, real_dtype
 from .fresnel import check_chirp_sampling
 
@@ -53,7 +54,7 @@ def fresnel_zoom(
     d2 = _checks.pitch(fn, dx_out, rd, name="dx_out")
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
     z = _checks.finite(fn, "z", z, rd)
-    z = _checks.require(z, z != 0, f"{fn}: z must be nonzero (m); the Fresnel transform is singular at z = 0")
+    z = _checks.require(z, lambda: z != 0, f"{fn}: z must be nonzero (m); the Fresnel transform is singular at z = 0")
     off = jnp.asarray(offset, rd)
     if off.shape != (2,):
         raise ValueError(f"{fn}: offset must be a pair (y0, x0) in metres; got shape {off.shape}")
@@ -62,15 +63,18 @@ def fresnel_zoom(
     my, mx = (ny, nx) if shape_out is None else _checks.shape2(fn, shape_out, "shape_out")
     u, (lam, z) = batch_broadcast(u, lam, z)
     nb = u.ndim - 2
-    lz = lam * z  # (..., 1, 1), signed
+    with jax.ensure_compile_time_eval():
+        lz = lam * z  # (..., 1, 1), signed
 
     if check:
-        u = check_chirp_sampling(fn, u, (ny, nx), d, lam[..., 0, 0], z[..., 0, 0])
-        half = jnp.abs(off) + jnp.asarray([my // 2, mx // 2], rd) * d2  # farthest output sample per axis
-        band = jnp.abs(lz[..., 0]) / (2 * d)  # (..., 2)
-        u = _checks.require(
-            u,
-            jnp.all(lift(half, nb) <= band),
+        z = check_chirp_sampling(fn, z, (ny, nx), d, lam, z)
+        def inside_band():
+            half = jnp.abs(off) + jnp.asarray([my // 2, mx // 2], rd) * d2  # farthest output sample per axis
+            return jnp.all(lift(half, nb) <= jnp.abs(lz[..., 0]) / (2 * d))  # band (..., 2)
+
+        z = _checks.require(
+            z,
+            inside_band,
             f"{fn}: the output window (offset, shape_out, dx_out) reaches beyond |x2| <= wavelength |z| / (2 dx), "
             f"the band that the input sampling resolves; shrink dx_out or shape_out, move offset, or refine dx",
         )
@@ -80,8 +84,8 @@ def fresnel_zoom(
     y2 = off[0] + lift(coords(my, one), nb) * d2[0]
     x2 = off[1] + lift(coords(mx, one), nb) * d2[1]
     lz1 = lz[..., 0]
-    g = u * outer(expi(jnp.pi * y1**2 / lz1, u.dtype), expi(jnp.pi * x1**2 / lz1, u.dtype))
+    chirp = lambda t: expi(jnp.pi * t**2 / lz1, u.dtype)  # noqa: E731
+    g = separable(u, chirp(y1), chirp(x1))
     G = zoom_dft2(g, d, (off[0] / lz, off[1] / lz), (d2[0] / lz, d2[1] / lz), (my, mx))
-    q2 = outer(expi(jnp.pi * y2**2 / lz1, u.dtype), expi(jnp.pi * x2**2 / lz1, u.dtype))
     pre = carrier(z / lam, u.dtype) * (d[0] * d[1]) / (1j * lz)
-    return pre * q2 * G
+    return separable(G, chirp(y2), chirp(x2)) * pre
