@@ -7,6 +7,14 @@ dtype follows input, residual phases) are in DESIGN.md §2.
 from .elements.aperture import circular_aperture as circular_aperture
 from .elements.aperture import rect_aperture as rect_aperture
 from .elements.lens import thin_lens as thin_lens
+from .eye.cdfr import cdfr as cdfr
+from .eye.cdfr import eye_focal_length as eye_focal_length
+from .eye.cdfr import icdfr as icdfr
+from .eye.chromatic import thibos_defocus as thibos_defocus
+from .eye.model import DEFAULT_EYE_LENGTH as DEFAULT_EYE_LENGTH
+from .eye.model import Eye as Eye
+from .eye.sampling import EyeSampling as EyeSampling
+from .eye.sampling import eye_sampling as eye_sampling
 from .propagation.fresnel import fresnel as fresnel
 from .propagation.fresnel import sft_pitch as sft_pitch
 from .propagation.transfer import asm as asm
@@ -24,4 +32,12 @@ __all__ = [
     "thin_lens",
     "circular_aperture",
     "rect_aperture",
+    "cdfr",
+    "icdfr",
+    "eye_focal_length",
+    "eye_sampling",
+    "EyeSampling",
+    "Eye",
+    "DEFAULT_EYE_LENGTH",
+    "thibos_defocus",
 ]

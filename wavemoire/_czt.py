@@ -13,7 +13,7 @@ from jaxtyping import Array, Complex, Float
 
 from ._fft import fast_length
 from ._grid import lift
-from ._numerics import expi
+from ._numerics import expi, materialize
 
 
 def zoom_dft_last(
@@ -45,10 +45,13 @@ def zoom_dft_last(
     # k' = m' - j' for the convolution index k_idx = m - j + (n - 1), offset by the centring of both grids.
     k = lift((jnp.arange(length) - (n - 1) + n // 2 - m // 2).astype(rd), nb)
 
-    a = g * expi(-2 * jnp.pi * d * f_center * j - jnp.pi * alpha * j**2, g.dtype)
-    b = expi(jnp.pi * alpha * k**2, g.dtype)
-    conv = jnp.fft.ifft(jnp.fft.fft(a, n=length, axis=-1) * jnp.fft.fft(b, axis=-1), axis=-1)
-    return expi(-jnp.pi * alpha * mm**2, g.dtype) * conv[..., n - 1 : n - 1 + m]
+    pre, post, b = materialize(
+        expi(-2 * jnp.pi * d * f_center * j - jnp.pi * alpha * j**2, g.dtype),
+        expi(-jnp.pi * alpha * mm**2, g.dtype),
+        jnp.fft.fft(expi(jnp.pi * alpha * k**2, g.dtype), axis=-1),
+    )
+    conv = jnp.fft.ifft(jnp.fft.fft(g * pre, n=length, axis=-1) * b, axis=-1)
+    return post * conv[..., n - 1 : n - 1 + m]
 
 
 def zoom_dft2(

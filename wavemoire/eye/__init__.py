@@ -1,0 +1,1 @@
+"""The viewer's eye: cascaded Fresnel transform, its inverse, accommodation, pupil, chromatic defocus."""
