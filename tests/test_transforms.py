@@ -31,10 +31,11 @@ def test_vmap_over_wavelength_and_distance_equals_loop(name, dtype):
     f, u = KERNELS[name], beam(dtype=dtype)
     by_lam = jax.vmap(f, in_axes=(None, 0, None))(u, LAMS, 0.01)
     by_z = jax.vmap(f, in_axes=(None, None, 0))(u, 532e-9, ZS)
+    single = jax.jit(f)  # the loop calls one compiled kernel per value (eager dispatch is slow, not different)
     for i, lam in enumerate(LAMS):
-        assert rel_l2(by_lam[i], f(u, lam, 0.01)) <= 1e-6
+        assert rel_l2(by_lam[i], single(u, lam, 0.01)) <= 1e-6
     for i, z in enumerate(ZS):
-        assert rel_l2(by_z[i], f(u, 532e-9, z)) <= 1e-6
+        assert rel_l2(by_z[i], single(u, 532e-9, z)) <= 1e-6
     # Batch axes as array arguments (no vmap) give the same answer as vmap.
     if name != "fresnel_zoom":
         assert rel_l2(f(jnp.broadcast_to(u, (3,) + u.shape), LAMS, 0.01), by_lam) <= 1e-6

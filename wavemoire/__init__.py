@@ -15,6 +15,7 @@ from .eye.model import DEFAULT_EYE_LENGTH as DEFAULT_EYE_LENGTH
 from .eye.model import Eye as Eye
 from .eye.sampling import EyeSampling as EyeSampling
 from .eye.sampling import eye_sampling as eye_sampling
+from .facets.triangle import triangle_spectrum as triangle_spectrum
 from .propagation.fresnel import fresnel as fresnel
 from .propagation.fresnel import sft_pitch as sft_pitch
 from .propagation.transfer import asm as asm
@@ -40,4 +41,5 @@ __all__ = [
     "Eye",
     "DEFAULT_EYE_LENGTH",
     "thibos_defocus",
+    "triangle_spectrum",
 ]

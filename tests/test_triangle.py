@@ -1,0 +1,132 @@
+"""Triangle spectra against a 40-digit evaluation of the closed form, sinc products, and finite differences."""
+
+import jax
+import jax.numpy as jnp
+import mpmath
+import numpy as np
+import pytest
+
+import wavemoire as wm
+
+mpmath.mp.dps = 40
+
+
+def reference(vertices, fx, fy):
+    """2|T| Σ_i e^{a_i} / Π_{j≠i} (a_i - a_j), a_i = -i2π f·P_i, in 40-digit arithmetic (independent of the code)."""
+    p = [(mpmath.mpf(float(x)), mpmath.mpf(float(y))) for x, y in np.asarray(vertices, np.float64)]
+    area = abs((p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0])) / 2
+    a = [-2j * mpmath.pi * (mpmath.mpf(float(fx)) * x + mpmath.mpf(float(fy)) * y) for x, y in p]
+    return complex(2 * area * divided_difference(a))
+
+
+def divided_difference(a):
+    """exp[a0, a1, a2] in mpmath, with the confluent limits where points coincide exactly (points on the lines)."""
+    a = sorted(a, key=lambda z: (float(z.imag), float(z.real)))
+    if a[0] == a[1] == a[2]:
+        return mpmath.exp(a[0]) / 2
+    if a[0] == a[1] or a[1] == a[2]:
+        p, q = (a[0], a[2]) if a[0] == a[1] else (a[2], a[0])  # p doubled, q single
+        first = (mpmath.exp(q) - mpmath.exp(p)) / (q - p)
+        return (first - mpmath.exp(p)) / (q - p)
+    total = 0
+    for i in range(3):
+        den = 1
+        for j in range(3):
+            if j != i:
+                den *= a[i] - a[j]
+        total += mpmath.exp(a[i]) / den
+    return total
+
+
+def area2d(v):
+    e1, e2 = v[1] - v[0], v[2] - v[0]
+    return abs(e1[0] * e2[1] - e1[1] * e2[0]) / 2
+
+
+def frequencies(vertices, rng, n_random=200):
+    """Random frequencies plus points on and 1e-9 (relative) off each edge's singular line."""
+    v = np.asarray(vertices)
+    scale = 1 / np.sqrt(area2d(v))
+    f = list(rng.normal(size=(n_random, 2)) * 3 * scale)
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        e = v[j] - v[i]
+        perp = np.array([-e[1], e[0]]) / np.linalg.norm(e)  # f·(P_j - P_i) = 0 along this direction
+        along = e / np.linalg.norm(e)
+        for s in (0.7, 2.3, -4.1):
+            base = s * scale * perp
+            f += [base, base + 1e-9 * scale * along, base - 1e-9 * scale * along]
+    f += [np.zeros(2), np.array([1e-9, -2e-9]) * scale]
+    return np.array(f)
+
+
+TRIANGLES = [
+    np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]),
+    np.array([[1e-6, 2e-6], [41e-6, -3e-6], [12e-6, 35e-6]]),  # metre-scale values of a real facet
+    np.array([[0.3, -0.2], [0.35, 0.9], [-1.2, 0.1]]),
+]
+
+
+@pytest.mark.parametrize("k", range(len(TRIANGLES)))
+@pytest.mark.parametrize("dtype, tol", [(np.float64, 1e-9), (np.float32, 1e-4)])
+def test_against_high_precision_closed_form(k, dtype, tol):
+    v = TRIANGLES[k]
+    f = frequencies(v, np.random.default_rng(k))
+    area = area2d(v)
+    got = np.asarray(wm.triangle_spectrum(jnp.asarray(v, dtype), jnp.asarray(f[:, 0], dtype), jnp.asarray(f[:, 1], dtype)))
+    assert got.dtype == (np.complex128 if dtype == np.float64 else np.complex64)
+    # float32 inputs are rounded: the reference uses the same rounded vertices and frequencies.
+    ref = np.array([reference(v.astype(dtype), fx, fy) for fx, fy in f.astype(dtype)])
+    assert np.max(np.abs(got - ref)) / area <= tol
+    assert abs(got[-2] - area) <= tol * area  # G(0) = area
+
+
+def test_two_triangles_tile_a_rectangle():
+    a, b, x0, y0 = 3e-6, 2e-6, 1e-6, -0.5e-6
+    corners = np.array([[x0, y0], [x0 + a, y0], [x0 + a, y0 + b], [x0, y0 + b]])
+    rng = np.random.default_rng(3)
+    fx, fy = rng.normal(size=64) / a * 2, rng.normal(size=64) / b * 2
+    fx[:4], fy[:4] = 0.0, [0.0, 1 / b, 1e-9 / b, 3 / b]  # include the singular axes
+    t1 = wm.triangle_spectrum(jnp.asarray(corners[[0, 1, 2]]), fx, fy)
+    t2 = wm.triangle_spectrum(jnp.asarray(corners[[0, 2, 3]]), fx, fy)
+    rect = a * b * np.sinc(a * fx) * np.sinc(b * fy) * np.exp(-1j * np.pi * (fx * (2 * x0 + a) + fy * (2 * y0 + b)))
+    assert np.max(np.abs(np.asarray(t1 + t2) - rect)) <= 1e-12 * a * b
+
+
+def test_vertex_order_does_not_matter():
+    v = TRIANGLES[2]
+    f = frequencies(v, np.random.default_rng(9), n_random=20)
+    base = wm.triangle_spectrum(jnp.asarray(v), f[:, 0], f[:, 1])
+    for perm in ([1, 2, 0], [2, 1, 0], [0, 2, 1]):
+        np.testing.assert_allclose(wm.triangle_spectrum(jnp.asarray(v[perm]), f[:, 0], f[:, 1]), base, atol=1e-12)
+
+
+def test_gradients_finite_on_singular_lines_and_match_fd():
+    v0 = TRIANGLES[0]
+    f = frequencies(v0, np.random.default_rng(4), n_random=3)
+    w = np.random.default_rng(5).normal(size=len(f))
+
+    def loss(v):
+        g = wm.triangle_spectrum(v, jnp.asarray(f[:, 0]), jnp.asarray(f[:, 1]))
+        return jnp.sum(w * (jnp.real(g) + 0.7 * jnp.imag(g)))
+
+    grad = np.asarray(jax.grad(loss)(jnp.asarray(v0)))
+    assert np.all(np.isfinite(grad))
+    h = 1e-6
+    for i in range(3):
+        for j in range(2):
+            e = np.zeros_like(v0)
+            e[i, j] = h
+            fd = (float(loss(jnp.asarray(v0 + e))) - float(loss(jnp.asarray(v0 - e)))) / (2 * h)
+            assert abs(grad[i, j] - fd) <= 1e-6 * max(abs(fd), 1.0)
+    # Exactly on a singular line and at f = 0 the gradient stays finite too.
+    g0 = jax.grad(lambda v: jnp.real(wm.triangle_spectrum(v, 0.0, 0.0)))(jnp.asarray(v0))
+    g1 = jax.grad(lambda v: jnp.abs(wm.triangle_spectrum(v, 0.0, 1.3)))(jnp.asarray(v0))
+    assert np.all(np.isfinite(np.asarray(g0))) and np.all(np.isfinite(np.asarray(g1)))
+    np.testing.assert_allclose(np.asarray(g0), [[-0.5, 0.0], [0.5, -0.5], [0.0, 0.5]], atol=1e-12)  # d(area)/dP
+
+
+def test_bad_vertices():
+    with pytest.raises(ValueError, match=r"triangle_spectrum: vertices must have shape \(\.\.\., 3, 2\)"):
+        wm.triangle_spectrum(jnp.ones((4, 2)), 0.0, 0.0)
+    with pytest.raises(ValueError, match=r"triangle_spectrum: vertices must be finite"):
+        wm.triangle_spectrum(jnp.asarray([[0.0, 0.0], [1.0, jnp.nan], [0.0, 1.0]]), 0.0, 0.0)

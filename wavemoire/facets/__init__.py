@@ -1,0 +1,1 @@
+"""Polygon facets: analytic triangle spectra (and, with their issue, 3D facets, textures and meshes)."""
