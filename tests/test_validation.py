@@ -105,3 +105,11 @@ def test_constants_inside_jit_are_refused_at_trace_time():
     with pytest.raises(ValueError, match=r"asm: u must be finite"):
         bad = U.at[1, 1].set(jnp.nan)
         jax.jit(lambda z: wm.asm(bad, 2e-6, 5e-7, z))(1e-3)
+
+
+def test_thin_lens_refuses_an_aliased_chirp():
+    # 64 samples of 10 µm: N dx² = 6.4e-9 > λ f = 5e-7 x 1e-3.
+    with pytest.raises(ValueError, match=r"thin_lens: the lens chirp is aliased at the window edge"):
+        wm.thin_lens((64, 64), 10e-6, 5e-7, 1e-3)
+    wm.thin_lens((64, 64), 10e-6, 5e-7, 1e-3, check=False)  # explicit opt-out
+    wm.thin_lens((64, 64), 10e-6, 5e-7, 0.1)  # a lens the grid can carry

@@ -19,6 +19,7 @@ def thin_lens(
     focal_length: Float[ArrayLike, "..."],
     *,
     dtype=None,
+    check: bool = True,
 ) -> Complex[Array, "... ny nx"]:
     """Paraxial thin lens ``exp(-iπ (x² + y²) / (λ f))`` on a centred ``(ny, nx)`` grid.
 
@@ -28,6 +29,9 @@ def thin_lens(
         wavelength: wavelength in metres (scalar or batch array).
         focal_length: focal length in metres, nonzero; negative for a diverging lens (scalar or batch array).
         dtype: complex dtype of the result; default follows the inputs (complex64 unless an input is 64-bit).
+        check: refuse a lens whose chirp is aliased at the window edge, i.e. local frequency
+            ``(N dx / 2) / (λ |f|)`` above Nyquist ``1 / (2 dx)``: needs ``N dx² <= λ |f|`` on both axes. Pass
+            ``False`` when the field it multiplies vanishes well inside the window.
 
     Returns:
         The transmittance ``(*batch, ny, nx)``, a separable outer product of two 1D chirps.
@@ -40,6 +44,18 @@ def thin_lens(
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
     f = _checks.finite(fn, "focal_length", focal_length, rd)
     f = _checks.require(f, lambda: f != 0, f"{fn}: focal_length must be nonzero (m)")
+    if check:
+
+        def sampled():
+            return jnp.all(jnp.asarray([ny, nx], rd) * d**2 <= jnp.min(lam * jnp.abs(f)))
+
+        f = _checks.require(
+            f,
+            sampled,
+            f"{fn}: the lens chirp is aliased at the window edge: N dx² must be <= wavelength |focal_length| on "
+            f"both axes; use a finer pitch, a longer focal length, fewer samples, or check=False if the field "
+            f"vanishes near the window edges",
+        )
     lam, f = batch_params(lam, f)
     nb = lam.ndim - 2
     lf = (lam * f)[..., 0]
