@@ -15,6 +15,8 @@ from .eye.model import DEFAULT_EYE_LENGTH as DEFAULT_EYE_LENGTH
 from .eye.model import Eye as Eye
 from .eye.sampling import EyeSampling as EyeSampling
 from .eye.sampling import eye_sampling as eye_sampling
+from .facets.facet import facet_normal as facet_normal
+from .facets.facet import facet_spectrum as facet_spectrum
 from .facets.triangle import triangle_spectrum as triangle_spectrum
 from .propagation.fresnel import fresnel as fresnel
 from .propagation.fresnel import sft_pitch as sft_pitch
@@ -42,4 +44,6 @@ __all__ = [
     "DEFAULT_EYE_LENGTH",
     "thibos_defocus",
     "triangle_spectrum",
+    "facet_spectrum",
+    "facet_normal",
 ]

@@ -1,0 +1,132 @@
+"""3D facet spectra: the field they give at a plane against a brute-force Rayleigh-Sommerfeld surface integral."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import centred, rel_l2
+
+import wavemoire as wm
+
+LAM = 0.5e-6
+
+
+def tilted_triangle(theta_deg, size=10e-6):
+    """A triangle about the origin in the plane tilted by theta about the x axis (metres)."""
+    local = np.array([[-0.5, -0.35], [0.55, -0.3], [0.05, 0.6]]) * size
+    th = np.deg2rad(theta_deg)
+    return np.stack([local[:, 0], local[:, 1] * np.cos(th), local[:, 1] * np.sin(th)], axis=-1)
+
+
+def gauss_points(vertices, m):
+    """Points and weights (m²) of a degree-4 six-point rule on m² congruent sub-triangles."""
+    a = np.array([0.445948490915965, 0.091576213509771])
+    wts = np.array([0.223381589678011, 0.109951743655322])
+    bary = []
+    w = []
+    for ai, wi in zip(a, wts):
+        for perm in ((1 - 2 * ai, ai, ai), (ai, 1 - 2 * ai, ai), (ai, ai, 1 - 2 * ai)):
+            bary.append(perm)
+            w.append(wi)
+    bary, w = np.array(bary), np.array(w)
+    p0, p1, p2 = vertices
+    e1, e2 = (p1 - p0) / m, (p2 - p0) / m
+    area = np.linalg.norm(np.cross(p1 - p0, p2 - p0)) / 2 / m**2
+    pts, weights = [], []
+    for i in range(m):
+        for j in range(m - i):
+            for tri in ((0, 0), (1, 0), (0, 1)), ((1, 0), (1, 1), (0, 1)):
+                if tri[1] == (1, 1) and i + j + 1 >= m:
+                    continue
+                corners = np.array([p0 + (i + di) * e1 + (j + dj) * e2 for di, dj in tri])
+                pts.append(bary @ corners)
+                weights.append(w * area)
+    return np.concatenate(pts), np.concatenate(weights)
+
+
+def rayleigh_sommerfeld(vertices, obs, illumination, m=90):
+    """U(r) = (1/2π) ∫ g(r') cosθ (1/R - ik) e^{ikR}/R dS', g = exp(i2π ĉ·r'/λ), cosθ = n̂·(r - r')/R."""
+    k = 2 * np.pi / LAM
+    c = np.asarray(illumination, float) / np.linalg.norm(illumination)
+    n = np.cross(vertices[1] - vertices[0], vertices[2] - vertices[0])
+    n = n / np.linalg.norm(n) * np.sign(n[2])
+    pts, w = gauss_points(vertices, m)
+    g = np.exp(1j * k * pts @ c) * w
+    out = np.empty(len(obs), complex)
+    for s in range(0, len(obs), 256):
+        d = obs[s : s + 256, None, :] - pts[None, :, :]
+        r = np.sqrt(np.sum(d**2, axis=-1))
+        cos = (d @ n) / r
+        out[s : s + 256] = np.sum(g * cos * (1 / r - 1j * k) * np.exp(1j * k * r) / r, axis=-1) / (2 * np.pi)
+    return out
+
+
+STEEP = pytest.mark.xfail(
+    strict=True,
+    reason="open in issue 4: at 70 deg tilt the field differs from Rayleigh-Sommerfeld by 4.8e-3 in front of the "
+    "facet's plane (0.8e-3 to 1.6e-3 at 0 and 35 deg); periodic-window wrap of grazing light or the remap's dropped "
+    "backward waves, not yet separated",
+)
+
+
+@pytest.mark.parametrize(
+    "theta, illumination",
+    [(0, (0, 0, 1)), (35, (0, 0, 1)), pytest.param(70, (0, 0, 1), marks=STEEP), (35, (np.sin(0.2), 0, np.cos(0.2)))],
+)
+def test_field_at_a_plane_matches_rayleigh_sommerfeld(theta, illumination):
+    # A 1 mm window: light diffracted at grazing angles must not wrap around onto the observed region (the
+    # reconstruction below is periodic in the window; 256 / 512 µm windows leave 3.7e-3 / 2.6e-3 of wrapped field
+    # at 35° tilt, 1 mm leaves 1.6e-3).
+    n, dx, zp = 4096, LAM / 2, 40e-6
+    tri = tilted_triangle(theta)
+    du = 1 / (n * dx)
+    f = centred(n, du)
+    H = np.asarray(wm.facet_spectrum(jnp.asarray(tri), f[None, :], f[:, None], LAM, illumination=illumination))
+    s = (LAM * f[None, :]) ** 2 + (LAM * f[:, None]) ** 2
+    prop = np.where(s < 1, np.exp(2j * np.pi * zp * np.sqrt(np.maximum(1 / LAM**2 - s / LAM**2, 0))), 0)
+    field = np.fft.fftshift(np.fft.ifft2(np.fft.ifftshift(H * prop))) * n * n * du * du
+    # Observation points: every 4th sample of the central 32 µm, where the facet's light is.
+    x = centred(n, dx)
+    sel = np.where(np.abs(x) <= 16e-6)[0][::4]
+    obs = np.array([[x[j], x[i], zp] for i in sel for j in sel])
+    # Rayleigh-Sommerfeld from the facet's plane describes the half-space in front of that plane only: keep the
+    # points at least 2 µm in front of it (at 70° the plane passes through the observation plane at y = 14.6 µm).
+    normal = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+    normal = normal / np.linalg.norm(normal) * np.sign(normal[2])
+    front = obs @ normal > 2e-6
+    ref = rayleigh_sommerfeld(tri, obs[front], illumination)
+    got = field[np.ix_(sel, sel)].ravel()[front]
+    assert rel_l2(got, ref) <= 2e-3
+
+
+def test_edge_on_facet_is_finite_and_dark_on_axis():
+    tri = np.array([[0.0, -3e-6, -3e-6], [0.0, 4e-6, -1e-6], [0.0, 0.0, 5e-6]])  # in the plane x = 0
+    n_hat, area = wm.facet_normal(jnp.asarray(tri))
+    np.testing.assert_allclose(np.asarray(n_hat), [1.0, 0.0, 0.0], atol=1e-15)  # tie rule: n_x > 0
+    f = np.linspace(-1.5e6, 1.5e6, 31)
+    H = np.asarray(wm.facet_spectrum(jnp.asarray(tri), f[None, :], f[:, None], LAM))
+    assert np.all(np.isfinite(H))
+    assert abs(H[15, 15]) == 0.0  # u = v = 0: J = n·k / w = n_z = 0
+    assert np.max(np.abs(H)) > 0  # it radiates sideways
+
+
+def test_vertex_order_and_orientation_do_not_matter():
+    tri = tilted_triangle(35)
+    f = np.linspace(-1e6, 1e6, 17)
+    base = wm.facet_spectrum(jnp.asarray(tri), f[None, :], f[:, None], LAM)
+    for perm in ([1, 2, 0], [2, 1, 0]):  # a cyclic shift and a reversal (flips the winding)
+        other = wm.facet_spectrum(jnp.asarray(tri[perm]), f[None, :], f[:, None], LAM)
+        assert np.max(np.abs(np.asarray(other - base))) <= 1e-12 * np.max(np.abs(np.asarray(base)))
+
+
+def test_flat_facet_equals_triangle_spectrum_times_jacobian():
+    # A facet in the plane z = z0 lit along z: H = exp(-i2π (w - 1/λ) z0) (w/w) G_2D(u, v).
+    tri2 = np.array([[0.0, 0.0], [8e-6, 1e-6], [2e-6, 7e-6]])
+    z0 = 3e-6
+    tri3 = np.concatenate([tri2, np.full((3, 1), z0)], axis=1)
+    f = np.linspace(-1.2e6, 1.2e6, 25)
+    u, v = f[None, :], f[:, None]
+    H = np.asarray(wm.facet_spectrum(jnp.asarray(tri3), u, v, LAM))
+    G = np.asarray(wm.triangle_spectrum(jnp.asarray(tri2), u, v))
+    w = np.sqrt(np.maximum(1 / LAM**2 - u**2 - v**2, 0))
+    ref = np.where(u**2 + v**2 < 1 / LAM**2, G * np.exp(-2j * np.pi * (w - 1 / LAM) * z0), 0)
+    np.testing.assert_allclose(H, ref, atol=1e-12 * np.max(np.abs(ref)))

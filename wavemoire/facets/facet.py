@@ -1,0 +1,98 @@
+"""Angular spectrum of a uniform planar triangle in 3D (DESIGN §3.4, paper Eq. 7-9).
+
+A facet whose field on its own plane is ``a exp(i2π ĉ·r/λ)`` (amplitude ``a``, unit illumination direction ``ĉ``)
+has the global angular spectrum
+
+    H(u, v) = a (n̂·k / w) ∫_T exp(-i2π (k - ĉ/λ)·r) dS,     k = (u, v, w),  w = sqrt(1/λ² - u² - v²),
+
+and the field at a plane ``z`` is ``∫∫ H exp(i2π(ux + vy + wz)) du dv``. ``n̂·k / w`` is the Jacobian of the
+rotational transformation of the angular spectrum; ``H = 0`` where ``w`` is not real or ``n̂·k <= 0`` (waves that
+would leave the facet backwards). The surface integral is the symmetric divided-difference form of
+:mod:`~wavemoire.facets.triangle`; the component ``k_z - ĉ_z/λ`` is formed from the residual ``w - 1/λ`` so
+that nothing of size ``z/λ`` is subtracted.
+
+Normal rule: ``n̂`` is the unit normal with ``n̂_z > 0``; for a facet exactly edge-on to the hologram plane
+(``n̂_z = 0``) the normal with ``n̂_y > 0`` is taken, and if ``n̂_y = 0`` too, ``n̂_x > 0``. Vertex order therefore
+never matters.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from jaxtyping import Array, ArrayLike, Float, Inexact
+
+from .. import _checks
+from .._numerics import complex_dtype, safe_div, safe_sqrt
+from .triangle import _vertices, exp_divided_difference
+
+__all__ = ["facet_normal", "facet_spectrum"]
+
+
+def facet_normal(vertices: Float[Array, "... 3 3"]) -> tuple[Float[Array, "... 3"], Float[Array, "..."]]:
+    """Unit normal (module rule: ``n̂_z > 0``, ties broken by ``n̂_y``, then ``n̂_x``) and area (m²) of 3D triangles."""
+    e1 = vertices[..., 1, :] - vertices[..., 0, :]
+    e2 = vertices[..., 2, :] - vertices[..., 0, :]
+    c = jnp.cross(e1, e2)
+    norm = safe_sqrt(jnp.sum(c**2, axis=-1))
+    n = c / jnp.where(norm > 0, norm, 1.0)[..., None]
+    nx, ny, nz = n[..., 0], n[..., 1], n[..., 2]
+    flip = (nz < 0) | ((nz == 0) & ((ny < 0) | ((ny == 0) & (nx < 0))))  # tie rule for edge-on facets
+    return jnp.where(flip[..., None], -n, n), norm / 2
+
+
+def facet_spectrum(
+    vertices: Float[ArrayLike, "... 3 3"],
+    fx: Float[ArrayLike, "..."],
+    fy: Float[ArrayLike, "..."],
+    wavelength: Float[ArrayLike, "..."],
+    *,
+    amplitude: Inexact[ArrayLike, "..."] = 1.0,
+    illumination: Float[ArrayLike, "... 3"] = (0.0, 0.0, 1.0),
+) -> Inexact[Array, "..."]:
+    """Global angular spectrum ``H(u, v)`` (m²) of a uniform planar triangle in 3D.
+
+    Args:
+        vertices: ``(..., 3, 3)`` vertex positions ``(x, y, z)`` in metres, any order.
+        fx, fy: global spatial frequencies ``u, v`` in cycles/m.
+        wavelength: metres.
+        amplitude: complex amplitude ``a`` of the facet's field (dimensionless).
+        illumination: unit vector ``ĉ`` of the illumination direction (normalised here), batch axes leading.
+
+    The vertex batch shape, ``fx``, ``fy``, ``wavelength`` and ``amplitude`` broadcast together (equal ranks).
+
+    Returns:
+        Complex ``H`` of the broadcast shape; zero for evanescent ``(u, v)`` and where ``n̂·k <= 0``.
+    """
+    fn = "facet_spectrum"
+    v = _vertices(fn, vertices, 3)
+    cd = complex_dtype(v, fx, fy, wavelength, amplitude)
+    rd = jnp.finfo(cd).dtype
+    v = v.astype(rd)
+    lam = _checks.positive(fn, "wavelength", wavelength, rd)
+    c = jnp.asarray(illumination, rd)
+    if c.shape[-1:] != (3,):
+        raise ValueError(f"{fn}: illumination must be a 3-vector (..., 3); got shape {c.shape}")
+    c = _checks.require(c, lambda: jnp.sum(c**2, axis=-1) > 0, f"{fn}: illumination must be a nonzero vector")
+    c = c / jnp.sqrt(jnp.sum(c**2, axis=-1, keepdims=True))
+    fx, fy = jnp.asarray(fx, rd), jnp.asarray(fy, rd)
+    amp = jnp.asarray(amplitude, cd)
+    shape = jnp.broadcast_shapes(v.shape[:-2], c.shape[:-1], jnp.shape(fx), jnp.shape(fy), lam.shape, amp.shape)
+    v = jnp.broadcast_to(v, shape + (3, 3))
+    c = jnp.broadcast_to(c, shape + (3,))
+    fx, fy, lam, amp = (jnp.broadcast_to(a, shape) for a in (fx, fy, lam, amp))
+
+    n, area = facet_normal(v)
+    area = _checks.require(area, lambda: area > 0, f"{fn}: vertices must not form zero-area triangles")
+    s = (lam * fx) ** 2 + (lam * fy) ** 2  # squared direction sine
+    propagating = s < 1
+    root = safe_sqrt(1 - s, propagating)  # λ w
+    w = root / lam
+    # k_z - ĉ_z/λ = (w - 1/λ) + (1 - ĉ_z)/λ, with w - 1/λ = -(u² + v²) λ / (1 + λw) (no cancellation).
+    qz = -s / (lam * (1 + root)) + (1 - c[..., 2]) / lam
+    q = jnp.stack([fx - c[..., 0] / lam, fy - c[..., 1] / lam, qz], axis=-1)
+    t = jnp.sum(q[..., None, :] * v, axis=-1)  # (..., 3) cycles
+    integral = 2 * area * exp_divided_difference(t, cd)
+    nk = n[..., 0] * fx + n[..., 1] * fy + n[..., 2] * w
+    ok = propagating & (nk > 0)
+    jac = safe_div(nk, jnp.where(ok, w, 0.0))
+    return jnp.where(ok, amp * jac * integral, 0)
