@@ -17,7 +17,15 @@ from .eye.sampling import EyeSampling as EyeSampling
 from .eye.sampling import eye_sampling as eye_sampling
 from .facets.facet import facet_normal as facet_normal
 from .facets.facet import facet_spectrum as facet_spectrum
+from .facets.mesh_field import mesh_field as mesh_field
+from .facets.mesh_field import mesh_spectrum as mesh_spectrum
 from .facets.triangle import triangle_spectrum as triangle_spectrum
+from .mesh.surfaces import curved_panel as curved_panel
+from .mesh.surfaces import cylindrical_cap as cylindrical_cap
+from .mesh.surfaces import face_arrays as face_arrays
+from .mesh.surfaces import flat_rectangle as flat_rectangle
+from .mesh.surfaces import load_mesh as load_mesh
+from .mesh.surfaces import spherical_cap as spherical_cap
 from .propagation.fresnel import fresnel as fresnel
 from .propagation.fresnel import sft_pitch as sft_pitch
 from .propagation.transfer import asm as asm
@@ -46,4 +54,12 @@ __all__ = [
     "triangle_spectrum",
     "facet_spectrum",
     "facet_normal",
+    "mesh_spectrum",
+    "mesh_field",
+    "flat_rectangle",
+    "cylindrical_cap",
+    "spherical_cap",
+    "curved_panel",
+    "load_mesh",
+    "face_arrays",
 ]

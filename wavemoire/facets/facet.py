@@ -81,8 +81,14 @@ def facet_spectrum(
     c = jnp.broadcast_to(c, shape + (3,))
     fx, fy, lam, amp = (jnp.broadcast_to(a, shape) for a in (fx, fy, lam, amp))
 
+    v = _checks.require(v, lambda: facet_normal(v)[1] > 0, f"{fn}: vertices must not form zero-area triangles")
+    return facet_spectrum_core(v, c, fx, fy, lam, amp)
+
+
+def facet_spectrum_core(v, c, fx, fy, lam, amp):
+    """:func:`facet_spectrum` on validated, broadcast, same-dtype inputs (no checks; for kernels that loop)."""
+    cd = amp.dtype
     n, area = facet_normal(v)
-    area = _checks.require(area, lambda: area > 0, f"{fn}: vertices must not form zero-area triangles")
     s = (lam * fx) ** 2 + (lam * fy) ** 2  # squared direction sine
     propagating = s < 1
     root = safe_sqrt(1 - s, propagating)  # λ w

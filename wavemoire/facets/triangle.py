@@ -68,8 +68,8 @@ def exp_divided_difference(t: Float[Array, "... 3"], dtype) -> Inexact[Array, ".
     return jnp.where(far, dd, taylor)
 
 
-def _vertices(fn: str, vertices, ndim: int, drop_degenerate: bool = False):
-    """Validated ``(..., 3, ndim)`` vertices (finite, non-degenerate unless ``drop_degenerate``)."""
+def _vertices(fn: str, vertices, ndim: int, name: str = "vertices"):
+    """Validated ``(..., 3, ndim)`` triangle vertices: the right shape and finite (metres)."""
     import jax
 
     from .. import _checks
@@ -77,12 +77,12 @@ def _vertices(fn: str, vertices, ndim: int, drop_degenerate: bool = False):
 
     v = jnp.asarray(vertices) if not hasattr(vertices, "shape") else vertices
     if v.ndim < 2 or v.shape[-2:] != (3, ndim):
-        raise ValueError(f"{fn}: vertices must have shape (..., 3, {ndim}) (triangles of {ndim}D points, metres); "
+        raise ValueError(f"{fn}: {name} must have shape (..., 3, {ndim}) (triangles of {ndim}D points, metres); "
                          f"got {tuple(v.shape)}")
     rd = real_dtype(v)
     with jax.ensure_compile_time_eval():
         v = jnp.asarray(v, rd)
-    v = _checks.require(v, lambda: jnp.isfinite(v), f"{fn}: vertices must be finite (metres)")
+    v = _checks.require(v, lambda: jnp.isfinite(v), f"{fn}: {name} must be finite (metres)")
     return v
 
 

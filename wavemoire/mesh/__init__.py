@@ -1,0 +1,1 @@
+"""Meshes: triangulated surfaces with UVs (trimesh), and per-face arrays for the facet kernels."""

@@ -1,0 +1,119 @@
+"""Triangulated surfaces with UV coordinates (host-side set-up with numpy and trimesh).
+
+Every builder returns a :class:`trimesh.Trimesh` whose ``visual.uv`` holds per-vertex texture coordinates in
+metres of the unrolled surface (so a texture defined in UV metres keeps its physical pitch on a curved panel). The
+surfaces face +z (their outward normals have ``n_z > 0``), centred on the z axis at ``z = 0`` for the apex.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+
+__all__ = ["grid_surface", "flat_rectangle", "cylindrical_cap", "spherical_cap", "curved_panel", "load_mesh",
+           "face_arrays"]
+
+
+def _check_counts(fn, nx, ny):
+    if int(nx) != nx or int(ny) != ny or nx < 1 or ny < 1:
+        raise ValueError(f"{fn}: nx and ny (cells per side) must be positive ints; got {nx!r}, {ny!r}")
+
+
+def _check_size(fn, **sizes):
+    for name, value in sizes.items():
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{fn}: {name} must be finite and > 0 (m); got {value!r}")
+
+
+def grid_surface(xy_to_xyz, width: float, height: float, nx: int, ny: int, uv=None) -> trimesh.Trimesh:
+    """Triangulate ``(x, y) -> (x, y, z)`` over ``[-w/2, w/2] x [-h/2, h/2]`` with ``nx x ny`` cells, 2 triangles each.
+
+    ``uv`` maps the parameter grid to texture metres (default: the parameters themselves).
+    """
+    xs = np.linspace(-width / 2, width / 2, nx + 1)
+    ys = np.linspace(-height / 2, height / 2, ny + 1)
+    px, py = np.meshgrid(xs, ys)
+    vertices = np.stack(xy_to_xyz(px.ravel(), py.ravel()), axis=-1)
+    texture = np.stack(uv(px.ravel(), py.ravel()) if uv else (px.ravel(), py.ravel()), axis=-1)
+    idx = np.arange((nx + 1) * (ny + 1)).reshape(ny + 1, nx + 1)
+    a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:], idx[1:, :-1]
+    faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+    mesh = trimesh.Trimesh(vertices, faces, process=False, visual=trimesh.visual.TextureVisuals(uv=texture))
+    if np.any(mesh.face_normals[:, 2] < 0):  # counter-clockwise seen from +z: normals face the viewer
+        mesh.invert()
+    return mesh
+
+
+def flat_rectangle(width: float, height: float, nx: int = 1, ny: int = 1, z: float = 0.0) -> trimesh.Trimesh:
+    """A ``width x height`` rectangle (m) in the plane ``z``, ``2 nx ny`` triangles."""
+    _check_counts("flat_rectangle", nx, ny)
+    _check_size("flat_rectangle", width=width, height=height)
+    return grid_surface(lambda x, y: (x, y, np.full_like(x, z)), width, height, nx, ny)
+
+
+def cylindrical_cap(width: float, height: float, radius: float, nx: int, ny: int) -> trimesh.Trimesh:
+    """A patch of a cylinder of ``radius`` (m, axis along y, convex towards +z): arc length ``width`` across x."""
+    _check_counts("cylindrical_cap", nx, ny)
+    _check_size("cylindrical_cap", width=width, height=height, radius=radius)
+    if width / radius >= np.pi:
+        raise ValueError(f"cylindrical_cap: width must be < π radius (a cap, not more than half the cylinder)")
+
+    def xyz(s, y):
+        phi = s / radius
+        return radius * np.sin(phi), y, radius * (np.cos(phi) - 1)
+
+    return grid_surface(xyz, width, height, nx, ny)
+
+
+def spherical_cap(diameter: float, radius: float, n: int) -> trimesh.Trimesh:
+    """A square patch (``diameter`` across, m) of a sphere of ``radius`` (convex towards +z), ``2 n²`` triangles."""
+    _check_counts("spherical_cap", n, n)
+    _check_size("spherical_cap", diameter=diameter, radius=radius)
+    if diameter / np.sqrt(2) >= radius:
+        raise ValueError("spherical_cap: diameter must be < sqrt(2) radius (the patch must fit on the sphere)")
+    return grid_surface(lambda x, y: (x, y, np.sqrt(radius**2 - x**2 - y**2) - radius), diameter, diameter, n, n)
+
+
+def curved_panel(width: float, height: float, sag: float, nx: int, ny: int) -> trimesh.Trimesh:
+    """A gently curved display panel: ``z = -sag (2x/width)²`` (m), bent about y, UVs in unrolled metres."""
+    _check_counts("curved_panel", nx, ny)
+    _check_size("curved_panel", width=width, height=height)
+    if not np.isfinite(sag):
+        raise ValueError(f"curved_panel: sag must be finite (m); got {sag!r}")
+    k = 4 * sag / width**2
+
+    def arc(x):  # arc length of z = -k x² from 0 to x
+        return 0.5 * (x * np.sqrt(1 + 4 * k**2 * x**2) + np.arcsinh(2 * k * x) / (2 * k)) if k else x
+
+    return grid_surface(lambda x, y: (x, y, -k * x**2), width, height, nx, ny, uv=lambda x, y: (arc(x), y))
+
+
+def load_mesh(path) -> trimesh.Trimesh:
+    """Load an OBJ / PLY / STL (anything trimesh reads) as one triangle mesh; UVs are kept when present."""
+    mesh = trimesh.load(path, force="mesh", process=False)
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise ValueError(f"load_mesh: {path!s} holds no triangle mesh")
+    return mesh
+
+
+def face_arrays(mesh: trimesh.Trimesh, *, drop_degenerate: bool = False, min_area: float = 0.0):
+    """Per-face vertex positions ``(F, 3, 3)`` and UVs ``(F, 3, 2)`` (or ``None``) of a triangle mesh, metres.
+
+    Zero-area faces (area <= ``min_area`` m²) are refused, or dropped with ``drop_degenerate=True``; the number
+    dropped is returned as the third element.
+    """
+    faces = np.asarray(mesh.faces)
+    if faces.ndim != 2 or faces.shape[1] != 3:
+        raise ValueError(f"face_arrays: faces must be triangles (F, 3); got shape {faces.shape}")
+    verts = np.asarray(mesh.vertices, float)[faces]
+    if not np.all(np.isfinite(verts)):
+        raise ValueError("face_arrays: mesh vertices must be finite (m)")
+    area = np.linalg.norm(np.cross(verts[:, 1] - verts[:, 0], verts[:, 2] - verts[:, 0]), axis=-1) / 2
+    bad = area <= min_area
+    if np.any(bad) and not drop_degenerate:
+        raise ValueError(f"face_arrays: {int(bad.sum())} faces have zero area (first: face {int(np.argmax(bad))}); "
+                         f"pass drop_degenerate=True to drop them")
+    uv = getattr(mesh.visual, "uv", None)
+    uv = None if uv is None else np.asarray(uv, float)[faces]
+    keep = ~bad
+    return verts[keep], (None if uv is None else uv[keep]), int(bad.sum())
