@@ -52,3 +52,28 @@ def fresnel_rect_1d(x, a: float, wavelength: float, z: float):
 def plane_phase(z: float, wavelength: float):
     """``exp(i 2π z / λ)`` in float64 numpy."""
     return np.exp(2j * np.pi * np.fmod(z / wavelength, 1.0))
+
+
+def triangle_quadrature(m: int):
+    """Barycentric points ``(K, 3)`` and weights ``(K,)`` (summing to 1) of a composite degree-4 six-point rule on
+    the ``m²`` congruent sub-triangles of a triangle (plain numpy; weights times the area integrate)."""
+    a = np.array([0.445948490915965, 0.091576213509771])
+    wts = np.array([0.223381589678011, 0.109951743655322])
+    local, w = [], []
+    for ai, wi in zip(a, wts):
+        for perm in ((1 - 2 * ai, ai, ai), (ai, 1 - 2 * ai, ai), (ai, ai, 1 - 2 * ai)):
+            local.append(perm)
+            w.append(wi)
+    local, w = np.array(local), np.array(w)
+    pts, weights = [], []
+    for i in range(m):
+        for j in range(m - i):
+            tris = [((i, j), (i + 1, j), (i, j + 1))]
+            if i + j + 1 < m:
+                tris.append(((i + 1, j), (i + 1, j + 1), (i, j + 1)))
+            for tri in tris:
+                # Barycentric coordinates of the sub-triangle's corners: (1 - x - y, x, y) with x = i/m, y = j/m.
+                corners = np.array([[1 - (p + q) / m, p / m, q / m] for p, q in tri])
+                pts.append(local @ corners)
+                weights.append(w / m**2)
+    return np.concatenate(pts), np.concatenate(weights)

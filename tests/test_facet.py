@@ -3,7 +3,7 @@
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import centred, rel_l2
+from helpers import centred, rel_l2, triangle_quadrature
 
 import wavemoire as wm
 
@@ -18,29 +18,10 @@ def tilted_triangle(theta_deg, size=10e-6):
 
 
 def gauss_points(vertices, m):
-    """Points and weights (m²) of a degree-4 six-point rule on m² congruent sub-triangles."""
-    a = np.array([0.445948490915965, 0.091576213509771])
-    wts = np.array([0.223381589678011, 0.109951743655322])
-    bary = []
-    w = []
-    for ai, wi in zip(a, wts):
-        for perm in ((1 - 2 * ai, ai, ai), (ai, 1 - 2 * ai, ai), (ai, ai, 1 - 2 * ai)):
-            bary.append(perm)
-            w.append(wi)
-    bary, w = np.array(bary), np.array(w)
-    p0, p1, p2 = vertices
-    e1, e2 = (p1 - p0) / m, (p2 - p0) / m
-    area = np.linalg.norm(np.cross(p1 - p0, p2 - p0)) / 2 / m**2
-    pts, weights = [], []
-    for i in range(m):
-        for j in range(m - i):
-            for tri in ((0, 0), (1, 0), (0, 1)), ((1, 0), (1, 1), (0, 1)):
-                if tri[1] == (1, 1) and i + j + 1 >= m:
-                    continue
-                corners = np.array([p0 + (i + di) * e1 + (j + dj) * e2 for di, dj in tri])
-                pts.append(bary @ corners)
-                weights.append(w * area)
-    return np.concatenate(pts), np.concatenate(weights)
+    """Quadrature points (m) and weights (m²) on a 3D triangle."""
+    bary, w = triangle_quadrature(m)
+    area = np.linalg.norm(np.cross(vertices[1] - vertices[0], vertices[2] - vertices[0])) / 2
+    return bary @ vertices, w * area
 
 
 def rayleigh_sommerfeld(vertices, obs, illumination, m=90):

@@ -17,6 +17,7 @@ from .eye.sampling import EyeSampling as EyeSampling
 from .eye.sampling import eye_sampling as eye_sampling
 from .facets.facet import facet_normal as facet_normal
 from .facets.facet import facet_spectrum as facet_spectrum
+from .facets.facet import textured_facet_spectrum as textured_facet_spectrum
 from .facets.mesh_field import mesh_field as mesh_field
 from .facets.mesh_field import mesh_spectrum as mesh_spectrum
 from .facets.triangle import triangle_spectrum as triangle_spectrum
@@ -54,6 +55,7 @@ __all__ = [
     "triangle_spectrum",
     "facet_spectrum",
     "facet_normal",
+    "textured_facet_spectrum",
     "mesh_spectrum",
     "mesh_field",
     "flat_rectangle",

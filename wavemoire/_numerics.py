@@ -32,11 +32,16 @@ def complex_dtype(*xs) -> jnp.dtype:
     they take JAX's default float (float64 with x64 on), as ``jnp.asarray(0.1)`` does.
     """
     flat = []
-    for x in xs:
+
+    def gather(x):
         if isinstance(x, (tuple, list)):
-            flat.extend(x)
+            for item in x:
+                gather(item)
         elif x is not None:
             flat.append(x)
+
+    for x in xs:
+        gather(x)
     return jnp.result_type(jnp.result_type(*flat) if flat else float, jnp.complex64)
 
 

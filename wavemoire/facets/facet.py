@@ -25,7 +25,7 @@ from .. import _checks
 from .._numerics import complex_dtype, safe_div, safe_sqrt
 from .triangle import _vertices, exp_divided_difference
 
-__all__ = ["facet_normal", "facet_spectrum"]
+__all__ = ["facet_normal", "facet_spectrum", "textured_facet_spectrum"]
 
 
 def facet_normal(vertices: Float[Array, "... 3 3"]) -> tuple[Float[Array, "... 3"], Float[Array, "..."]]:
@@ -102,3 +102,69 @@ def facet_spectrum_core(v, c, fx, fy, lam, amp):
     ok = propagating & (nk > 0)
     jac = safe_div(nk, jnp.where(ok, w, 0.0))
     return jnp.where(ok, amp * jac * integral, 0)
+
+
+def textured_facet_spectrum(
+    vertices: Float[ArrayLike, "... 3 3"],
+    uv: Float[ArrayLike, "... 3 2"],
+    fx: Float[ArrayLike, "..."],
+    fy: Float[ArrayLike, "..."],
+    wavelength: Float[ArrayLike, "..."],
+    coefficients: Inexact[ArrayLike, " M"],
+    frequencies: Float[ArrayLike, "M 2"],
+    *,
+    amplitude: Inexact[ArrayLike, "..."] = 1.0,
+    illumination: Float[ArrayLike, "3"] = (0.0, 0.0, 1.0),
+) -> Inexact[Array, "..."]:
+    """Angular spectrum of a facet textured by a Fourier series in UV coordinates (the analytic route).
+
+    The facet's field is ``a t(s(r)) exp(i2π ĉ·r/λ)`` with the texture ``t(s) = Σ_m c_m exp(i2π g_m·s)`` over the
+    UV coordinates ``s`` (metres of the unrolled surface), mapped affinely from the vertices' ``uv``. Then
+
+        H = a (n̂·k / w) Σ_m c_m ∫_T exp(-i2π (q·r - g_m·s(r))) dS = a J 2|T| Σ_m c_m exp[a_i^m],
+
+    ``a_i^m = -i2π (q·P_i - g_m·s_i)``: shifted analytic triangle spectra, exact, with no rasterisation, so
+    neighbouring facets with a continuous texture cancel their shared edges exactly (no line defect).
+
+    Args:
+        vertices: ``(..., 3, 3)`` positions (m); uv: ``(..., 3, 2)`` texture coordinates of the vertices (m).
+        fx, fy, wavelength, amplitude, illumination: as for :func:`facet_spectrum`.
+        coefficients: ``(M,)`` complex Fourier coefficients ``c_m``; frequencies: ``(M, 2)`` ``g_m`` in cycles/m.
+    """
+    fn = "textured_facet_spectrum"
+    v = _vertices(fn, vertices, 3)
+    s_uv = _vertices(fn, uv, 2, name="uv")
+    cd = complex_dtype(v, s_uv, fx, fy, wavelength, amplitude, coefficients, frequencies)
+    rd = jnp.finfo(cd).dtype
+    v, s_uv = v.astype(rd), s_uv.astype(rd)
+    lam = _checks.positive(fn, "wavelength", wavelength, rd)
+    cm = jnp.asarray(coefficients, cd)
+    gm = jnp.asarray(frequencies, rd)
+    if cm.ndim != 1 or gm.shape != (cm.shape[0], 2):
+        raise ValueError(f"{fn}: coefficients must be (M,) and frequencies (M, 2) cycles/m; got {cm.shape} and "
+                         f"{gm.shape}")
+    c = jnp.asarray(illumination, rd)
+    if c.shape != (3,):
+        raise ValueError(f"{fn}: illumination must be a 3-vector; got shape {c.shape}")
+    c = c / jnp.sqrt(jnp.sum(c**2))
+    fx, fy, amp = jnp.asarray(fx, rd), jnp.asarray(fy, rd), jnp.asarray(amplitude, cd)
+    shape = jnp.broadcast_shapes(v.shape[:-2], s_uv.shape[:-2], jnp.shape(fx), jnp.shape(fy), lam.shape, amp.shape)
+    v = jnp.broadcast_to(v, shape + (3, 3))
+    s_uv = jnp.broadcast_to(s_uv, shape + (3, 2))
+    fx, fy, lam, amp = (jnp.broadcast_to(a, shape) for a in (fx, fy, lam, amp))
+    v = _checks.require(v, lambda: facet_normal(v)[1] > 0, f"{fn}: vertices must not form zero-area triangles")
+
+    n, area = facet_normal(v)
+    s = (lam * fx) ** 2 + (lam * fy) ** 2
+    propagating = s < 1
+    root = safe_sqrt(1 - s, propagating)
+    w = root / lam
+    qz = -s / (lam * (1 + root)) + (1 - c[2]) / lam
+    q = jnp.stack([fx - c[0] / lam, fy - c[1] / lam, qz], axis=-1)
+    t = jnp.sum(q[..., None, :] * v, axis=-1)  # (..., 3) cycles
+    shift = jnp.einsum("...id,md->...mi", s_uv, gm)  # (..., M, 3): g_m · s_i
+    series = jnp.einsum("...m,m->...", exp_divided_difference(t[..., None, :] - shift, cd), cm)
+    nk = n[..., 0] * fx + n[..., 1] * fy + n[..., 2] * w
+    ok = propagating & (nk > 0)
+    jac = safe_div(nk, jnp.where(ok, w, 0.0))
+    return jnp.where(ok, amp * jac * 2 * area * series, 0)

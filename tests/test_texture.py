@@ -1,0 +1,78 @@
+"""Textured facets, analytic route: against brute-force quadrature, and exact shared-edge cancellation."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import centred, triangle_quadrature
+
+import wavemoire as wm
+
+LAM = 0.5e-6
+# A smooth texture in UV metres: mean 1, two cosines of 6 µm and 9 µm period (a few cycles across a facet).
+COEF = np.array([1.0, 0.25, 0.25, 0.1j, -0.1j])
+FREQ = np.array([[0.0, 0.0], [1 / 6e-6, 0.0], [-1 / 6e-6, 0.0], [0.0, 1 / 9e-6], [0.0, -1 / 9e-6]])
+
+
+def texture(s):
+    return np.sum(COEF[None, :] * np.exp(2j * np.pi * s @ FREQ.T), axis=-1)
+
+
+def brute_force(vertices, uv, fx, fy, illumination, m=120):
+    """a (n·k / w) ∫_T t(s(r)) exp(i2π ĉ·r/λ) exp(-i2π k·r) dS by quadrature (numpy)."""
+    bary, w = triangle_quadrature(m)
+    area = np.linalg.norm(np.cross(vertices[1] - vertices[0], vertices[2] - vertices[0])) / 2
+    r, s = bary @ vertices, bary @ uv
+    c = np.asarray(illumination, float) / np.linalg.norm(illumination)
+    n = np.cross(vertices[1] - vertices[0], vertices[2] - vertices[0])
+    n = n / np.linalg.norm(n) * np.sign(n[2])
+    g = texture(s) * np.exp(2j * np.pi * r @ c / LAM) * w * area
+    out = np.zeros(fx.shape, complex)
+    for idx in np.ndindex(fx.shape):
+        kz = np.sqrt(1 / LAM**2 - fx[idx] ** 2 - fy[idx] ** 2)
+        k = np.array([fx[idx], fy[idx], kz])
+        out[idx] = (n @ k / kz) * np.sum(g * np.exp(-2j * np.pi * r @ k)) if n @ k > 0 else 0
+    return out
+
+
+@pytest.mark.parametrize("theta, illumination", [(35, (0, 0, 1)), (50, (0.1, 0.0, 1.0))])
+def test_analytic_texture_matches_brute_force(theta, illumination):
+    th = np.deg2rad(theta)
+    local = np.array([[-6e-6, -5e-6], [7e-6, -4e-6], [1e-6, 8e-6]])  # (x̂, ŷ) in the facet plane = UV metres
+    vertices = np.stack([local[:, 0], local[:, 1] * np.cos(th), local[:, 1] * np.sin(th) + 2e-6], axis=-1)
+    f = np.linspace(-0.6, 0.6, 9) / LAM
+    fx, fy = np.meshgrid(f, f)
+    got = np.asarray(wm.textured_facet_spectrum(jnp.asarray(vertices), jnp.asarray(local), fx, fy, LAM,
+                                                COEF, FREQ, illumination=illumination))
+    ref = brute_force(vertices, local, fx, fy, illumination)
+    assert np.linalg.norm(got - ref) / np.linalg.norm(ref) <= 2e-3
+    assert np.max(np.abs(got - ref)) <= 1e-6 * np.max(np.abs(ref))  # in fact far better than the bar
+
+
+def test_shared_edges_cancel_exactly():
+    # Two facets with a continuous texture tiling a rectangle: the sum is the textured rectangle's closed form,
+    # Σ c_m a b sinc(a (fx - g_mx)) sinc(b (fy - g_my)), with no line defect along the diagonal.
+    a, b = 12e-6, 8e-6
+    mesh = wm.flat_rectangle(a, b, 1, 1)
+    faces, uv, _ = wm.face_arrays(mesh)
+    f = centred(48, 1 / (48 * 0.5e-6))
+    fx, fy = np.meshgrid(f, f)
+    total = sum(np.asarray(wm.textured_facet_spectrum(jnp.asarray(faces[i]), jnp.asarray(uv[i]), fx, fy, LAM,
+                                                      COEF, FREQ)) for i in range(2))
+    ref = sum(cm * a * b * np.sinc(a * (fx - g[0])) * np.sinc(b * (fy - g[1])) for cm, g in zip(COEF, FREQ))
+    ref = np.where(fx**2 + fy**2 < 1 / LAM**2, ref, 0)
+    assert np.max(np.abs(total - ref)) <= 1e-10 * a * b
+
+
+def test_uniform_texture_is_the_uniform_facet_and_gradients_are_finite():
+    th = np.deg2rad(20)
+    local = np.array([[0.0, 0.0], [9e-6, 1e-6], [2e-6, 7e-6]])
+    vertices = np.stack([local[:, 0], local[:, 1] * np.cos(th), local[:, 1] * np.sin(th)], axis=-1)
+    f = np.linspace(-1.2e6, 1.2e6, 7)
+    fx, fy = np.meshgrid(f, f)
+    uniform = wm.facet_spectrum(jnp.asarray(vertices), fx, fy, LAM)
+    textured = wm.textured_facet_spectrum(jnp.asarray(vertices), jnp.asarray(local), fx, fy, LAM, [1.0], [[0.0, 0.0]])
+    np.testing.assert_allclose(np.asarray(textured), np.asarray(uniform), atol=1e-12 * float(jnp.max(jnp.abs(uniform))))
+    g = jax.grad(lambda v: jnp.sum(jnp.abs(wm.textured_facet_spectrum(v, jnp.asarray(local), fx, fy, LAM, COEF,
+                                                                      FREQ)) ** 2))(jnp.asarray(vertices))
+    assert np.all(np.isfinite(np.asarray(g)))
