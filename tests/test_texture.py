@@ -76,3 +76,54 @@ def test_uniform_texture_is_the_uniform_facet_and_gradients_are_finite():
     g = jax.grad(lambda v: jnp.sum(jnp.abs(wm.textured_facet_spectrum(v, jnp.asarray(local), fx, fy, LAM, COEF,
                                                                       FREQ)) ** 2))(jnp.asarray(vertices))
     assert np.all(np.isfinite(np.asarray(g)))
+
+
+def sampled_texture(n, extent=16e-6, center=0.5e-6):
+    d = extent / n
+    c = centred(n, d) + center
+    u, v = np.meshgrid(c, c)
+    return texture(np.stack([u, v], -1).reshape(-1, 2)).reshape(n, n), d
+
+
+def tilted_textured_facet(theta=35):
+    th = np.deg2rad(theta)
+    local = np.array([[-6e-6, -5e-6], [7e-6, -4e-6], [1e-6, 8e-6]])
+    vertices = np.stack([local[:, 0], local[:, 1] * np.cos(th), local[:, 1] * np.sin(th) + 2e-6], axis=-1)
+    return vertices, local
+
+
+def test_nufft_route_matches_brute_force():
+    vertices, local = tilted_textured_facet()
+    f = np.linspace(-0.6, 0.6, 9) / LAM
+    fx, fy = np.meshgrid(f, f)
+    ref = brute_force(vertices, local, fx, fy, (0, 0, 1))
+    tex, d = sampled_texture(256)
+    got = np.asarray(wm.sampled_facet_spectrum(jnp.asarray(vertices), jnp.asarray(local), fx, fy, LAM, tex, d,
+                                               (0.5e-6, 0.5e-6), method="nufft", eps=1e-10))
+    assert np.linalg.norm(got - ref) / np.linalg.norm(ref) <= 2e-3  # measured 4.6e-4 (rasterisation-limited)
+
+
+def test_fft_route_error_falls_with_padding():
+    vertices, local = tilted_textured_facet()
+    f = np.linspace(-0.6, 0.6, 9) / LAM
+    fx, fy = np.meshgrid(f, f)
+    ref = brute_force(vertices, local, fx, fy, (0, 0, 1))
+    tex, d = sampled_texture(256)
+    err = {}
+    for pad in (2, 8):
+        got = np.asarray(wm.sampled_facet_spectrum(jnp.asarray(vertices), jnp.asarray(local), fx, fy, LAM, tex, d,
+                                                   (0.5e-6, 0.5e-6), method="fft", pad=pad))
+        err[pad] = np.linalg.norm(got - ref) / np.linalg.norm(ref)
+    assert err[8] < err[2] and err[8] <= 5e-3  # linear interpolation of the padded FFT (measured 1.5e-3)
+
+
+def test_sampled_texture_bad_input():
+    vertices, local = tilted_textured_facet()
+    tex, d = sampled_texture(16)
+    with pytest.raises(ValueError, match=r"sampled_facet_spectrum: method must be one of"):
+        wm.sampled_facet_spectrum(jnp.asarray(vertices), jnp.asarray(local), 0.0, 0.0, LAM, tex, d, method="spline")
+    with pytest.raises(ValueError, match=r"sampled_facet_spectrum: order must be 0 or 1"):
+        wm.sampled_facet_spectrum(jnp.asarray(vertices), jnp.asarray(local), 0.0, 0.0, LAM, tex, d, method="fft",
+                                  order=3)
+    with pytest.raises(ValueError, match=r"sampled_facet_spectrum: texture_pitch must be finite and > 0"):
+        wm.sampled_facet_spectrum(jnp.asarray(vertices), jnp.asarray(local), 0.0, 0.0, LAM, tex, -d)

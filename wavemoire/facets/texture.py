@@ -1,0 +1,160 @@
+"""Facets textured by a sampled texture: the FFT route (paper's "conventional") and the NUFFT route.
+
+The texture ``T`` is sampled on a centred UV grid (pitch ``(Δv, Δu)`` m, centre ``s_c``) and rasterised onto the
+facet's UV triangle (``χ`` = fraction of ``supersample²`` sub-points of each texel inside the triangle). With the
+affine map ``r(s) = P_0 + A (s - s_0)`` from UV to 3D (``A`` the 3x2 Jacobian fixed by the vertices and their UVs)
+
+    H(u, v) = a (n̂·k / w) sqrt(det AᵀA) exp(-i2π q·r(s_c)) Δu Δv Σ_jk T_jk χ_jk exp(-i2π f·(s_jk - s_c)),
+
+with ``q = k - ĉ/λ`` and the UV frequency ``f = Aᵀ q`` (the rotational transformation of the angular spectrum).
+The sum is the DTFT of the rasterised texture at ``f``:
+
+* ``"nufft"``: evaluated exactly at each ``f`` by a type-2 NUFFT (jax-finufft) to tolerance ``eps``;
+* ``"fft"``: an FFT of the texture zero-padded ``pad`` times, interpolated at ``f`` (``order`` 0 or 1), the
+  paper's conventional route, whose interpolation error is what the benchmark measures.
+
+Rasterisation is piecewise constant in the vertices, so gradients flow through the texture values and the
+spectrum's geometry (``A``, ``q``, the Jacobian) but not through the coverage ``χ``. For an exact, rasterisation-free
+spectrum use the Fourier-series route, :func:`~wavemoire.textured_facet_spectrum`.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from jax.scipy.ndimage import map_coordinates
+from jaxtyping import Array, ArrayLike, Complex, Float, Inexact
+
+from .. import _checks
+from .._grid import coords
+from .._numerics import complex_dtype, safe_div, safe_sqrt
+from .facet import facet_normal
+from .triangle import _vertices
+
+__all__ = ["sampled_facet_spectrum", "METHODS"]
+
+METHODS = ("nufft", "fft")
+
+
+def _uv_map(v, s):
+    """Jacobian ``A`` (3x2, m per m) of the affine map UV -> 3D of one facet, and its area factor sqrt(det AᵀA)."""
+    e = jnp.stack([v[1] - v[0], v[2] - v[0]], axis=-1)  # (3, 2)
+    m = jnp.stack([s[1] - s[0], s[2] - s[0]], axis=-1)  # (2, 2)
+    a = e @ jnp.linalg.inv(m)
+    return a, jnp.sqrt(jnp.linalg.det(a.T @ a))
+
+
+def _coverage(s, shape, pitch, center, supersample):
+    """Fraction of each texel inside the UV triangle ``s`` (3, 2), by ``supersample²`` point tests per texel."""
+    ny, nx = shape
+    k = supersample
+    sub = (jnp.arange(k) + 0.5) / k - 0.5
+    ys = (coords(ny, pitch[0])[:, None] + sub[None, :] * pitch[0]).reshape(-1) + center[0]
+    xs = (coords(nx, pitch[1])[:, None] + sub[None, :] * pitch[1]).reshape(-1) + center[1]
+    py, px = ys[:, None], xs[None, :]
+
+    def side(a, b):  # sign of the cross product (b - a) x (p - a)
+        return (b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px - a[0])
+
+    # UV points are (u, v) = (x, y): vertex i is s[i] = (u_i, v_i).
+    d1, d2, d3 = side(s[0], s[1]), side(s[1], s[2]), side(s[2], s[0])
+    inside = ((d1 >= 0) & (d2 >= 0) & (d3 >= 0)) | ((d1 <= 0) & (d2 <= 0) & (d3 <= 0))
+    return inside.reshape(ny, k, nx, k).mean(axis=(1, 3))
+
+
+def sampled_facet_spectrum(
+    vertices: Float[ArrayLike, "3 3"],
+    uv: Float[ArrayLike, "3 2"],
+    fx: Float[ArrayLike, "..."],
+    fy: Float[ArrayLike, "..."],
+    wavelength: Float[ArrayLike, ""],
+    texture: Inexact[ArrayLike, "ty tx"],
+    texture_pitch: float | Float[ArrayLike, "2"],
+    texture_center: Float[ArrayLike, "2"] = (0.0, 0.0),
+    *,
+    method: str = "nufft",
+    eps: float = 1e-9,
+    pad: int = 2,
+    order: int = 1,
+    supersample: int = 4,
+    amplitude: Inexact[ArrayLike, ""] = 1.0,
+    illumination: Float[ArrayLike, "3"] = (0.0, 0.0, 1.0),
+) -> Complex[Array, "..."]:
+    """Angular spectrum (m²) of one facet carrying a sampled texture (module docstring for the formula).
+
+    Args:
+        vertices: ``(3, 3)`` positions (m); uv: ``(3, 2)`` their texture coordinates ``(u, v)`` (m).
+        fx, fy: global frequencies (cycles/m), same shape.
+        wavelength: metres.
+        texture: ``(ty, tx)`` complex samples, row index along v, column along u.
+        texture_pitch: ``(Δv, Δu)`` or a scalar (m); texture_center: ``(v_c, u_c)`` of sample ``(ty//2, tx//2)`` (m).
+        method: ``"nufft"`` or ``"fft"`` (static).
+        eps: NUFFT tolerance. pad, order: FFT zero-padding factor and interpolation order (0 or 1).
+        supersample: rasterisation sub-points per texel side.
+        amplitude, illumination: as for :func:`facet_spectrum`.
+    """
+    fn = "sampled_facet_spectrum"
+    _checks.method(fn, "method", method, METHODS)
+    v = _vertices(fn, vertices, 3)
+    s_uv = _vertices(fn, uv, 2, name="uv")
+    if v.shape != (3, 3) or s_uv.shape != (3, 2):
+        raise ValueError(f"{fn}: one facet at a time: vertices (3, 3) and uv (3, 2); got {v.shape}, {s_uv.shape} "
+                         f"(vmap over facets)")
+    t = jnp.asarray(texture)
+    if t.ndim != 2 or min(t.shape) < 2:
+        raise ValueError(f"{fn}: texture must be a 2D array (ty, tx) with at least 2 samples per axis; got {t.shape}")
+    cd = complex_dtype(v, s_uv, fx, fy, wavelength, t, amplitude)
+    rd = jnp.finfo(cd).dtype
+    v, s_uv, t = v.astype(rd), s_uv.astype(rd), t.astype(cd)
+    lam = _checks.positive(fn, "wavelength", wavelength, rd)
+    d = _checks.pitch(fn, texture_pitch, rd, name="texture_pitch")
+    sc = _checks.finite(fn, "texture_center", jnp.asarray(texture_center, rd), rd)
+    if sc.shape != (2,):
+        raise ValueError(f"{fn}: texture_center must be a pair (v_c, u_c) in metres; got shape {sc.shape}")
+    for name, value, lo in (("pad", pad, 1), ("supersample", supersample, 1)):
+        if int(value) != value or value < lo:
+            raise ValueError(f"{fn}: {name} must be an int >= {lo}; got {value!r}")
+    if order not in (0, 1):
+        raise ValueError(f"{fn}: order must be 0 or 1 (nearest or linear interpolation); got {order!r}")
+    c = jnp.asarray(illumination, rd)
+    c = c / jnp.sqrt(jnp.sum(c**2))
+    fx, fy = jnp.asarray(fx, rd), jnp.asarray(fy, rd)
+    amp = jnp.asarray(amplitude, cd)
+
+    n, _ = facet_normal(v)
+    a_map, scale = _uv_map(v, s_uv)
+    s = (lam * fx) ** 2 + (lam * fy) ** 2
+    propagating = s < 1
+    root = safe_sqrt(1 - s, propagating)
+    w = root / lam
+    qz = -s / (lam * (1 + root)) + (1 - c[2]) / lam
+    q = jnp.stack([fx - c[0] / lam, fy - c[1] / lam, qz], axis=-1)  # (..., 3)
+    f_uv = q @ a_map  # (..., 2): (f_u, f_v), cycles/m
+    # 3D point of the texture grid's centre sample; the phase q·r there carries the facet's position.
+    uv_c = jnp.stack([sc[1], sc[0]])
+    r_c = v[0] + a_map @ (uv_c - s_uv[0])
+    phase = jnp.exp(-2j * jnp.pi * (q @ r_c)).astype(cd)
+
+    g = t * _coverage(s_uv, t.shape, d, sc, int(supersample)).astype(rd)
+    if method == "nufft":
+        from jax_finufft import nufft2
+
+        ang_v = jnp.mod(2 * jnp.pi * f_uv[..., 1] * d[0] + jnp.pi, 2 * jnp.pi) - jnp.pi
+        ang_u = jnp.mod(2 * jnp.pi * f_uv[..., 0] * d[1] + jnp.pi, 2 * jnp.pi) - jnp.pi
+        flat = nufft2(g, ang_v.reshape(-1), ang_u.reshape(-1), eps=eps)
+        dtft = flat.reshape(fx.shape)
+    else:
+        ty, tx = t.shape
+        my, mx = int(pad) * ty, int(pad) * tx
+        # DFT of the centred samples zero-padded to (my, mx), the centre sample moved to index 0: bin k is the
+        # DTFT at f = k / (m d) (FFT order, periodic), interpolated at the facet's UV frequencies.
+        g_shift = jnp.roll(jnp.pad(g, ((0, my - ty), (0, mx - tx))), (-(ty // 2), -(tx // 2)), axis=(0, 1))
+        spec = jnp.fft.fft2(g_shift)
+        iy = f_uv[..., 1] * d[0] * my
+        ix = f_uv[..., 0] * d[1] * mx
+        re = map_coordinates(spec.real, [iy, ix], order=order, mode="wrap")
+        im = map_coordinates(spec.imag, [iy, ix], order=order, mode="wrap")
+        dtft = (re + 1j * im).astype(cd)
+    nk = n[0] * fx + n[1] * fy + n[2] * w
+    ok = propagating & (nk > 0)
+    jac = safe_div(nk, jnp.where(ok, w, 0.0))
+    return jnp.where(ok, amp * jac * scale * d[0] * d[1] * phase * dtft, 0)
