@@ -1,5 +1,6 @@
 """3D facet spectra: the field they give at a plane against a brute-force Rayleigh-Sommerfeld surface integral."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -111,3 +112,35 @@ def test_flat_facet_equals_triangle_spectrum_times_jacobian():
     w = np.sqrt(np.maximum(1 / LAM**2 - u**2 - v**2, 0))
     ref = np.where(u**2 + v**2 < 1 / LAM**2, G * np.exp(-2j * np.pi * (w - 1 / LAM) * z0), 0)
     np.testing.assert_allclose(H, ref, atol=1e-12 * np.max(np.abs(ref)))
+
+
+@pytest.mark.parametrize("theta", [0, 35, 70])
+def test_remapped_local_triangle_spectrum_is_the_facet_spectrum(theta):
+    # The rotational transform of the facet's own 2D triangle spectrum (in its frame) is the facet spectrum.
+    tri = tilted_triangle(theta) + np.array([1e-6, -2e-6, 3e-6])
+    frame = wm.facet_frames(jnp.asarray(tri))
+    local = np.stack([(tri - np.asarray(frame.origin)) @ np.asarray(frame.e1),
+                      (tri - np.asarray(frame.origin)) @ np.asarray(frame.e2)], axis=-1)
+    f = np.linspace(-1.5e6, 1.5e6, 21)
+    fx, fy = np.meshgrid(f, f)
+    got = wm.remap_spectrum(lambda a, b: wm.triangle_spectrum(jnp.asarray(local), a, b), frame, fx, fy, LAM)
+    ref = wm.facet_spectrum(jnp.asarray(tri), fx, fy, LAM)
+    assert np.max(np.abs(np.asarray(got - ref))) <= 1e-12 * np.max(np.abs(np.asarray(ref)))
+    # The paper's form of the Jacobian: cosθ + sinθ (α cosφ + β sinφ) / γ equals n·k / w.
+    th, ph = float(frame.theta), float(frame.phi)
+    assert np.isclose(th, np.deg2rad(theta), atol=1e-12)
+    a, b = LAM * fx, LAM * fy
+    g = np.sqrt(np.maximum(1 - a**2 - b**2, 1e-300))
+    n = np.asarray(frame.normal)
+    nk_over_w = (n[0] * a + n[1] * b + n[2] * g) / g
+    np.testing.assert_allclose(np.cos(th) + np.sin(th) * (a * np.cos(ph) + b * np.sin(ph)) / g, nk_over_w, atol=1e-12)
+
+
+def test_frames_follow_the_uv_axes():
+    mesh = wm.curved_panel(0.02, 0.01, 1e-3, 4, 2)
+    faces, uv, _ = wm.face_arrays(mesh)
+    frame = jax.vmap(wm.facet_frames)(jnp.asarray(faces), jnp.asarray(uv))
+    e1, e2, n = (np.asarray(a) for a in (frame.e1, frame.e2, frame.normal))
+    np.testing.assert_allclose(np.sum(e1 * n, -1), 0, atol=1e-12)
+    np.testing.assert_allclose(np.cross(e1, e2), n, atol=1e-12)
+    assert np.all(np.abs(e1[:, 1]) < 1e-12)  # the u axis of a panel bent about y has no y component

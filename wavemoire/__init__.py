@@ -15,7 +15,10 @@ from .eye.model import DEFAULT_EYE_LENGTH as DEFAULT_EYE_LENGTH
 from .eye.model import Eye as Eye
 from .eye.sampling import EyeSampling as EyeSampling
 from .eye.sampling import eye_sampling as eye_sampling
+from .facets.facet import FacetFrame as FacetFrame
+from .facets.facet import facet_frames as facet_frames
 from .facets.facet import facet_normal as facet_normal
+from .facets.facet import remap_spectrum as remap_spectrum
 from .facets.facet import facet_spectrum as facet_spectrum
 from .facets.facet import textured_facet_spectrum as textured_facet_spectrum
 from .facets.mesh_field import mesh_field as mesh_field
@@ -56,6 +59,9 @@ __all__ = [
     "triangle_spectrum",
     "facet_spectrum",
     "facet_normal",
+    "FacetFrame",
+    "facet_frames",
+    "remap_spectrum",
     "textured_facet_spectrum",
     "sampled_facet_spectrum",
     "mesh_spectrum",

@@ -18,6 +18,8 @@ never matters.
 
 from __future__ import annotations
 
+from typing import Callable, NamedTuple
+
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float, Inexact
 
@@ -25,7 +27,7 @@ from .. import _checks
 from .._numerics import complex_dtype, safe_div, safe_sqrt
 from .triangle import _vertices, exp_divided_difference
 
-__all__ = ["facet_normal", "facet_spectrum", "textured_facet_spectrum"]
+__all__ = ["facet_normal", "facet_spectrum", "textured_facet_spectrum", "FacetFrame", "facet_frames", "remap_spectrum"]
 
 
 def facet_normal(vertices: Float[Array, "... 3 3"]) -> tuple[Float[Array, "... 3"], Float[Array, "..."]]:
@@ -168,3 +170,81 @@ def textured_facet_spectrum(
     ok = propagating & (nk > 0)
     jac = safe_div(nk, jnp.where(ok, w, 0.0))
     return jnp.where(ok, amp * jac * 2 * area * series, 0)
+
+
+class FacetFrame(NamedTuple):
+    """Local frame of facets (paper Eq. 3): origin (centroid, m), in-plane unit axes ``e1``, ``e2``, unit normal
+    ``normal`` (``n_z >= 0`` rule above, ``e1 x e2 = normal``), tilt ``theta = arccos(n_z)`` and azimuth
+    ``phi = atan2(n_y, n_x)`` (radians). Shapes ``(..., 3)`` and ``(...)``."""
+
+    origin: Float[Array, "... 3"]
+    e1: Float[Array, "... 3"]
+    e2: Float[Array, "... 3"]
+    normal: Float[Array, "... 3"]
+    theta: Float[Array, "..."]
+    phi: Float[Array, "..."]
+
+
+def facet_frames(vertices: Float[ArrayLike, "... 3 3"], uv: Float[ArrayLike, "... 3 2"] | None = None) -> FacetFrame:
+    """Frames of triangles: ``e1`` along the first edge, or along the UV ``u`` axis when ``uv`` is given."""
+    fn = "facet_frames"
+    v = _vertices(fn, vertices, 3)
+    n, _ = facet_normal(v)
+    if uv is None:
+        along = v[..., 1, :] - v[..., 0, :]
+    else:
+        s = _vertices(fn, uv, 2, name="uv").astype(v.dtype)
+        e = jnp.stack([v[..., 1, :] - v[..., 0, :], v[..., 2, :] - v[..., 0, :]], axis=-1)  # (..., 3, 2)
+        m = jnp.stack([s[..., 1, :] - s[..., 0, :], s[..., 2, :] - s[..., 0, :]], axis=-1)  # (..., 2, 2)
+        along = (e @ jnp.linalg.inv(m))[..., 0]  # dr/du
+    along = along - jnp.sum(along * n, axis=-1, keepdims=True) * n
+    e1 = along / jnp.sqrt(jnp.sum(along**2, axis=-1, keepdims=True))
+    e2 = jnp.cross(n, e1)
+    theta = jnp.arccos(jnp.clip(n[..., 2], -1.0, 1.0))
+    phi = jnp.arctan2(n[..., 1], n[..., 0])
+    return FacetFrame(jnp.mean(v, axis=-2), e1, e2, n, theta, phi)
+
+
+def remap_spectrum(
+    local_spectrum: Callable[[Array, Array], Array],
+    frame: FacetFrame,
+    fx: Float[ArrayLike, "..."],
+    fy: Float[ArrayLike, "..."],
+    wavelength: Float[ArrayLike, "..."],
+    *,
+    illumination: Float[ArrayLike, "3"] = (0.0, 0.0, 1.0),
+) -> Inexact[Array, "..."]:
+    """Rotational transformation of an angular spectrum: a facet's local spectrum onto global frequencies.
+
+    One frame at a time (vmap over facets).
+
+    ``local_spectrum(û, v̂)`` is the 2D Fourier transform ``Ĝ`` (m², cycles/m arguments) of the facet's field in
+    its own frame, ``g(x̂, ŷ)`` with ``r = origin + x̂ e1 + ŷ e2`` (illumination phase removed). Then
+
+        H(u, v) = Ĝ(e1·q, e2·q) exp(-i2π q·origin) (n̂·k / w),   q = k - ĉ/λ,
+
+    zero where ``w`` is not real or ``n̂·k <= 0``. With the paper's angles the Jacobian reads
+    ``n̂·k / w = cosθ + sinθ (α cosφ + β sinφ) / γ``, ``(α, β, γ) = λ (u, v, w)``.
+    """
+    fn = "remap_spectrum"
+    cd = complex_dtype(frame.origin, fx, fy, wavelength)
+    rd = jnp.finfo(cd).dtype
+    lam = _checks.positive(fn, "wavelength", wavelength, rd)
+    c = jnp.asarray(illumination, rd)
+    c = c / jnp.sqrt(jnp.sum(c**2))
+    fx, fy = jnp.asarray(fx, rd), jnp.asarray(fy, rd)
+    s = (lam * fx) ** 2 + (lam * fy) ** 2
+    propagating = s < 1
+    root = safe_sqrt(1 - s, propagating)
+    w = root / lam
+    qz = -s / (lam * (1 + root)) + (1 - c[2]) / lam
+    q = jnp.stack(jnp.broadcast_arrays(fx - c[0] / lam, fy - c[1] / lam, qz), axis=-1)
+    if frame.origin.shape != (3,):
+        raise ValueError(f"{fn}: one frame at a time (vmap over facets); got origin shape {frame.origin.shape}")
+    e1, e2, n, r0 = (jnp.asarray(a, rd) for a in (frame.e1, frame.e2, frame.normal, frame.origin))
+    g = jnp.asarray(local_spectrum(q @ e1, q @ e2), cd)
+    nk = fx * n[0] + fy * n[1] + w * n[2]
+    ok = propagating & (nk > 0)
+    jac = safe_div(nk, jnp.where(ok, w, 0.0))
+    phase = jnp.exp(-2j * jnp.pi * (q @ r0)).astype(cd)
+    return jnp.where(ok, g * phase * jac, 0)
