@@ -121,3 +121,18 @@ def test_degenerate_faces_are_refused_or_dropped(tmp_path):
     again = wm.load_mesh(path)
     np.testing.assert_allclose(np.sort(wm.face_arrays(again)[0].reshape(-1)),
                                np.sort(wm.face_arrays(mesh)[0].reshape(-1)), atol=1e-15)
+
+
+def test_textured_flat_mesh_has_no_line_defects():
+    # 32 facets carrying one continuous Fourier texture sum to the textured rectangle's closed form.
+    a, b = 12e-6, 8e-6
+    faces, uv, _ = wm.face_arrays(wm.flat_rectangle(a, b, 4, 4))
+    coef = np.array([1.0, 0.3, 0.3, 0.2j])
+    freq = np.array([[0.0, 0.0], [1 / 3e-6, 0.0], [-1 / 3e-6, 0.0], [0.0, 1 / 2.5e-6]])
+    f = centred(64, 1 / (64 * 0.4e-6))
+    FX, FY = np.meshgrid(f, f)
+    H = np.asarray(wm.mesh_spectrum(jnp.asarray(faces), FX, FY, LAM, uv=jnp.asarray(uv),
+                                    texture=wm.FourierTexture(jnp.asarray(coef), jnp.asarray(freq)), chunk=5))
+    ref = sum(cm * rectangle_spectrum(a, b, FX - g[0], FY - g[1]) for cm, g in zip(coef, freq))
+    ref = np.where(FX**2 + FY**2 < 1 / LAM**2, ref, 0)
+    assert np.max(np.abs(H - ref)) <= 1e-10 * a * b

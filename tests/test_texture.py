@@ -127,3 +127,20 @@ def test_sampled_texture_bad_input():
                                   order=3)
     with pytest.raises(ValueError, match=r"sampled_facet_spectrum: texture_pitch must be finite and > 0"):
         wm.sampled_facet_spectrum(jnp.asarray(vertices), jnp.asarray(local), 0.0, 0.0, LAM, tex, -d)
+
+
+def test_one_interface_three_methods_agree():
+    vertices, local = tilted_textured_facet()
+    tex = wm.FourierTexture(jnp.asarray(COEF), jnp.asarray(FREQ))
+    f = np.linspace(-0.5, 0.5, 7) / LAM
+    fx, fy = np.meshgrid(f, f)
+    analytic = np.asarray(wm.textured_facet(jnp.asarray(vertices), local, fx, fy, LAM, tex, method="analytic"))
+    nufft = np.asarray(wm.textured_facet(jnp.asarray(vertices), local, fx, fy, LAM, tex, method="nufft", texels=256))
+    fft = np.asarray(wm.textured_facet(jnp.asarray(vertices), local, fx, fy, LAM, tex, method="fft", texels=256,
+                                       pad=8))
+    scale = np.linalg.norm(analytic)
+    assert np.linalg.norm(nufft - analytic) / scale <= 2e-3
+    assert np.linalg.norm(fft - analytic) / scale <= 5e-3
+    np.testing.assert_allclose(np.asarray(tex(local)), texture(local), atol=1e-12)  # the texture's own values
+    with pytest.raises(ValueError, match=r"textured_facet: method must be one of"):
+        wm.textured_facet(jnp.asarray(vertices), local, fx, fy, LAM, tex, method="cubic")

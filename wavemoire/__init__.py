@@ -23,7 +23,10 @@ from .facets.facet import facet_spectrum as facet_spectrum
 from .facets.facet import textured_facet_spectrum as textured_facet_spectrum
 from .facets.mesh_field import mesh_field as mesh_field
 from .facets.mesh_field import mesh_spectrum as mesh_spectrum
+from .facets.texture import FourierTexture as FourierTexture
+from .facets.texture import SampledTexture as SampledTexture
 from .facets.texture import sampled_facet_spectrum as sampled_facet_spectrum
+from .facets.texture import textured_facet as textured_facet
 from .facets.triangle import triangle_spectrum as triangle_spectrum
 from .mesh.surfaces import curved_panel as curved_panel
 from .mesh.surfaces import cylindrical_cap as cylindrical_cap
@@ -64,6 +67,9 @@ __all__ = [
     "remap_spectrum",
     "textured_facet_spectrum",
     "sampled_facet_spectrum",
+    "textured_facet",
+    "FourierTexture",
+    "SampledTexture",
     "mesh_spectrum",
     "mesh_field",
     "flat_rectangle",

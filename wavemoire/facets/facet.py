@@ -42,6 +42,24 @@ def facet_normal(vertices: Float[Array, "... 3 3"]) -> tuple[Float[Array, "... 3
     return jnp.where(flip[..., None], -n, n), norm / 2
 
 
+def wave_vectors(fx, fy, lam, c):
+    """``(q, w, propagating)``: ``q = k - ĉ/λ`` (..., 3) in cycles/m with ``k_z - ĉ_z/λ`` from the residual
+    ``w - 1/λ = -(u² + v²) λ / (1 + λw)`` (no cancellation), ``w`` (0 where evanescent) and the propagating mask."""
+    s = (lam * fx) ** 2 + (lam * fy) ** 2  # squared direction sine
+    propagating = s < 1
+    root = safe_sqrt(1 - s, propagating)  # λ w
+    qz = -s / (lam * (1 + root)) + (1 - c[..., 2]) / lam
+    q = jnp.stack(jnp.broadcast_arrays(fx - c[..., 0] / lam, fy - c[..., 1] / lam, qz), axis=-1)
+    return q, root / lam, propagating
+
+
+def jacobian(n, fx, fy, w, propagating):
+    """``(J, ok)``: the rotational-transform Jacobian ``n̂·k / w`` and where it applies (``w`` real, ``n̂·k > 0``)."""
+    nk = n[..., 0] * fx + n[..., 1] * fy + n[..., 2] * w
+    ok = propagating & (nk > 0)
+    return safe_div(nk, jnp.where(ok, w, 0.0)), ok
+
+
 def facet_spectrum(
     vertices: Float[ArrayLike, "... 3 3"],
     fx: Float[ArrayLike, "..."],
@@ -87,23 +105,23 @@ def facet_spectrum(
     return facet_spectrum_core(v, c, fx, fy, lam, amp)
 
 
-def facet_spectrum_core(v, c, fx, fy, lam, amp):
-    """:func:`facet_spectrum` on validated, broadcast, same-dtype inputs (no checks; for kernels that loop)."""
+def facet_spectrum_core(v, c, fx, fy, lam, amp, s_uv=None, gm=None, cm=None):
+    """:func:`facet_spectrum` on validated, broadcast, same-dtype inputs (no checks; for kernels that loop).
+
+    With ``s_uv`` (..., 3, 2), ``gm`` (M, 2) and ``cm`` (M,) the facet carries the Fourier-series texture of
+    :func:`textured_facet_spectrum`.
+    """
     cd = amp.dtype
     n, area = facet_normal(v)
-    s = (lam * fx) ** 2 + (lam * fy) ** 2  # squared direction sine
-    propagating = s < 1
-    root = safe_sqrt(1 - s, propagating)  # λ w
-    w = root / lam
-    # k_z - ĉ_z/λ = (w - 1/λ) + (1 - ĉ_z)/λ, with w - 1/λ = -(u² + v²) λ / (1 + λw) (no cancellation).
-    qz = -s / (lam * (1 + root)) + (1 - c[..., 2]) / lam
-    q = jnp.stack([fx - c[..., 0] / lam, fy - c[..., 1] / lam, qz], axis=-1)
+    q, w, propagating = wave_vectors(fx, fy, lam, c)
     t = jnp.sum(q[..., None, :] * v, axis=-1)  # (..., 3) cycles
-    integral = 2 * area * exp_divided_difference(t, cd)
-    nk = n[..., 0] * fx + n[..., 1] * fy + n[..., 2] * w
-    ok = propagating & (nk > 0)
-    jac = safe_div(nk, jnp.where(ok, w, 0.0))
-    return jnp.where(ok, amp * jac * integral, 0)
+    if gm is None:
+        integral = exp_divided_difference(t, cd)
+    else:
+        shift = jnp.einsum("...id,md->...mi", s_uv, gm)  # (..., M, 3): g_m · s_i
+        integral = jnp.einsum("...m,m->...", exp_divided_difference(t[..., None, :] - shift, cd), cm)
+    jac, ok = jacobian(n, fx, fy, w, propagating)
+    return jnp.where(ok, amp * jac * 2 * area * integral, 0)
 
 
 def textured_facet_spectrum(
@@ -155,21 +173,7 @@ def textured_facet_spectrum(
     s_uv = jnp.broadcast_to(s_uv, shape + (3, 2))
     fx, fy, lam, amp = (jnp.broadcast_to(a, shape) for a in (fx, fy, lam, amp))
     v = _checks.require(v, lambda: facet_normal(v)[1] > 0, f"{fn}: vertices must not form zero-area triangles")
-
-    n, area = facet_normal(v)
-    s = (lam * fx) ** 2 + (lam * fy) ** 2
-    propagating = s < 1
-    root = safe_sqrt(1 - s, propagating)
-    w = root / lam
-    qz = -s / (lam * (1 + root)) + (1 - c[2]) / lam
-    q = jnp.stack([fx - c[0] / lam, fy - c[1] / lam, qz], axis=-1)
-    t = jnp.sum(q[..., None, :] * v, axis=-1)  # (..., 3) cycles
-    shift = jnp.einsum("...id,md->...mi", s_uv, gm)  # (..., M, 3): g_m · s_i
-    series = jnp.einsum("...m,m->...", exp_divided_difference(t[..., None, :] - shift, cd), cm)
-    nk = n[..., 0] * fx + n[..., 1] * fy + n[..., 2] * w
-    ok = propagating & (nk > 0)
-    jac = safe_div(nk, jnp.where(ok, w, 0.0))
-    return jnp.where(ok, amp * jac * 2 * area * series, 0)
+    return facet_spectrum_core(v, c, fx, fy, lam, amp, s_uv, gm, cm)
 
 
 class FacetFrame(NamedTuple):
@@ -233,18 +237,11 @@ def remap_spectrum(
     c = jnp.asarray(illumination, rd)
     c = c / jnp.sqrt(jnp.sum(c**2))
     fx, fy = jnp.asarray(fx, rd), jnp.asarray(fy, rd)
-    s = (lam * fx) ** 2 + (lam * fy) ** 2
-    propagating = s < 1
-    root = safe_sqrt(1 - s, propagating)
-    w = root / lam
-    qz = -s / (lam * (1 + root)) + (1 - c[2]) / lam
-    q = jnp.stack(jnp.broadcast_arrays(fx - c[0] / lam, fy - c[1] / lam, qz), axis=-1)
+    q, w, propagating = wave_vectors(fx, fy, lam, c)
     if frame.origin.shape != (3,):
         raise ValueError(f"{fn}: one frame at a time (vmap over facets); got origin shape {frame.origin.shape}")
     e1, e2, n, r0 = (jnp.asarray(a, rd) for a in (frame.e1, frame.e2, frame.normal, frame.origin))
     g = jnp.asarray(local_spectrum(q @ e1, q @ e2), cd)
-    nk = fx * n[0] + fy * n[1] + w * n[2]
-    ok = propagating & (nk > 0)
-    jac = safe_div(nk, jnp.where(ok, w, 0.0))
+    jac, ok = jacobian(n, fx, fy, w, propagating)
     phase = jnp.exp(-2j * jnp.pi * (q @ r0)).astype(cd)
     return jnp.where(ok, g * phase * jac, 0)

@@ -15,6 +15,7 @@ from .._grid import coords
 from .._numerics import carrier, complex_dtype, expi, propagation_residual
 from ..propagation.fresnel import centred_dft2
 from .facet import facet_normal, facet_spectrum_core
+from .texture import FourierTexture
 from .triangle import _vertices
 
 __all__ = ["mesh_spectrum", "mesh_field", "DEFAULT_MEMORY_BUDGET"]
@@ -35,6 +36,8 @@ def mesh_spectrum(
     *,
     amplitude: Inexact[ArrayLike, " F"] = 1.0,
     illumination: Float[ArrayLike, "3"] = (0.0, 0.0, 1.0),
+    uv: Float[ArrayLike, "F 3 2"] | None = None,
+    texture: FourierTexture | None = None,
     chunk: int | None = None,
     memory_budget: int = DEFAULT_MEMORY_BUDGET,
 ) -> Complex[Array, "ny nx"]:
@@ -46,6 +49,8 @@ def mesh_spectrum(
         wavelength: metres.
         amplitude: complex amplitude per face ``(F,)`` or one for all.
         illumination: unit illumination direction (3,).
+        uv, texture: per-face UV coordinates ``(F, 3, 2)`` (m) and a :class:`FourierTexture` over UV: each face
+            carries the texture, analytically (shared edges of a continuous texture cancel exactly).
         chunk: faces per scan step; default from ``memory_budget`` (bytes).
 
     Returns:
@@ -73,7 +78,19 @@ def mesh_spectrum(
         raise ValueError(f"{fn}: illumination must be a 3-vector; got shape {c.shape}")
     c = c / jnp.sqrt(jnp.sum(c**2))
 
-    k = chunk or _chunk_size(n_faces, fx.size, jnp.dtype(cd).itemsize, memory_budget)
+    textured = texture is not None
+    if textured:
+        if uv is None:
+            raise ValueError(f"{fn}: a texture needs the faces' uv coordinates (F, 3, 2)")
+        s_uv = _vertices(fn, uv, 2, name="uv").astype(rd)
+        if s_uv.shape != (n_faces, 3, 2):
+            raise ValueError(f"{fn}: uv must have shape ({n_faces}, 3, 2); got {tuple(s_uv.shape)}")
+        cm = jnp.asarray(texture.coefficients, cd)
+        gm = jnp.asarray(texture.frequencies, rd)
+    else:
+        s_uv = jnp.zeros((n_faces, 3, 2), rd)
+    n_terms = cm.shape[0] if textured else 1
+    k = chunk or _chunk_size(n_faces, fx.size * n_terms, jnp.dtype(cd).itemsize, memory_budget)
     if int(k) != k or k < 1:
         raise ValueError(f"{fn}: chunk must be a positive int; got {chunk!r}")
     n_steps = -(-n_faces // k)
@@ -81,19 +98,24 @@ def mesh_spectrum(
     # Padding faces repeat face 0 with amplitude 0 (a valid triangle contributing nothing).
     v = jnp.concatenate([v, jnp.broadcast_to(v[:1], (pad, 3, 3))]).reshape(n_steps, k, 3, 3)
     amp = jnp.concatenate([amp, jnp.zeros((pad,), cd)]).reshape(n_steps, k)
+    s_uv = jnp.concatenate([s_uv, jnp.broadcast_to(s_uv[:1], (pad, 3, 2))]).reshape(n_steps, k, 3, 2)
     nb = fx.ndim
     fxb, fyb = fx[None], fy[None]  # (1, *grid)
     lamb = jnp.broadcast_to(lam, (1,) * (nb + 1))
     cb = c.reshape((1,) * (nb + 1) + (3,))
 
     def step(total, block):
-        vb, ab = block
+        vb, ab, sb = block
         vb = vb.reshape((k,) + (1,) * nb + (3, 3))
         ab = ab.reshape((k,) + (1,) * nb)
-        h = facet_spectrum_core(vb, cb, fxb, fyb, lamb, ab)
+        if textured:
+            sb = sb.reshape((k,) + (1,) * nb + (3, 2))
+            h = facet_spectrum_core(vb, cb, fxb, fyb, lamb, ab, sb, gm, cm)
+        else:
+            h = facet_spectrum_core(vb, cb, fxb, fyb, lamb, ab)
         return total + jnp.sum(h, axis=0), None
 
-    total, _ = jax.lax.scan(step, jnp.zeros(fx.shape, cd), (v, amp))
+    total, _ = jax.lax.scan(step, jnp.zeros(fx.shape, cd), (v, amp, s_uv))
     return total
 
 
@@ -106,6 +128,8 @@ def mesh_field(
     *,
     amplitude: Inexact[ArrayLike, " F"] = 1.0,
     illumination: Float[ArrayLike, "3"] = (0.0, 0.0, 1.0),
+    uv: Float[ArrayLike, "F 3 2"] | None = None,
+    texture: FourierTexture | None = None,
     chunk: int | None = None,
     memory_budget: int = DEFAULT_MEMORY_BUDGET,
 ) -> Complex[Array, "ny nx"]:
@@ -125,8 +149,8 @@ def mesh_field(
     fy = coords(ny, 1 / (ny * d[0]))
     fx = coords(nx, 1 / (nx * d[1]))
     FX, FY = jnp.broadcast_to(fx[None, :], (ny, nx)), jnp.broadcast_to(fy[:, None], (ny, nx))
-    H = mesh_spectrum(faces, FX, FY, lam, amplitude=amplitude, illumination=illumination, chunk=chunk,
-                      memory_budget=memory_budget)
+    H = mesh_spectrum(faces, FX, FY, lam, amplitude=amplitude, illumination=illumination, uv=uv, texture=texture,
+                      chunk=chunk, memory_budget=memory_budget)
     phase, ok = propagation_residual(lam**2 * (FX**2 + FY**2), z / lam)
     H = jnp.where(ok, H * expi(phase, cd), 0) * carrier(z / lam, cd)
     area = 1 / (ny * d[0] * nx * d[1])  # Δu Δv

@@ -20,17 +20,20 @@ spectrum use the Fourier-series route, :func:`~wavemoire.textured_facet_spectrum
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax.numpy as jnp
 from jax.scipy.ndimage import map_coordinates
 from jaxtyping import Array, ArrayLike, Complex, Float, Inexact
 
 from .. import _checks
 from .._grid import coords
-from .._numerics import complex_dtype, safe_div, safe_sqrt
-from .facet import facet_normal
+from .._numerics import complex_dtype
+from .facet import facet_normal, jacobian, wave_vectors
 from .triangle import _vertices
 
-__all__ = ["sampled_facet_spectrum", "METHODS"]
+__all__ = ["sampled_facet_spectrum", "textured_facet", "FourierTexture", "SampledTexture", "METHODS",
+           "TEXTURE_METHODS"]
 
 METHODS = ("nufft", "fft")
 
@@ -122,12 +125,7 @@ def sampled_facet_spectrum(
 
     n, _ = facet_normal(v)
     a_map, scale = _uv_map(v, s_uv)
-    s = (lam * fx) ** 2 + (lam * fy) ** 2
-    propagating = s < 1
-    root = safe_sqrt(1 - s, propagating)
-    w = root / lam
-    qz = -s / (lam * (1 + root)) + (1 - c[2]) / lam
-    q = jnp.stack([fx - c[0] / lam, fy - c[1] / lam, qz], axis=-1)  # (..., 3)
+    q, w, propagating = wave_vectors(fx, fy, lam, c)
     f_uv = q @ a_map  # (..., 2): (f_u, f_v), cycles/m
     # 3D point of the texture grid's centre sample; the phase q·r there carries the facet's position.
     uv_c = jnp.stack([sc[1], sc[0]])
@@ -154,7 +152,81 @@ def sampled_facet_spectrum(
         re = map_coordinates(spec.real, [iy, ix], order=order, mode="wrap")
         im = map_coordinates(spec.imag, [iy, ix], order=order, mode="wrap")
         dtft = (re + 1j * im).astype(cd)
-    nk = n[0] * fx + n[1] * fy + n[2] * w
-    ok = propagating & (nk > 0)
-    jac = safe_div(nk, jnp.where(ok, w, 0.0))
+    jac, ok = jacobian(n, fx, fy, w, propagating)
     return jnp.where(ok, amp * jac * scale * d[0] * d[1] * phase * dtft, 0)
+
+
+class FourierTexture(NamedTuple):
+    """A texture ``t(s) = Σ_m c_m exp(i2π g_m·s)`` over UV metres ``s = (u, v)``: coefficients ``(M,)`` complex,
+    frequencies ``(M, 2)`` in cycles/m (``(g_u, g_v)``)."""
+
+    coefficients: Inexact[Array, " M"]
+    frequencies: Float[Array, "M 2"]
+
+    def __call__(self, s: Float[ArrayLike, "... 2"]) -> Complex[Array, "..."]:
+        """Texture values at UV points ``(..., 2)`` (m)."""
+        s = jnp.asarray(s)
+        return jnp.exp(2j * jnp.pi * (s @ jnp.asarray(self.frequencies).T)) @ jnp.asarray(self.coefficients)
+
+    def sample(self, shape: tuple[int, int], pitch, center=(0.0, 0.0)) -> SampledTexture:
+        """Point samples on a centred UV grid: row index along v, column along u (see :class:`SampledTexture`)."""
+        ty, tx = _checks.shape2("FourierTexture.sample", shape)
+        d = jnp.broadcast_to(jnp.asarray(pitch, float), (2,))
+        cv, cu = center
+        v = coords(ty, d[0]) + cv
+        u = coords(tx, d[1]) + cu
+        grid = jnp.stack(jnp.broadcast_arrays(u[None, :], v[:, None]), axis=-1)
+        return SampledTexture(self(grid), d, jnp.asarray([cv, cu], float))
+
+
+class SampledTexture(NamedTuple):
+    """Texture samples ``(ty, tx)`` (row along v, column along u), pitch ``(Δv, Δu)`` m, and the UV position
+    ``(v_c, u_c)`` m of sample ``(ty//2, tx//2)``."""
+
+    values: Inexact[Array, "ty tx"]
+    pitch: Float[Array, "2"]
+    center: Float[Array, "2"]
+
+
+TEXTURE_METHODS = ("analytic",) + METHODS
+
+
+def textured_facet(
+    vertices: Float[ArrayLike, "3 3"],
+    uv: Float[ArrayLike, "3 2"],
+    fx: Float[ArrayLike, "..."],
+    fy: Float[ArrayLike, "..."],
+    wavelength: Float[ArrayLike, ""],
+    texture: FourierTexture | SampledTexture,
+    *,
+    method: str = "analytic",
+    texels: int = 256,
+    **options,
+) -> Complex[Array, "..."]:
+    """One interface to the three textured-facet routes, chosen by the static ``method``.
+
+    * ``"analytic"``: ``texture`` a :class:`FourierTexture`; exact (:func:`textured_facet_spectrum`).
+    * ``"nufft"`` / ``"fft"``: a :class:`SampledTexture`, or a :class:`FourierTexture` sampled here on
+      ``texels x texels`` points over the facet's UV bounding box (concrete ``uv`` needed);
+      :func:`sampled_facet_spectrum` with ``options`` (``eps``, ``pad``, ``order``, ``supersample``, ...).
+    """
+    fn = "textured_facet"
+    _checks.method(fn, "method", method, TEXTURE_METHODS)
+    if method == "analytic":
+        if not isinstance(texture, FourierTexture):
+            raise ValueError(f"{fn}: method 'analytic' needs a FourierTexture; got {type(texture).__name__}")
+        from .facet import textured_facet_spectrum
+
+        return textured_facet_spectrum(vertices, uv, fx, fy, wavelength, texture.coefficients,
+                                       texture.frequencies, **options)
+    if isinstance(texture, FourierTexture):
+        s = _checks.concrete(uv)
+        if s is None:
+            raise ValueError(f"{fn}: sampling a FourierTexture needs concrete uv; pass a SampledTexture when tracing")
+        lo, hi = s.min(axis=0), s.max(axis=0)  # (u, v)
+        pitch = (hi - lo) / (texels - 1)
+        texture = texture.sample((texels, texels), (pitch[1], pitch[0]), ((lo[1] + hi[1]) / 2, (lo[0] + hi[0]) / 2))
+    if not isinstance(texture, SampledTexture):
+        raise ValueError(f"{fn}: texture must be a FourierTexture or a SampledTexture; got {type(texture).__name__}")
+    return sampled_facet_spectrum(vertices, uv, fx, fy, wavelength, texture.values, texture.pitch, texture.center,
+                                  method=method, **options)
