@@ -96,12 +96,12 @@ def facet_spectrum(
     c = c / jnp.sqrt(jnp.sum(c**2, axis=-1, keepdims=True))
     fx, fy = jnp.asarray(fx, rd), jnp.asarray(fy, rd)
     amp = jnp.asarray(amplitude, cd)
+    # Check the faces before broadcasting them over the frequency grid (a concrete check builds its arrays).
+    v = _checks.require(v, lambda: facet_normal(v)[1] > 0, f"{fn}: vertices must not form zero-area triangles")
     shape = jnp.broadcast_shapes(v.shape[:-2], c.shape[:-1], jnp.shape(fx), jnp.shape(fy), lam.shape, amp.shape)
     v = jnp.broadcast_to(v, shape + (3, 3))
     c = jnp.broadcast_to(c, shape + (3,))
     fx, fy, lam, amp = (jnp.broadcast_to(a, shape) for a in (fx, fy, lam, amp))
-
-    v = _checks.require(v, lambda: facet_normal(v)[1] > 0, f"{fn}: vertices must not form zero-area triangles")
     return facet_spectrum_core(v, c, fx, fy, lam, amp)
 
 
@@ -168,11 +168,11 @@ def textured_facet_spectrum(
         raise ValueError(f"{fn}: illumination must be a 3-vector; got shape {c.shape}")
     c = c / jnp.sqrt(jnp.sum(c**2))
     fx, fy, amp = jnp.asarray(fx, rd), jnp.asarray(fy, rd), jnp.asarray(amplitude, cd)
+    v = _checks.require(v, lambda: facet_normal(v)[1] > 0, f"{fn}: vertices must not form zero-area triangles")
     shape = jnp.broadcast_shapes(v.shape[:-2], s_uv.shape[:-2], jnp.shape(fx), jnp.shape(fy), lam.shape, amp.shape)
     v = jnp.broadcast_to(v, shape + (3, 3))
     s_uv = jnp.broadcast_to(s_uv, shape + (3, 2))
     fx, fy, lam, amp = (jnp.broadcast_to(a, shape) for a in (fx, fy, lam, amp))
-    v = _checks.require(v, lambda: facet_normal(v)[1] > 0, f"{fn}: vertices must not form zero-area triangles")
     return facet_spectrum_core(v, c, fx, fy, lam, amp, s_uv, gm, cm)
 
 

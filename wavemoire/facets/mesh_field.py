@@ -21,7 +21,7 @@ from .triangle import _vertices
 __all__ = ["mesh_spectrum", "mesh_field", "DEFAULT_MEMORY_BUDGET"]
 
 DEFAULT_MEMORY_BUDGET = 512 * 2**20  # bytes of facet-spectrum work arrays per chunk
-_WORK_ARRAYS = 24  # complex work arrays of the grid's size that one facet needs (measured order of magnitude)
+_WORK_ARRAYS = 6  # complex grid-sized work arrays per facet (benchmarks/facets.py measured 2.5 to 4.6)
 
 
 def _chunk_size(n_faces: int, n_freq: int, itemsize: int, budget: int) -> int:

@@ -79,6 +79,7 @@ def sampled_facet_spectrum(
     pad: int = 2,
     order: int = 1,
     supersample: int = 4,
+    nufft_opts=None,
     amplitude: Inexact[ArrayLike, ""] = 1.0,
     illumination: Float[ArrayLike, "3"] = (0.0, 0.0, 1.0),
 ) -> Complex[Array, "..."]:
@@ -92,7 +93,9 @@ def sampled_facet_spectrum(
         texture_pitch: ``(Δv, Δu)`` or a scalar (m); texture_center: ``(v_c, u_c)`` of sample ``(ty//2, tx//2)`` (m).
         method: ``"nufft"`` or ``"fft"`` (static).
         eps: NUFFT tolerance. pad, order: FFT zero-padding factor and interpolation order (0 or 1).
-        supersample: rasterisation sub-points per texel side.
+        supersample: rasterisation sub-points per texel side. A sub-point exactly on an edge counts as inside
+            (ties can round differently under jit; avoid texture grids that put sub-points on the facet's edges).
+        nufft_opts: ``jax_finufft.options.Opts`` passed to the NUFFT (e.g. thread count under load).
         amplitude, illumination: as for :func:`facet_spectrum`.
     """
     fn = "sampled_facet_spectrum"
@@ -138,7 +141,7 @@ def sampled_facet_spectrum(
 
         ang_v = jnp.mod(2 * jnp.pi * f_uv[..., 1] * d[0] + jnp.pi, 2 * jnp.pi) - jnp.pi
         ang_u = jnp.mod(2 * jnp.pi * f_uv[..., 0] * d[1] + jnp.pi, 2 * jnp.pi) - jnp.pi
-        flat = nufft2(g, ang_v.reshape(-1), ang_u.reshape(-1), eps=eps)
+        flat = nufft2(g, ang_v.reshape(-1), ang_u.reshape(-1), eps=eps, opts=nufft_opts)
         dtft = flat.reshape(fx.shape)
     else:
         ty, tx = t.shape
