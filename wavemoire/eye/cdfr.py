@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Complex, Float
 
 from .. import _checks
@@ -183,8 +184,6 @@ def icdfr(
 
 def _pitch_like(dx_in, d_out, ny, nx):
     """Output pitch in the form of the input pitch: scalar for a scalar pitch on a square grid, else (..., 2)."""
-    import numpy as np
-
     if np.ndim(dx_in) == 0 and ny == nx:
         return d_out[..., 1]
     return d_out

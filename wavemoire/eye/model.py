@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Complex, Float
 
 from .cdfr import cdfr, eye_focal_length, icdfr
@@ -66,8 +67,6 @@ class Eye(eqx.Module):
 
     def sampling(self, shape, dx, wavelength, distance) -> EyeSampling:
         """Sampling report for imaging a ``shape`` grid of pitch ``dx`` at ``distance`` (host-side)."""
-        import numpy as np
-
         return eye_sampling(shape, dx, wavelength, distance, np.asarray(self.eye_length),
                             np.asarray(self.focal_length), None if self.pupil_diameter is None
                             else np.asarray(self.pupil_diameter), np.asarray(self.defocus(wavelength)))

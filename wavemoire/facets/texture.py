@@ -29,7 +29,7 @@ from jaxtyping import Array, ArrayLike, Complex, Float, Inexact
 from .. import _checks
 from .._grid import coords
 from .._numerics import complex_dtype
-from .facet import facet_normal, jacobian, wave_vectors
+from .facet import facet_normal, jacobian, textured_facet_spectrum, wave_vectors
 from .triangle import _vertices
 
 __all__ = ["sampled_facet_spectrum", "textured_facet", "FourierTexture", "SampledTexture", "METHODS",
@@ -218,8 +218,6 @@ def textured_facet(
     if method == "analytic":
         if not isinstance(texture, FourierTexture):
             raise ValueError(f"{fn}: method 'analytic' needs a FourierTexture; got {type(texture).__name__}")
-        from .facet import textured_facet_spectrum
-
         return textured_facet_spectrum(vertices, uv, fx, fy, wavelength, texture.coefficients,
                                        texture.frequencies, **options)
     if isinstance(texture, FourierTexture):

@@ -20,10 +20,12 @@ Both branches are evaluated under the double-where pattern, so values and gradie
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Inexact
 
-from .._numerics import expi
+from .. import _checks
+from .._numerics import complex_dtype, expi, real_dtype
 
 TAYLOR_GAP = 1e-3  # cycles: below this largest gap the series is used
 
@@ -70,11 +72,6 @@ def exp_divided_difference(t: Float[Array, "... 3"], dtype) -> Inexact[Array, ".
 
 def _vertices(fn: str, vertices, ndim: int, name: str = "vertices"):
     """Validated ``(..., 3, ndim)`` triangle vertices: the right shape and finite (metres)."""
-    import jax
-
-    from .. import _checks
-    from .._numerics import real_dtype
-
     v = jnp.asarray(vertices) if not hasattr(vertices, "shape") else vertices
     if v.ndim < 2 or v.shape[-2:] != (3, ndim):
         raise ValueError(f"{fn}: {name} must have shape (..., 3, {ndim}) (triangles of {ndim}D points, metres); "
@@ -112,8 +109,6 @@ def triangle_spectrum(
     """
     fn = "triangle_spectrum"
     v = _vertices(fn, vertices, 2)
-    from .._numerics import complex_dtype
-
     cd = complex_dtype(v, fx, fy)
     rd = jnp.finfo(cd).dtype
     v = v.astype(rd)
