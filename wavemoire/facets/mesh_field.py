@@ -137,7 +137,10 @@ def mesh_field(
 
     ``U(x, y, z) = ∫∫ H exp(i2π(ux + vy + wz)) du dv`` with ``H`` from :func:`mesh_spectrum` sampled at
     ``Δu = 1/(N dx)``: the result is periodic in the window, so the window must hold the field (grazing light
-    wraps around otherwise); ``z`` must lie above the mesh. Only propagating waves are kept.
+    wraps around otherwise); ``z`` must lie above the mesh. Only propagating waves are kept. For steep facets the
+    Jacobian ``n̂·k / w`` has an integrable ``1/w`` singularity at the evanescent edge, which this uniform-grid sum
+    resolves only as ``sqrt(Δu)`` (tests/test_facet.py measured 1.6e-3 at 35° with a 1 mm window; a polar
+    ``(w, φ)`` quadrature, ``du dv = w dw dφ``, is exact there).
     """
     fn = "mesh_field"
     ny, nx = _checks.shape2(fn, shape)
