@@ -146,3 +146,15 @@ def test_frames_follow_the_uv_axes():
     np.testing.assert_allclose(np.sum(e1 * n, -1), 0, atol=1e-12)
     np.testing.assert_allclose(np.cross(e1, e2), n, atol=1e-12)
     assert np.all(np.abs(e1[:, 1]) < 1e-12)  # the u axis of a panel bent about y has no y component
+
+
+def test_illumination_is_validated():
+    tri = jnp.asarray(tilted_triangle(35))
+    with pytest.raises(ValueError, match=r"facet_spectrum: illumination must be a nonzero vector"):
+        wm.facet_spectrum(tri, 0.0, 0.0, LAM, illumination=(0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match=r"mesh_spectrum: illumination must be a 3-vector"):
+        wm.mesh_spectrum(tri[None], jnp.zeros((2, 2)), jnp.zeros((2, 2)), LAM, illumination=(0.0, 1.0))
+    # A direction is normalised: (0, 0, 2) is the same as (0, 0, 1).
+    f = np.linspace(-1e6, 1e6, 5)
+    np.testing.assert_allclose(wm.facet_spectrum(tri, f, f, LAM, illumination=(0.0, 0.0, 2.0)),
+                               wm.facet_spectrum(tri, f, f, LAM), atol=1e-18)

@@ -42,6 +42,15 @@ def facet_normal(vertices: Float[Array, "... 3 3"]) -> tuple[Float[Array, "... 3
     return jnp.where(flip[..., None], -n, n), norm / 2
 
 
+def illumination_direction(fn: str, illumination, rd, batched: bool = False) -> Float[Array, "... 3"]:
+    """The unit illumination direction ``ĉ``: a nonzero 3-vector (``(..., 3)`` if ``batched``), normalised."""
+    c = jnp.asarray(illumination, rd)
+    if (c.shape[-1:] != (3,)) if batched else (c.shape != (3,)):
+        raise ValueError(f"{fn}: illumination must be a 3-vector{' (..., 3)' if batched else ''}; got shape {c.shape}")
+    c = _checks.require(c, lambda: jnp.sum(c**2, axis=-1) > 0, f"{fn}: illumination must be a nonzero vector")
+    return c / jnp.sqrt(jnp.sum(c**2, axis=-1, keepdims=True))
+
+
 def wave_vectors(fx, fy, lam, c):
     """``(q, w, propagating)``: ``q = k - ĉ/λ`` (..., 3) in cycles/m with ``k_z - ĉ_z/λ`` from the residual
     ``w - 1/λ = -(u² + v²) λ / (1 + λw)`` (no cancellation), ``w`` (0 where evanescent) and the propagating mask."""
@@ -89,11 +98,7 @@ def facet_spectrum(
     rd = jnp.finfo(cd).dtype
     v = v.astype(rd)
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
-    c = jnp.asarray(illumination, rd)
-    if c.shape[-1:] != (3,):
-        raise ValueError(f"{fn}: illumination must be a 3-vector (..., 3); got shape {c.shape}")
-    c = _checks.require(c, lambda: jnp.sum(c**2, axis=-1) > 0, f"{fn}: illumination must be a nonzero vector")
-    c = c / jnp.sqrt(jnp.sum(c**2, axis=-1, keepdims=True))
+    c = illumination_direction(fn, illumination, rd, batched=True)
     fx, fy = jnp.asarray(fx, rd), jnp.asarray(fy, rd)
     amp = jnp.asarray(amplitude, cd)
     # Check the faces before broadcasting them over the frequency grid (a concrete check builds its arrays).
@@ -163,10 +168,7 @@ def textured_facet_spectrum(
     if cm.ndim != 1 or gm.shape != (cm.shape[0], 2):
         raise ValueError(f"{fn}: coefficients must be (M,) and frequencies (M, 2) cycles/m; got {cm.shape} and "
                          f"{gm.shape}")
-    c = jnp.asarray(illumination, rd)
-    if c.shape != (3,):
-        raise ValueError(f"{fn}: illumination must be a 3-vector; got shape {c.shape}")
-    c = c / jnp.sqrt(jnp.sum(c**2))
+    c = illumination_direction(fn, illumination, rd)
     fx, fy, amp = jnp.asarray(fx, rd), jnp.asarray(fy, rd), jnp.asarray(amplitude, cd)
     v = _checks.require(v, lambda: facet_normal(v)[1] > 0, f"{fn}: vertices must not form zero-area triangles")
     shape = jnp.broadcast_shapes(v.shape[:-2], s_uv.shape[:-2], jnp.shape(fx), jnp.shape(fy), lam.shape, amp.shape)
@@ -234,8 +236,7 @@ def remap_spectrum(
     cd = complex_dtype(frame.origin, fx, fy, wavelength)
     rd = jnp.finfo(cd).dtype
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
-    c = jnp.asarray(illumination, rd)
-    c = c / jnp.sqrt(jnp.sum(c**2))
+    c = illumination_direction(fn, illumination, rd)
     fx, fy = jnp.asarray(fx, rd), jnp.asarray(fy, rd)
     q, w, propagating = wave_vectors(fx, fy, lam, c)
     if frame.origin.shape != (3,):

@@ -14,7 +14,7 @@ from .. import _checks
 from .._grid import coords
 from .._numerics import carrier, complex_dtype, expi, propagation_residual
 from ..propagation.fresnel import centred_dft2
-from .facet import facet_normal, facet_spectrum_core
+from .facet import facet_normal, facet_spectrum_core, illumination_direction
 from .texture import FourierTexture
 from .triangle import _vertices
 
@@ -73,10 +73,7 @@ def mesh_spectrum(
     if fx.shape != fy.shape:
         raise ValueError(f"{fn}: fx and fy must have the same shape; got {fx.shape} and {fy.shape}")
     amp = jnp.broadcast_to(jnp.asarray(amplitude, cd), (n_faces,))
-    c = jnp.asarray(illumination, rd)
-    if c.shape != (3,):
-        raise ValueError(f"{fn}: illumination must be a 3-vector; got shape {c.shape}")
-    c = c / jnp.sqrt(jnp.sum(c**2))
+    c = illumination_direction(fn, illumination, rd)
 
     textured = texture is not None
     if textured:

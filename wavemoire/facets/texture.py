@@ -29,7 +29,7 @@ from jaxtyping import Array, ArrayLike, Complex, Float, Inexact
 from .. import _checks
 from .._grid import coords
 from .._numerics import complex_dtype
-from .facet import facet_normal, jacobian, textured_facet_spectrum, wave_vectors
+from .facet import facet_normal, illumination_direction, jacobian, textured_facet_spectrum, wave_vectors
 from .triangle import _vertices
 
 __all__ = ["sampled_facet_spectrum", "textured_facet", "FourierTexture", "SampledTexture", "METHODS",
@@ -121,8 +121,7 @@ def sampled_facet_spectrum(
             raise ValueError(f"{fn}: {name} must be an int >= {lo}; got {value!r}")
     if order not in (0, 1):
         raise ValueError(f"{fn}: order must be 0 or 1 (nearest or linear interpolation); got {order!r}")
-    c = jnp.asarray(illumination, rd)
-    c = c / jnp.sqrt(jnp.sum(c**2))
+    c = illumination_direction(fn, illumination, rd)
     fx, fy = jnp.asarray(fx, rd), jnp.asarray(fy, rd)
     amp = jnp.asarray(amplitude, cd)
 
