@@ -30,6 +30,14 @@ def _prepare(fn, u, dx, wavelength, z):
     return u, d, lam, z
 
 
+def _convolve(u, multiply, periodic: bool):
+    """``F⁻¹{ multiply(F{u}) }``: on the window itself (periodic) or 2x zero-padded and cropped back (linear)."""
+    ny, nx = u.shape[-2:]
+    if periodic:
+        return jnp.fft.ifft2(multiply(jnp.fft.fft2(u)))
+    return cropped_ifft2(multiply(padded_fft2(u, (2 * ny, 2 * nx))), (ny, nx))
+
+
 def _check_band(fn, shape, z, zmax_fn):
     """Refuse a distance at which the band limit keeps fewer than 2 frequency samples on each side of DC.
 
@@ -83,16 +91,16 @@ def asm(
     my, mx = (ny, nx) if periodic else (2 * ny, 2 * nx)
     fy, fx = fft_freqs(my, d[0]), fft_freqs(mx, d[1])
     nb = u.ndim - 2
-    s = lift(outer(fy**2, jnp.ones_like(fx)) + outer(jnp.ones_like(fy), fx**2), nb) * lam**2
+    fy2 = lift(outer(fy**2, jnp.ones_like(fx)), nb) * lam**2  # (λ f_y)², (..., my, mx)
+    fx2 = lift(outer(jnp.ones_like(fy), fx**2), nb) * lam**2
+    s = fy2 + fx2
     phase, propagating = propagation_residual(s, z / lam)
     keep = propagating
     if bandlimit and not periodic:
         # (λ f)² (1 + (2 Δu z)²) < 1 along each axis, Δu = 1 / (padded width).
         gy = 1 + (2 * z / (my * d[0])) ** 2
         gx = 1 + (2 * z / (mx * d[1])) ** 2
-        ky = lift(outer(fy**2, jnp.ones_like(fx)), nb) * lam**2 * gy < 1
-        kx = lift(outer(jnp.ones_like(fy), fx**2), nb) * lam**2 * gx < 1
-        keep = keep & ky & kx
+        keep = keep & (fy2 * gy < 1) & (fx2 * gx < 1)
         # 2 Δu passes while (2 λ Δu)² (1 + (2 Δu z)²) < 1, i.e. |z| < sqrt(1/(2λΔu)² - 1) / (2Δu).
         def zmax():
             du = lift(1 / (jnp.asarray([my, mx], d.dtype) * d), nb)
@@ -100,9 +108,7 @@ def asm(
 
         z = _check_band(fn, (ny, nx), z, zmax)
     H = jnp.where(keep, expi(phase, u.dtype), 0) * carrier(z / lam, u.dtype)
-    if periodic:
-        return jnp.fft.ifft2(jnp.fft.fft2(u) * H)
-    return cropped_ifft2(padded_fft2(u, (my, mx)) * H, (ny, nx))
+    return _convolve(u, lambda U: U * H, periodic)
 
 
 def fresnel_transfer(
@@ -141,6 +147,4 @@ def fresnel_transfer(
         # 2 Δu passes while 4 Δu² λ |z| < 1.
         z = _check_band(fn, (ny, nx), z, lambda: jnp.minimum(1 / (4 * duy**2), 1 / (4 * dux**2)) / lam[..., 0, 0])
     c = carrier(z / lam, u.dtype)
-    if periodic:
-        return jnp.fft.ifft2(separable(jnp.fft.fft2(u), hy, hx) * c)
-    return cropped_ifft2(separable(padded_fft2(u, (my, mx)), hy, hx) * c, (ny, nx))
+    return _convolve(u, lambda U: separable(U, hy, hx) * c, periodic)
