@@ -19,7 +19,8 @@ __all__ = [
     "safe_div",
     "direction_cosine_root",
     "propagation_residual",
-    "carrier",
+    "carrier_factor",
+    "sinc",
     "expi",
     "materialize",
 ]
@@ -86,11 +87,15 @@ def propagation_residual(
     return jnp.where(propagating, phase, 0.0), propagating
 
 
-def carrier(z_over_wavelength: Float[Array, "..."], dtype) -> Inexact[Array, "..."]:
+def carrier_factor(z_over_wavelength: Float[Array, "..."], dtype) -> Inexact[Array, "..."]:
     """Global plane-wave phase ``exp(i k z) = exp(i2π z/λ)``, with the whole cycles removed before the exponential.
 
     The fractional part is exact to the precision of ``z/λ`` itself: float64 carries it to ~1e-9 rad at 10 m, float32
     only to ~1 rad at metre distances, which is the reason kernels keep it separate from the residual.
+
+    Kernels leave it out unless asked (``carrier=True``): it is a global phase that no intensity sees, and its
+    derivative ``2π/λ`` per metre (1.3e7 rad/m at 500 nm) would swamp the part of a float32 tangent that an intensity
+    objective depends on (``d|u|²/dz`` cancels it only in exact arithmetic; docs/precision.md).
     """
     frac = z_over_wavelength - jnp.round(z_over_wavelength)
     return expi(2 * jnp.pi * frac, dtype)
@@ -107,6 +112,25 @@ def materialize(*xs):
     pred = jax.lax.optimization_barrier(jnp.asarray(True))
     out = jax.lax.cond(pred, lambda *a: a, lambda *a: tuple(jnp.zeros_like(v) for v in a), *xs)
     return out if len(xs) > 1 else out[0]
+
+
+SINC_SERIES_BELOW = 0.1
+"""``|x|`` below which :func:`sinc` uses its Maclaurin series (truncation < 1e-16 relative)."""
+
+
+def sinc(x: Float[Array, "..."]) -> Float[Array, "..."]:
+    """``sin(πx)/(πx)`` (1 at 0), accurate in value and derivative at every ``x`` in float32 and float64.
+
+    ``jnp.sinc`` differentiates the quotient, whose derivative ``(πx cos πx - sin πx)/(πx²)`` cancels catastrophically
+    near 0: in float32 ``jax.grad(jnp.sinc)(1e-5)`` is -6.1e-3 (exact -3.3e-5). Below ``|x| < 0.1`` this uses the
+    series ``1 - y/3! + y²/5! - ... + y⁵/11!``, ``y = (πx)²`` (double-where, so neither branch leaks NaN or
+    cancellation into the other's gradient); relative error of value and slope <= 3e-6 in float32, 1e-14 in float64.
+    """
+    small = jnp.abs(x) < SINC_SERIES_BELOW
+    y = jnp.where(small, (jnp.pi * x) ** 2, jnp.zeros_like(x))
+    series = 1 - y / 6 * (1 - y / 20 * (1 - y / 42 * (1 - y / 72 * (1 - y / 110))))
+    xs = jnp.where(small, jnp.ones_like(x), x)
+    return jnp.where(small, series, jnp.sin(jnp.pi * xs) / (jnp.pi * xs))
 
 
 def expi(phase: Float[Array, "..."], dtype) -> Inexact[Array, "..."]:

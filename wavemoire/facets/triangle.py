@@ -20,17 +20,18 @@ Both branches are evaluated under the double-where pattern, so values and gradie
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float, Inexact
+from jax import lax
 
 from .. import _checks
-from .._numerics import complex_dtype, expi, real_dtype
+from .._grid import to_rank
+from .._numerics import complex_dtype, expi, sinc
+from .._types import Array, ArrayLike, Float, Inexact, Real
 
 TAYLOR_GAP = 1e-3  # cycles: below this largest gap the series is used
 
 
-def exp_divided_difference(t: Float[Array, "... 3"], dtype) -> Inexact[Array, "..."]:
+def exp_divided_difference(t: Float[Array, "*b 3"], dtype) -> Inexact[Array, "*b"]:
     """``exp[a_1, a_2, a_3]`` for ``a_i = -i2π t_i`` (``t`` in cycles, last axis the three points).
 
     Args:
@@ -39,6 +40,10 @@ def exp_divided_difference(t: Float[Array, "... 3"], dtype) -> Inexact[Array, ".
 
     Returns:
         The second divided difference, complex, shape ``(...)``. It is ``1/2`` when all ``t_i`` are equal.
+
+    Both branches share one complex exponential, ``e^{a_m}`` at the midpoint ``m`` of the first pair, and the
+    arithmetic is real wherever the factors are purely real or imaginary: the divided-difference branch divides by
+    the imaginary ``a_lo - a_hi`` as a real scale and a quarter turn, the series is assembled from real power sums.
     """
     t1, t2, t3 = t[..., 0], t[..., 1], t[..., 2]
     g12, g23, g13 = jnp.abs(t1 - t2), jnp.abs(t2 - t3), jnp.abs(t1 - t3)
@@ -48,42 +53,28 @@ def exp_divided_difference(t: Float[Array, "... 3"], dtype) -> Inexact[Array, ".
     lo = jnp.where(use12, t1, jnp.where(use23, t2, t1))
     hi = jnp.where(use12, t2, jnp.where(use23, t3, t3))
     mid = jnp.where(use12, t3, jnp.where(use23, t1, t2))
-    gap = jnp.abs(hi - lo)
-    far = gap > TAYLOR_GAP
+    gap = lo - hi
+    far = jnp.abs(gap) > TAYLOR_GAP
+    m0 = (lo + mid) / 2
+    e0 = expi(-2 * jnp.pi * m0, dtype)  # e^{a_m}, shared by both branches
 
-    # Divided-difference branch: (exp[lo, mid] - exp[mid, hi]) / (a_lo - a_hi), a = -i2π t.
-    safe_gap_den = jnp.where(far, lo - hi, jnp.ones_like(gap))
-    d1 = expi(-jnp.pi * (lo + mid), dtype) * jnp.sinc(lo - mid)
-    d2 = expi(-jnp.pi * (mid + hi), dtype) * jnp.sinc(mid - hi)
-    dd = (d1 - d2) / (-2j * jnp.pi * safe_gap_den)
+    # Divided-difference branch: (exp[lo, mid] - exp[mid, hi]) / (a_lo - a_hi), exp[x, y] = e^{-iπ(x+y)} sinc(x - y).
+    diff = e0 * sinc(lo - mid) - expi(-jnp.pi * (mid + hi), dtype) * sinc(mid - hi)
+    scale = 1 / (2 * jnp.pi * jnp.where(far, gap, jnp.ones_like(gap)))  # 1/(a_lo - a_hi) = i scale
+    dd = lax.complex(-jnp.imag(diff) * scale, jnp.real(diff) * scale)
 
-    # Taylor branch about the mean: e^c Σ_n h_{n-2}(δ)/n!, δ_i = a_i - c (Σ δ = 0).
-    c = (t1 + t2 + t3) / 3
-    small = jnp.where(far[..., None], jnp.zeros_like(t), t - c[..., None])
-    delta = -2j * jnp.pi * small.astype(dtype)
-    p2 = jnp.sum(delta**2, axis=-1)
-    p3 = jnp.sum(delta**3, axis=-1)
-    p4 = jnp.sum(delta**4, axis=-1)
-    # h2 = p2/2, h3 = p3/3, h4 = p2²/8 + p4/4 for power sums of zero-mean points.
-    series = 0.5 + p2 / 48 + p3 / 360 + (p2**2 / 8 + p4 / 4) / 720
-    taylor = expi(-2 * jnp.pi * c, dtype) * series
-    return jnp.where(far, dd, taylor)
-
-
-def _vertices(fn: str, vertices, ndim: int, name: str = "vertices"):
-    """Validated ``(..., 3, ndim)`` triangle vertices: the right shape and finite (metres)."""
-    v = jnp.asarray(vertices) if not hasattr(vertices, "shape") else vertices
-    if v.ndim < 2 or v.shape[-2:] != (3, ndim):
-        raise ValueError(f"{fn}: {name} must have shape (..., 3, {ndim}) (triangles of {ndim}D points, metres); "
-                         f"got {tuple(v.shape)}")
-    rd = real_dtype(v)
-    with jax.ensure_compile_time_eval():
-        v = jnp.asarray(v, rd)
-    v = _checks.require(v, lambda: jnp.isfinite(v), f"{fn}: {name} must be finite (metres)")
-    return v
+    # Series about m: e^{a_m} Σ_n h_{n-2}(δ)/n!, δ_i = a_i - a_m = -i2π s_i; with P_k = (2π)^k Σ s_i^k the power
+    # sums are p1 = -i P1, p2 = -P2, p3 = i P3, p4 = P4, and h_0..h_4 (complete homogeneous) are real or imaginary.
+    s = jnp.where(far[..., None], jnp.zeros_like(t), t - m0[..., None])
+    P1, P2, P3, P4 = ((2 * jnp.pi) ** k * jnp.sum(s**k, axis=-1) for k in (1, 2, 3, 4))
+    h2 = -(P1**2 + P2) / 2
+    h3 = (P1**3 + 3 * P1 * P2 + 2 * P3) / 6  # h_3 = i h3
+    h4 = (P1**4 + 6 * P1**2 * P2 + 3 * P2**2 + 8 * P1 * P3 + 6 * P4) / 24
+    series = lax.complex(0.5 + h2 / 24 + h4 / 720, -P1 / 6 + h3 / 120).astype(dtype)
+    return jnp.where(far, dd, e0 * series)
 
 
-def triangle_area(vertices: Float[Array, "... 3 d"]) -> Float[Array, "..."]:
+def triangle_area(vertices: Float[Array, "*b 3 d"]) -> Float[Array, "*b"]:
     """Area (m²) of 2D or 3D triangles, ``|e1 x e2| / 2``."""
     e1 = vertices[..., 1, :] - vertices[..., 0, :]
     e2 = vertices[..., 2, :] - vertices[..., 0, :]
@@ -94,7 +85,7 @@ def triangle_area(vertices: Float[Array, "... 3 d"]) -> Float[Array, "..."]:
 
 
 def triangle_spectrum(
-    vertices: Float[Array, "... 3 2"], fx: Float[Array, "..."], fy: Float[Array, "..."]
+    vertices: Real[ArrayLike, "... 3 2"], fx: Real[ArrayLike, "..."], fy: Real[ArrayLike, "..."]
 ) -> Inexact[Array, "..."]:
     """Fourier transform ``G(f) = ∫_T exp(-i2π (fx x + fy y)) dx dy`` of a 2D triangle's indicator.
 
@@ -105,16 +96,19 @@ def triangle_spectrum(
 
     Returns:
         Complex spectrum in m², of the broadcast shape; precision follows the inputs. ``G(0)`` is the area.
-        Stable on and near the singular lines (module docstring); finite gradients everywhere.
+        Stable on and near the singular lines (module docstring); finite gradients everywhere. A zero-area
+        triangle has a zero spectrum.
     """
     fn = "triangle_spectrum"
-    v = _vertices(fn, vertices, 2)
+    v = _checks.triangles(fn, vertices, 2)
     cd = complex_dtype(v, fx, fy)
     rd = jnp.finfo(cd).dtype
     v = v.astype(rd)
-    fx, fy = jnp.asarray(fx, rd), jnp.asarray(fy, rd)
-    shape = jnp.broadcast_shapes(v.shape[:-2], jnp.shape(fx), jnp.shape(fy))
-    v = jnp.broadcast_to(v, shape + (3, 2))
-    fx, fy = jnp.broadcast_to(fx, shape), jnp.broadcast_to(fy, shape)
+    fx = _checks.finite(fn, "fx", fx, rd, unit="cycles/m")
+    fy = _checks.finite(fn, "fy", fy, rd, unit="cycles/m")
+    rank = len(_checks.broadcast(fn, vertices=v.shape[:-2], fx=fx.shape, fy=fy.shape))
+    v, fx, fy = to_rank(v, rank, 2), to_rank(fx, rank), to_rank(fy, rank)
+    # Per-triangle quantities stay on the vertices' batch shape; only the phases are formed per frequency sample.
+    area2 = 2 * triangle_area(v)
     t = fx[..., None] * v[..., 0] + fy[..., None] * v[..., 1]  # (..., 3) cycles
-    return 2 * triangle_area(v) * exp_divided_difference(t, cd)
+    return area2 * exp_divided_difference(t, cd)
