@@ -2,10 +2,13 @@
 
 Concrete values (numpy arrays, Python numbers, jax arrays outside a trace) are checked on the host and raise
 ``ValueError``. Traced values cannot be inspected, so the same condition is attached with ``equinox.error_if``:
-the jitted computation then raises at run time instead of returning garbage (DESIGN §2).
+the jitted computation then raises at run time instead of returning garbage (DESIGN §2). Every message starts with
+the function's name and names the parameter and what is allowed.
 """
 
 from __future__ import annotations
+
+import numbers
 
 import equinox as eqx
 import jax
@@ -42,7 +45,8 @@ def require(x, ok, message: str):
     return eqx.error_if(x, ~jnp.all(ok), message)
 
 
-def _describe(x) -> str:
+def describe(x) -> str:
+    """A short description of a value for an error message: the value itself when small and concrete."""
     value = concrete(x)
     if value is None:
         return "a traced value (checked at run time)"
@@ -51,52 +55,84 @@ def _describe(x) -> str:
     return f"an array of shape {value.shape}"
 
 
-def field(fn: str, u, name: str = "u", min_ndim: int = 2):
-    """A complex field ``(..., ny, nx)``: at least ``min_ndim`` axes, none empty, all values finite.
+def numeric_kind(x):
+    """The numpy dtype kind of ``x`` ('b', 'i', 'u', 'f', 'c'), or None when it is not numeric."""
+    if isinstance(x, (str, bytes)):
+        return None
+    try:
+        if hasattr(x, "dtype") or isinstance(x, numbers.Number):
+            dt = jnp.result_type(x)
+        else:  # a sequence: of numbers, arrays or tracers
+            dt = jnp.asarray(x).dtype
+    except (TypeError, ValueError):
+        return None
+    return np.dtype(dt).kind if np.dtype(dt).kind in "biufc" else None
 
-    Finiteness is checked when the field is concrete (an eager call). A traced field is not scanned: that would add
-    a full pass (and a copy) to every jitted kernel call, and a NaN field gives a visibly NaN result anyway.
-    """
-    if not hasattr(u, "shape"):
-        u = jnp.asarray(u)
-    if len(u.shape) < min_ndim:
-        raise ValueError(f"{fn}: {name} must have at least {min_ndim} axes (..., ny, nx); got shape {tuple(u.shape)}")
-    if any(n == 0 for n in u.shape):
-        raise ValueError(f"{fn}: {name} must not have an empty axis; got shape {tuple(u.shape)}")
-    dtype = jnp.result_type(u)
-    if not jnp.issubdtype(dtype, jnp.number):
-        raise ValueError(f"{fn}: {name} must be numeric; got dtype {dtype}")
-    if not isinstance(u, jax.core.Tracer):
-        with jax.ensure_compile_time_eval():  # a constant captured by a jitted caller is still concrete
-            finite_everywhere = bool(jnp.all(jnp.isfinite(u)))
-        if not finite_everywhere:
-            raise ValueError(f"{fn}: {name} must be finite everywhere (found NaN or inf)")
-    return jnp.asarray(u, complex_dtype(u))
+
+def real(fn: str, name: str, x, dtype, unit: str = "m"):
+    """``x`` as a real array of ``dtype``: ints and floats pass; strings, bools, complex and objects are refused."""
+    kind = numeric_kind(x)
+    if kind not in ("i", "u", "f"):
+        what = "bool" if kind == "b" else "complex" if kind == "c" else type(x).__name__
+        raise ValueError(f"{fn}: {name} must be a real number or array ({unit}); got {what}")
+    with jax.ensure_compile_time_eval():
+        return jnp.asarray(x, dtype)
+
+
+def amplitude(fn: str, name: str, x, dtype):
+    """A finite complex (or real) amplitude cast to the complex ``dtype``; bools and non-numbers are refused."""
+    kind = numeric_kind(x)
+    if kind not in ("i", "u", "f", "c"):
+        what = "bool" if kind == "b" else type(x).__name__
+        raise ValueError(f"{fn}: {name} must be a (complex) number or array; got {what}")
+    with jax.ensure_compile_time_eval():
+        a = jnp.asarray(x, dtype)
+    return require(a, lambda: jnp.isfinite(a), f"{fn}: {name} must be finite; got {describe(a)}")
 
 
 def positive(fn: str, name: str, x, dtype, unit: str = "m"):
     """A finite, strictly positive physical quantity (scalar or batch array) cast to ``dtype``."""
-    with jax.ensure_compile_time_eval():
-        x = jnp.asarray(x, dtype)
+    x = real(fn, name, x, dtype, unit)
     return require(
         x,
         lambda: jnp.isfinite(x) & (x > 0),
-        f"{fn}: {name} must be finite and > 0 ({unit}); got {_describe(x)}",
+        f"{fn}: {name} must be finite and > 0 ({unit}); got {describe(x)}",
     )
 
 
 def finite(fn: str, name: str, x, dtype, unit: str = "m"):
     """A finite physical quantity of any sign (scalar or batch array) cast to ``dtype``."""
-    with jax.ensure_compile_time_eval():
-        x = jnp.asarray(x, dtype)
-    return require(x, lambda: jnp.isfinite(x), f"{fn}: {name} must be finite ({unit}); got {_describe(x)}")
+    x = real(fn, name, x, dtype, unit)
+    return require(x, lambda: jnp.isfinite(x), f"{fn}: {name} must be finite ({unit}); got {describe(x)}")
+
+
+def nonzero(fn: str, name: str, x, dtype, unit: str = "m", why: str = ""):
+    """A finite, nonzero physical quantity of any sign."""
+    x = finite(fn, name, x, dtype, unit)
+    return require(x, lambda: x != 0, f"{fn}: {name} must be nonzero ({unit}){why}; got {describe(x)}")
+
+
+def scalar(fn: str, name: str, x, hint: str = ""):
+    """Refuse a non-scalar ``x`` (a parameter that is not a batch axis of this function)."""
+    if np.ndim(x) != 0:
+        raise ValueError(f"{fn}: {name} must be a scalar{hint}; got shape {np.shape(x)}")
+    return x
+
+
+def pair(fn: str, name: str, x, dtype, unit: str = "m", batched: bool = False):
+    """A real pair ``(y, x)`` (or a batch ``(..., 2)`` if ``batched``), finite."""
+    p = real(fn, name, x, dtype, unit)
+    if (p.shape[-1:] != (2,)) if batched else (p.shape != (2,)):
+        raise ValueError(f"{fn}: {name} must be a pair (y, x) in {unit}{' (or a batch (..., 2))' if batched else ''}; "
+                         f"got shape {p.shape}")
+    return require(p, lambda: jnp.isfinite(p), f"{fn}: {name} must be finite ({unit}); got {describe(p)}")
 
 
 def pitch(fn: str, dx, dtype, name: str = "dx"):
     """Sample pitch as a ``(dy, dx)`` array in metres; a scalar means square pixels."""
-    with jax.ensure_compile_time_eval():
-        d = jnp.asarray(dx, dtype)
-        if d.shape == ():
+    d = real(fn, name, dx, dtype)
+    if d.shape == ():
+        with jax.ensure_compile_time_eval():
             d = jnp.stack([d, d])
     if d.shape != (2,):
         raise ValueError(f"{fn}: {name} must be a scalar or a pair (dy, dx) in metres; got shape {d.shape}")
@@ -107,11 +143,87 @@ def shape2(fn: str, shape, name: str = "shape") -> tuple[int, int]:
     """A grid shape ``(ny, nx)`` of positive Python ints."""
     try:
         ny, nx = (int(n) for n in shape)
+        exact = (ny, nx) == tuple(shape) and not any(isinstance(n, bool) for n in shape)
     except (TypeError, ValueError):
-        raise ValueError(f"{fn}: {name} must be a pair of positive ints (ny, nx); got {shape!r}") from None
-    if ny <= 0 or nx <= 0 or (ny, nx) != tuple(shape):
+        exact = False
+    if not exact or ny <= 0 or nx <= 0:
         raise ValueError(f"{fn}: {name} must be a pair of positive ints (ny, nx); got {shape!r}")
     return ny, nx
+
+
+def positive_int(fn: str, name: str, value, lo: int = 1, allow_none: bool = False):
+    """A Python int ``>= lo`` (or ``None`` when allowed)."""
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < lo:
+        raise ValueError(f"{fn}: {name} must be an int >= {lo}{' or None' if allow_none else ''}; got {value!r}")
+    return int(value)
+
+
+def field(fn: str, u, name: str = "u", min_ndim: int = 2):
+    """A field ``(..., ny, nx)``, real or complex: at least ``min_ndim`` axes, none empty, all values finite.
+
+    Finiteness is checked when the field is concrete (an eager call). A traced field is not scanned: that would add
+    a full pass (and a copy) to every jitted kernel call, and a NaN field gives a visibly NaN result anyway.
+    """
+    kind = numeric_kind(u)
+    if kind not in ("i", "u", "f", "c"):
+        what = "bool" if kind == "b" else type(u).__name__
+        raise ValueError(f"{fn}: {name} must be a numeric array (..., ny, nx), real or complex; got {what}")
+    if not hasattr(u, "shape"):
+        u = jnp.asarray(u)
+    if len(u.shape) < min_ndim:
+        raise ValueError(f"{fn}: {name} must have at least {min_ndim} axes (..., ny, nx); got shape {tuple(u.shape)}")
+    if any(n == 0 for n in u.shape):
+        raise ValueError(f"{fn}: {name} must not have an empty axis; got shape {tuple(u.shape)}")
+    if not isinstance(u, jax.core.Tracer):
+        with jax.ensure_compile_time_eval():  # a constant captured by a jitted caller is still concrete
+            finite_everywhere = bool(jnp.all(jnp.isfinite(u)))
+        if not finite_everywhere:
+            raise ValueError(f"{fn}: {name} must be finite everywhere (found NaN or inf)")
+    return jnp.asarray(u, complex_dtype(u))
+
+
+DEGENERATE_TOLERANCE = 100
+"""A triangle is degenerate when twice its area is below this many machine epsilons times its longest edge²."""
+
+
+def triangles(fn: str, v, ndim: int, name: str = "vertices", *, nondegenerate: bool = False):
+    """Validated ``(..., 3, ndim)`` triangle vertices (metres): real, the right shape, finite, and (if asked) not
+    degenerate, judged relative to the edge lengths: ``2|T| > 100 eps max|e|²`` (eps of the dtype), so a collinear
+    triple is refused at any scale while a 1e6:1 sliver in float64 passes."""
+    kind = numeric_kind(v)
+    if kind not in ("i", "u", "f"):
+        what = "bool" if kind == "b" else "complex" if kind == "c" else type(v).__name__
+        raise ValueError(f"{fn}: {name} must be a real array (..., 3, {ndim}) in metres; got {what}")
+    shape = tuple(np.shape(v)) if not hasattr(v, "shape") else tuple(v.shape)
+    if len(shape) < 2 or shape[-2:] != (3, ndim):
+        raise ValueError(f"{fn}: {name} must have shape (..., 3, {ndim}) (triangles of {ndim}D points, metres); "
+                         f"got {shape}")
+    with jax.ensure_compile_time_eval():
+        v = jnp.asarray(v, real_dtype(v))
+    v = require(v, lambda: jnp.isfinite(v), f"{fn}: {name} must be finite (metres)")
+    if nondegenerate:
+        def ok():
+            e1, e2, e3 = v[..., 1, :] - v[..., 0, :], v[..., 2, :] - v[..., 0, :], v[..., 2, :] - v[..., 1, :]
+            if ndim == 2:
+                twice_area = jnp.abs(e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0])
+            else:
+                twice_area = jnp.sqrt(jnp.sum(jnp.cross(e1, e2) ** 2, axis=-1))
+            longest = jnp.max(jnp.stack([jnp.sum(e**2, axis=-1) for e in (e1, e2, e3)]), axis=0)
+            return twice_area > DEGENERATE_TOLERANCE * jnp.finfo(v.dtype).eps * longest
+
+        v = require(v, ok, f"{fn}: {name} must not form degenerate (zero-area or collinear) triangles")
+    return v
+
+
+def broadcast(fn: str, **shapes) -> tuple[int, ...]:
+    """``jnp.broadcast_shapes`` of named shapes, refusing incompatible ones with their names and shapes."""
+    try:
+        return tuple(jnp.broadcast_shapes(*shapes.values()))
+    except ValueError:
+        listed = ", ".join(f"{k} {tuple(v)}" for k, v in shapes.items())
+        raise ValueError(f"{fn}: the batch shapes do not broadcast together: {listed}") from None
 
 
 def dtype(fn: str, dtype, *inputs):
@@ -126,9 +238,10 @@ def dtype(fn: str, dtype, *inputs):
 
 def method(fn: str, name: str, value, allowed) -> str:
     """A static choice among ``allowed`` names."""
-    if value not in allowed:
+    if not isinstance(value, str) or value not in allowed:
         raise ValueError(f"{fn}: {name} must be one of {sorted(allowed)}; got {value!r}")
     return value
 
 
-__all__ = ["concrete", "require", "field", "positive", "finite", "pitch", "shape2", "method", "dtype", "real_dtype"]
+__all__ = ["concrete", "require", "describe", "numeric_kind", "real", "amplitude", "field", "positive", "finite", "nonzero", "scalar", "pair",
+           "pitch", "shape2", "positive_int", "triangles", "broadcast", "method", "dtype", "real_dtype"]

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float, Shaped
 
+from . import _checks
 from ._numerics import materialize
+from ._types import Array, Float, Inexact, Shaped
 
 
 def coords(n: int, d: Float[Array, ""]) -> Float[Array, " n"]:
@@ -24,33 +25,39 @@ def fft_freqs(n: int, d: Float[Array, ""]) -> Float[Array, " n"]:
     return jnp.fft.fftfreq(n).astype(jnp.result_type(d)) / d
 
 
-def batch_broadcast(u: Shaped[Array, "... ny nx"], *params):
-    """Broadcast ``u`` and per-batch parameters to one batch shape.
+def batch_broadcast(fn: str, u: Shaped[Array, "... ny nx"], **params) -> tuple[Shaped[Array, "... ny nx"], list]:
+    """Broadcast ``u`` and named per-batch parameters to one batch shape.
 
-    ``u`` has shape ``(*b, ny, nx)``; each parameter is a scalar or an array broadcastable to the batch shape.
-    Returns ``u`` with the full batch shape and each parameter reshaped to ``(*batch, 1, 1)`` so it multiplies the
-    grid axes without implicit rank promotion.
+    ``u`` has shape ``(*b, ny, nx)``; each parameter is a scalar or an array broadcastable to the batch shape (a
+    ``ValueError`` names the parameters when they are not). Returns ``u`` with the full batch shape and each
+    parameter reshaped to ``(*batch, 1, 1)`` so it multiplies the grid axes without implicit rank promotion.
     """
-    batch = jnp.broadcast_shapes(u.shape[:-2], *(jnp.shape(p) for p in params))
+    batch = _checks.broadcast(fn, u=u.shape[:-2], **{k: jnp.shape(p) for k, p in params.items()})
     if u.shape[:-2] != batch:
         u = jnp.broadcast_to(u, batch + u.shape[-2:])
-    return u, batch_params(*params, batch=batch)
+    return u, batch_params(fn, batch=batch, **params)
 
 
-def batch_params(*params, batch: tuple[int, ...] | None = None) -> list:
-    """Parameters broadcast to one batch shape (theirs, or ``batch``) and reshaped to ``(*batch, 1, 1)``.
+def batch_params(fn: str, batch: tuple[int, ...] | None = None, **params) -> list:
+    """Named parameters broadcast to one batch shape (theirs, or ``batch``) and reshaped to ``(*batch, 1, 1)``.
 
     Concrete parameters stay concrete inside a jitted caller, so their validation still happens at trace time.
     """
     if batch is None:
-        batch = jnp.broadcast_shapes(*(jnp.shape(p) for p in params))
+        batch = _checks.broadcast(fn, **{k: jnp.shape(p) for k, p in params.items()})
     with jax.ensure_compile_time_eval():
-        return [jnp.broadcast_to(p, batch)[..., None, None] for p in params]
+        return [jnp.broadcast_to(p, batch)[..., None, None] for p in params.values()]
 
 
-def lift(a: Shaped[Array, "ny nx"], nbatch: int) -> Shaped[Array, "..."]:
-    """Prepend ``nbatch`` unit axes to a grid array so it broadcasts against ``(*batch, 1, 1)`` parameters."""
+def lift(a: Shaped[Array, "*grid"], nbatch: int) -> Shaped[Array, "..."]:
+    """Prepend ``nbatch`` unit axes to an array so it broadcasts against ``(*batch, 1, 1)`` parameters."""
     return a.reshape((1,) * nbatch + a.shape)
+
+
+def to_rank(a: Shaped[Array, "..."], batch_rank: int, core: int = 0) -> Shaped[Array, "..."]:
+    """``a`` with unit axes prepended so that its batch part (all but the last ``core`` axes) has ``batch_rank``
+    axes: broadcasting without copying and without implicit rank promotion."""
+    return lift(a, batch_rank - (a.ndim - core))
 
 
 def outer(ay: Shaped[Array, "*b ny"], ax: Shaped[Array, "*b nx"]) -> Shaped[Array, "*b ny nx"]:
@@ -58,7 +65,9 @@ def outer(ay: Shaped[Array, "*b ny"], ax: Shaped[Array, "*b nx"]) -> Shaped[Arra
     return ay[..., :, None] * ax[..., None, :]
 
 
-def separable(u: Shaped[Array, "*b ny nx"], ay: Shaped[Array, "*b ny"], ax: Shaped[Array, "*b nx"]):
+def separable(
+    u: Inexact[Array, "*b ny nx"], ay: Inexact[Array, "*#b ny"], ax: Inexact[Array, "*#b nx"]
+) -> Inexact[Array, "*b ny nx"]:
     """``u * ay[..., :, None] * ax[..., None, :]`` without forming the outer product.
 
     The factors are materialised first (see :func:`~wavemoire._numerics.materialize`) and applied as two broadcast

@@ -1,0 +1,78 @@
+"""Memory estimates before heavy work: refuse a call whose arrays cannot fit, with the estimate and the limit.
+
+Grid sizes are static (Python ints), so the estimate is made while tracing, before anything is allocated. The
+limit is the memory available to this process now: ``MemAvailable`` of ``/proc/meminfo``, lowered by a cgroup
+limit when one is set (containers), else the physical memory. A ``WAVEMOIRE_MEMORY_LIMIT`` environment variable
+(bytes) overrides it, e.g. to reserve memory for other work or to test the guard.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+GB = 1e9
+
+
+def _read_int(path: str) -> int | None:
+    try:
+        text = Path(path).read_text().strip()
+    except OSError:
+        return None
+    return int(text) if text.isdigit() else None
+
+
+def available_bytes() -> int:
+    """Bytes this process can still allocate (best estimate; see the module docstring)."""
+    override = os.environ.get("WAVEMOIRE_MEMORY_LIMIT")
+    if override:
+        return int(float(override))
+    candidates = []
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                candidates.append(int(line.split()[1]) * 1024)
+    except OSError:
+        pass
+    limit = _read_int("/sys/fs/cgroup/memory.max") or _read_int("/sys/fs/cgroup/memory/memory.limit_in_bytes")
+    usage = _read_int("/sys/fs/cgroup/memory.current") or _read_int("/sys/fs/cgroup/memory/memory.usage_in_bytes")
+    if limit is not None and limit < 1 << 60:
+        candidates.append(limit - (usage or 0))
+    if not candidates:
+        try:
+            candidates.append(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+        except (ValueError, OSError, AttributeError):
+            return 1 << 62
+    return max(0, min(candidates))
+
+
+def require_memory(fn: str, nbytes: float, what: str) -> None:
+    """Raise ``ValueError`` when ``nbytes`` (the call's estimated peak) exceeds the available memory."""
+    limit = available_bytes()
+    if nbytes > limit:
+        raise ValueError(
+            f"{fn}: {what} needs about {nbytes / GB:.3g} GB, more than the {limit / GB:.3g} GB available on this "
+            f"machine; use a smaller grid, a smaller batch or chunk, or complex64 inputs"
+        )
+
+
+def grid_bytes(shape, batch: int, itemsize: int, arrays: float) -> float:
+    """Bytes of ``arrays`` grid-sized work arrays of ``itemsize`` bytes over a batch."""
+    n = 1
+    for s in shape:
+        n *= int(s)
+    return float(n) * max(int(batch), 1) * itemsize * arrays
+
+
+def require_field_memory(fn: str, u, arrays: float, shape=None) -> None:
+    """Refuse a kernel call on the field ``u`` (``(..., ny, nx)``) that keeps ``arrays`` complex grids of ``shape``
+    (default the field's own) per batch element alive at once."""
+    ny, nx = u.shape[-2:] if shape is None else shape
+    batch = 1
+    for s in u.shape[:-2]:
+        batch *= int(s)
+    need = grid_bytes((ny, nx), batch, u.dtype.itemsize, arrays)
+    require_memory(fn, need, f"a {ny}x{nx} grid (batch {tuple(u.shape[:-2])}, {arrays:g} work arrays)")
+
+
+__all__ = ["available_bytes", "require_memory", "require_field_memory", "grid_bytes", "GB"]

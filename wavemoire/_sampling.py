@@ -1,0 +1,97 @@
+"""The sampling policy shared by the kernels: refuse what would be wrong, warn what is merely coarse.
+
+* A condition whose violation makes the result wrong (an aliased chirp over the field's support, a band limit
+  that keeps almost nothing, an output window beyond the band the input resolves) raises ``ValueError`` with the
+  figure and the fix, or, for traced values, an ``equinox.error_if`` run-time error. ``check=False`` skips it.
+* A condition whose violation only degrades accuracy (a coarsely sampled pupil, intensity harmonics above the
+  retina's Nyquist) gives a :class:`SamplingWarning` with the figure and the fix; the result is returned.
+
+Chirp conditions are judged over the field's *support* when the field is concrete: the samples whose amplitude
+exceeds ``SUPPORT_THRESHOLD`` times the peak. A field that vanishes near the window edges (a pupil in a padded
+window, a beam) is then not refused for a chirp that is aliased only where the field is zero. A traced field is
+judged over the whole window.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _checks
+
+SUPPORT_THRESHOLD = 1e-4
+"""Relative amplitude below which a sample counts as outside the field's support (energy 1e-8 of the peak)."""
+
+
+class SamplingWarning(UserWarning):
+    """A sampling choice that makes a result coarse but still meaningful; the message gives the figure and the fix."""
+
+
+def warn(message: str, stacklevel: int = 3) -> None:
+    """Issue a :class:`SamplingWarning`."""
+    warnings.warn(message, SamplingWarning, stacklevel=stacklevel)
+
+
+@jax.jit
+def _support_index(u):
+    """Largest ``|i - ny//2|`` and ``|j - nx//2|`` of samples above the support threshold (over all batch axes)."""
+    a = jnp.abs(u)
+    a = jnp.max(a.reshape((-1,) + a.shape[-2:]), axis=0)
+    inside = a > SUPPORT_THRESHOLD * jnp.max(a)
+    ny, nx = a.shape
+    iy = jnp.abs(jnp.arange(ny) - ny // 2)
+    ix = jnp.abs(jnp.arange(nx) - nx // 2)
+    return (jnp.max(jnp.where(jnp.any(inside, axis=1), iy, 0)), jnp.max(jnp.where(jnp.any(inside, axis=0), ix, 0)))
+
+
+def support_extent(u, d) -> tuple[np.ndarray, bool]:
+    """``(extent, judged)``: the half-widths ``(y, x)`` in metres of the field's support (positions of the farthest
+    samples above the threshold) and whether the field was concrete; for a traced field (or traced pitch) the
+    window's own half-widths and ``False``."""
+    ny, nx = u.shape[-2:]
+    dv = _checks.concrete(d)
+    half = np.array([ny // 2, nx // 2], float)
+    if isinstance(u, jax.core.Tracer) or dv is None:
+        return (half * dv if dv is not None else None), False
+    with jax.ensure_compile_time_eval():
+        iy, ix = (int(k) for k in _support_index(u))
+    return np.array([iy, ix], float) * dv, True
+
+
+def chirp_ok(extent, d, lz_abs):
+    """The chirp ``exp(iπ|x|²/(λz))`` is sampled over ``|x| <= extent`` while ``2 extent d <= λ|z|`` on both axes.
+
+    ``extent`` and ``d`` are ``(2,)``, ``lz_abs`` batch-shaped; returns a boolean over the batch.
+    """
+    need = 2 * jnp.asarray(extent, d.dtype) * d  # (2,)
+    return jnp.all(need.reshape((1,) * lz_abs.ndim + (2,)) <= lz_abs[..., None], axis=-1)
+
+
+def check_chirp(fn: str, x, u, d, lam, z, *, what: str = "input chirp", name: str = "z"):
+    """Refuse a Fresnel chirp ``exp(iπ|x|²/(λz))`` under-sampled over the field's support (wrong, not coarse).
+
+    ``lam`` and ``z`` are the batch-shaped ``(..., 1, 1)`` parameters. Returns ``x`` (the traced check rides on it).
+    """
+    extent, judged = support_extent(u, d)
+    where = "the field's support" if judged else "the window"
+    with jax.ensure_compile_time_eval():
+        lz = jnp.abs(lam * z)[..., 0, 0]
+        if extent is None:  # traced pitch: judge the window
+            extent_arr = jnp.asarray([u.shape[-2] // 2, u.shape[-1] // 2], d.dtype) * d
+        else:
+            extent_arr = jnp.asarray(extent, d.dtype)
+        ok = chirp_ok(extent_arr, d, lz)
+        need = _checks.concrete(jnp.max(2 * extent_arr * d) / jnp.min(lz))
+    figure = f"2 x_max dx / (wavelength |{name}|) = {float(need):.3g} > 1 over {where}; " if need is not None else ""
+    return _checks.require(
+        x,
+        ok,
+        f"{fn}: the {what} is under-sampled (aliased): {figure}use a larger |{name}|, a finer pitch or fewer "
+        f"samples, or pass check=False if the field's own phase cancels the chirp (e.g. a lens focused at {name})",
+    )
+
+
+__all__ = ["SamplingWarning", "SUPPORT_THRESHOLD", "warn", "support_extent", "chirp_ok", "check_chirp"]
