@@ -10,12 +10,14 @@ across and about 1e-7 at 200 (tests/test_elements.py).
 
 from __future__ import annotations
 
-import jax.numpy as jnp
-from jaxtyping import Array, ArrayLike, Float
+import math
 
-from .. import _checks
+import jax.numpy as jnp
+
+from .. import _checks, _memory
 from .._grid import batch_params, coords, lift
 from .._numerics import real_dtype, safe_div, safe_sqrt
+from .._types import Array, Float, Param, PitchLike, PointLike, Real, ArrayLike, Shape2, Pair
 
 __all__ = ["circular_aperture", "rect_aperture"]
 
@@ -23,17 +25,19 @@ __all__ = ["circular_aperture", "rect_aperture"]
 def _real_dtype(fn, dtype, *inputs):
     if dtype is None:
         return real_dtype(*inputs)
-    dt = jnp.dtype(dtype)
-    if not jnp.issubdtype(dt, jnp.floating):
-        raise ValueError(f"{fn}: dtype must be float32 or float64; got {dt}")
+    try:
+        dt = jnp.dtype(dtype)
+    except TypeError:
+        dt = None
+    if dt is None or not jnp.issubdtype(dt, jnp.floating):
+        raise ValueError(f"{fn}: dtype must be float32 or float64; got {dtype!r}")
     return jnp.result_type(dt)
 
 
-def _centre(fn, center, rd):
-    c = jnp.asarray(center, rd)
-    if c.shape[-1:] != (2,):
-        raise ValueError(f"{fn}: center must be a pair (y0, x0) in metres (or a batch of pairs); got shape {c.shape}")
-    return _checks.finite(fn, "center", c, rd)
+def _guard(fn, shape, batch_shape, rd):
+    """Refuse a transmittance grid (and its two coordinate grids) that cannot fit in memory."""
+    _memory.require_memory(fn, _memory.grid_bytes(shape, math.prod(batch_shape), jnp.dtype(rd).itemsize, 4),
+                           f"a {shape[0]}x{shape[1]} grid (batch {tuple(batch_shape)})")
 
 
 def _overlap(x: Float[Array, "..."], pitch, lo, hi) -> Float[Array, "..."]:
@@ -43,11 +47,11 @@ def _overlap(x: Float[Array, "..."], pitch, lo, hi) -> Float[Array, "..."]:
 
 
 def rect_aperture(
-    shape: tuple[int, int],
-    dx: float | Float[ArrayLike, "2"],
-    size: float | Float[ArrayLike, "... 2"],
+    shape: Shape2,
+    dx: PitchLike,
+    size: Param | Pair,
     *,
-    center: Float[ArrayLike, "... 2"] = (0.0, 0.0),
+    center: PointLike = (0.0, 0.0),
     dtype=None,
 ) -> Float[Array, "... ny nx"]:
     """Axis-aligned rectangular aperture with exact pixel-area coverage.
@@ -66,13 +70,14 @@ def rect_aperture(
     ny, nx = _checks.shape2(fn, shape)
     rd = _real_dtype(fn, dtype, dx, size, center)
     d = _checks.pitch(fn, dx, rd)
-    s = jnp.asarray(size, rd)
+    s = _checks.real(fn, "size", size, rd)
     s = jnp.stack([s, s], axis=-1) if s.ndim == 0 else s
     if s.shape[-1:] != (2,):
         raise ValueError(f"{fn}: size must be a side length or a pair (height, width) in metres; got shape {s.shape}")
     s = _checks.positive(fn, "size", s, rd)
-    c = _centre(fn, center, rd)
-    hy, hx, cy, cx = batch_params(s[..., 0], s[..., 1], c[..., 0], c[..., 1])
+    c = _checks.pair(fn, "center", center, rd, batched=True)
+    _guard(fn, (ny, nx), _checks.broadcast(fn, size=s.shape[:-1], center=c.shape[:-1]), rd)
+    hy, hx, cy, cx = batch_params(fn, size_y=s[..., 0], size_x=s[..., 1], center_y=c[..., 0], center_x=c[..., 1])
     nb = hy.ndim - 2
     y = lift(coords(ny, d[0])[:, None], nb)
     x = lift(coords(nx, d[1])[None, :], nb)
@@ -80,11 +85,11 @@ def rect_aperture(
 
 
 def circular_aperture(
-    shape: tuple[int, int],
-    dx: float | Float[ArrayLike, "2"],
-    diameter: Float[ArrayLike, "..."],
+    shape: Shape2,
+    dx: PitchLike,
+    diameter: Param,
     *,
-    center: Float[ArrayLike, "... 2"] = (0.0, 0.0),
+    center: PointLike = (0.0, 0.0),
     dtype=None,
 ) -> Float[Array, "... ny nx"]:
     """Circular aperture (pupil) with area-weighted edge pixels.
@@ -109,8 +114,9 @@ def circular_aperture(
     rd = _real_dtype(fn, dtype, dx, diameter, center)
     d = _checks.pitch(fn, dx, rd)
     diam = _checks.positive(fn, "diameter", diameter, rd)
-    c = _centre(fn, center, rd)
-    radius, cy, cx = batch_params(diam / 2, c[..., 0], c[..., 1])
+    c = _checks.pair(fn, "center", center, rd, batched=True)
+    _guard(fn, (ny, nx), _checks.broadcast(fn, diameter=diam.shape, center=c.shape[:-1]), rd)
+    radius, cy, cx = batch_params(fn, radius=diam / 2, center_y=c[..., 0], center_x=c[..., 1])
     nb = radius.ndim - 2
     y = lift(coords(ny, d[0])[:, None], nb) - cy
     x = lift(coords(nx, d[1])[None, :], nb) - cx

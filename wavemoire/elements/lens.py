@@ -2,21 +2,23 @@
 
 from __future__ import annotations
 
-import jax.numpy as jnp
-from jaxtyping import Array, ArrayLike, Complex, Float
+import math
 
-from .. import _checks
+import jax.numpy as jnp
+
+from .. import _checks, _memory
 from .._grid import batch_params, coords, lift, outer
 from .._numerics import expi, real_dtype
+from .._types import Array, Complex, Param, PitchLike, Shape2
 
 __all__ = ["thin_lens"]
 
 
 def thin_lens(
-    shape: tuple[int, int],
-    dx: float | Float[ArrayLike, "2"],
-    wavelength: Float[ArrayLike, "..."],
-    focal_length: Float[ArrayLike, "..."],
+    shape: Shape2,
+    dx: PitchLike,
+    wavelength: Param,
+    focal_length: Param,
     *,
     dtype=None,
     check: bool = True,
@@ -42,8 +44,10 @@ def thin_lens(
     rd = real_dtype(cd)
     d = _checks.pitch(fn, dx, rd)
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
-    f = _checks.finite(fn, "focal_length", focal_length, rd)
-    f = _checks.require(f, lambda: f != 0, f"{fn}: focal_length must be nonzero (m)")
+    f = _checks.nonzero(fn, "focal_length", focal_length, rd)
+    batch = _checks.broadcast(fn, wavelength=lam.shape, focal_length=f.shape)
+    _memory.require_memory(fn, _memory.grid_bytes((ny, nx), math.prod(batch), jnp.dtype(cd).itemsize, 1),
+                           f"a {ny}x{nx} lens (batch {batch})")
     if check:
 
         def sampled():
@@ -56,7 +60,7 @@ def thin_lens(
             f"both axes; use a finer pitch, a longer focal length, fewer samples, or check=False if the field "
             f"vanishes near the window edges",
         )
-    lam, f = batch_params(lam, f)
+    lam, f = batch_params(fn, wavelength=lam, focal_length=f)
     nb = lam.ndim - 2
     lf = (lam * f)[..., 0]
     y, x = lift(coords(ny, d[0]), nb), lift(coords(nx, d[1]), nb)

@@ -17,11 +17,11 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, ArrayLike, Complex, Float
 
-from .. import _checks
+from .. import _checks, _memory
 from .._grid import batch_broadcast, coords, lift, separable
-from .._numerics import carrier, expi, real_dtype
+from .._numerics import carrier_factor, expi, real_dtype
+from .._types import Array, Complex, FieldLike, Float, Param, PitchLike
 from ..elements.aperture import circle_coverage
 from ..propagation.fresnel import centred_dft2
 from .sampling import check_eye_sampling
@@ -29,7 +29,7 @@ from .sampling import check_eye_sampling
 __all__ = ["eye_focal_length", "cdfr", "icdfr"]
 
 
-def eye_focal_length(focus_distance: Float[ArrayLike, "..."], eye_length: Float[ArrayLike, "..."]):
+def eye_focal_length(focus_distance: Param, eye_length: Param) -> Float[Array, "..."]:
     """Focal length (m) of an eye of (air-equivalent) length ``eye_length`` (m) focused at ``focus_distance`` (m).
 
     ``f = 1 / (1/L + 1/d)`` (thin-lens imaging of the focus plane onto the retina).
@@ -52,7 +52,9 @@ def _prepare(fn, u, dx, wavelength, distance, eye_length, focal_length, pupil_di
     dw = _checks.finite(fn, "defocus", defocus, rd, unit="dioptres")
     has_pupil = pupil_diameter is not None
     pd = _checks.positive(fn, "pupil_diameter", pupil_diameter if has_pupil else 1.0, rd)
-    u, (lam, L, de, f, pd, dw) = batch_broadcast(u, lam, L, de, f, pd, dw)
+    u, (lam, L, de, f, pd, dw) = batch_broadcast(fn, u, wavelength=lam, distance=L, eye_length=de,
+                                                 focal_length=f, pupil_diameter=pd, defocus=dw)
+    _memory.require_field_memory(fn, u, 4)
     return u, d, lam, L, de, f, (pd if has_pupil else None), dw
 
 
@@ -74,16 +76,18 @@ def _pupil_plane(u, d_pupil, lam, w_residual, pd, conjugate):
 
 
 def cdfr(
-    u: Complex[ArrayLike, "... ny nx"],
-    dx: float | Float[ArrayLike, "2"],
-    wavelength: Float[ArrayLike, "..."],
-    distance: Float[ArrayLike, "..."],
-    eye_length: Float[ArrayLike, "..."],
-    focal_length: Float[ArrayLike, "..."],
-    pupil_diameter: Float[ArrayLike, "..."] | None = None,
+    u: FieldLike,
+    dx: PitchLike,
+    wavelength: Param,
+    distance: Param,
+    eye_length: Param,
+    focal_length: Param,
+    pupil_diameter: Param | None = None,
     *,
-    defocus: Float[ArrayLike, "..."] = 0.0,
+    defocus: Param = 0.0,
     check: bool = True,
+    carrier: bool = False,
+    converging: bool = False,
 ) -> tuple[Complex[Array, "... ny nx"], Float[Array, "..."]]:
     """Retinal field of an object-plane field seen by an eye (cascaded Fresnel transform).
 
@@ -96,7 +100,14 @@ def cdfr(
         focal_length: eye focal length ``f`` in metres (> 0); see :func:`eye_focal_length`.
         pupil_diameter: pupil diameter in metres, or ``None`` for no pupil (the whole lens-plane window).
         defocus: extra defocus in dioptres added to ``W = 1/L + 1/d - 1/f`` (e.g. chromatic aberration).
-        check: refuse grids that under-sample the problem (see :func:`~wavemoire.eye_sampling`); ``False`` skips it.
+        check: refuse grids that would give a wrong result and warn (:class:`~wavemoire.SamplingWarning`) about
+            coarse ones (see :func:`~wavemoire.eye_sampling`; the object chirp is judged over the field's support);
+            ``False`` skips both.
+        carrier: multiply by the plane-wave carrier ``exp(i2π (L + d)/λ)`` (a global phase; see
+            :func:`~wavemoire.asm`).
+        converging: ``u`` is given in the eye's frame: the converging phase ``exp(-iπ|x|²/(λL))`` towards the lens
+            centre (the light of each point heading for the pupil, DESIGN §3.5) has been removed from it. The
+            object-side chirp that this phase cancels is then not formed at all.
 
     Returns:
         ``(u_retina, dx_retina)`` with ``dx_retina = dx d / L`` (same form as ``dx``: scalar for a scalar pitch).
@@ -108,7 +119,7 @@ def cdfr(
     nb = u.ndim - 2
     w = 1 / L + 1 / de - 1 / f + dw
     if check:
-        L = check_eye_sampling(fn, (ny, nx), d, lam, L, de, w, pd)
+        L = check_eye_sampling(fn, u, d, lam, L, w, pd, object_chirp="none" if converging else "input")
     one = jnp.ones((), jnp.finfo(u.dtype).dtype)
     plus = jnp.ones((1,) * u.ndim, one.dtype)  # DFT sign, shaped like the batch parameters
     with jax.ensure_compile_time_eval():
@@ -116,39 +127,48 @@ def cdfr(
     d_pupil = lift(1 / (shape * d), nb) * (lam * L)[..., 0]  # (..., 2): λL/(N dx)
     d_retina = lift(d, nb) * (de / L)[..., 0]  # (..., 2): dx d / L
 
-    # Object plane: the SFT's input chirp exp(iπ|x1|²/(λL)), then the centred DFT.
-    lL = (lam * L)[..., 0]
-    y1, x1 = lift(coords(ny, d[0]), nb), lift(coords(nx, d[1]), nb)
-    g = centred_dft2(separable(u, expi(jnp.pi * y1**2 / lL, u.dtype), expi(jnp.pi * x1**2 / lL, u.dtype)), plus)
+    # Object plane: the SFT's input chirp exp(iπ|x1|²/(λL)) (cancelled in the eye's frame), then the centred DFT.
+    if not converging:
+        lL = (lam * L)[..., 0]
+        y1, x1 = lift(coords(ny, d[0]), nb), lift(coords(nx, d[1]), nb)
+        u = separable(u, expi(jnp.pi * y1**2 / lL, u.dtype), expi(jnp.pi * x1**2 / lL, u.dtype))
+    g = centred_dft2(u, plus)
     # Pupil plane: only the residual chirp W, then the second centred DFT.
     g = centred_dft2(_pupil_plane(g, d_pupil, lam, w, pd, conjugate=False), plus)
     # Retina: the second SFT's output chirp exp(iπ|x3|²/(λd)) and the scale factors of both SFTs.
     ld = (lam * de)[..., 0]
     y3 = lift(coords(ny, one), nb) * d_retina[..., 0:1]
     x3 = lift(coords(nx, one), nb) * d_retina[..., 1:2]
-    area = (d[0] * d[1]) * (d_pupil[..., 0] * d_pupil[..., 1])[..., None, None]
-    pre = carrier((L + de) / lam, u.dtype) * area / (-(lam**2) * L * de)  # 1/((iλL)(iλd))
+    # dx² dx2² / ((iλL)(iλd)) with dx2 = λL/(N dx): simplified to -L/(N² d), so no factor of size 1e-20 (whose
+    # square underflows float32 in the quotient's derivative) is ever formed.
+    pre = -L / (ny * nx * de)
+    if carrier:
+        pre = pre * carrier_factor((L + de) / lam, u.dtype)
     out = separable(g, expi(jnp.pi * y3**2 / ld, u.dtype), expi(jnp.pi * x3**2 / ld, u.dtype)) * pre
     return out, _pitch_like(dx, d_retina, ny, nx)
 
 
 def icdfr(
-    u_retina: Complex[ArrayLike, "... ny nx"],
-    dx_retina: float | Float[ArrayLike, "2"],
-    wavelength: Float[ArrayLike, "..."],
-    distance: Float[ArrayLike, "..."],
-    eye_length: Float[ArrayLike, "..."],
-    focal_length: Float[ArrayLike, "..."],
-    pupil_diameter: Float[ArrayLike, "..."] | None = None,
+    u_retina: FieldLike,
+    dx_retina: PitchLike,
+    wavelength: Param,
+    distance: Param,
+    eye_length: Param,
+    focal_length: Param,
+    pupil_diameter: Param | None = None,
     *,
-    defocus: Float[ArrayLike, "..."] = 0.0,
+    defocus: Param = 0.0,
     check: bool = True,
+    carrier: bool = False,
+    converging: bool = False,
 ) -> tuple[Complex[Array, "... ny nx"], Float[Array, "..."]]:
     """Inverse cascaded Fresnel transform: the object-plane field whose CdFr is ``u_retina``.
 
     Without a pupil this is the exact inverse of :func:`cdfr`; with a pupil it is the adjoint of :func:`cdfr` in the
     physical inner product ``Σ conj(a) b dx²`` (what autodiff computes), used to build the "holographic field" of a
-    layer from its retinal image. Arguments as for :func:`cdfr`, with the retina grid's pitch ``dx_retina``.
+    layer from its retinal image. Arguments as for :func:`cdfr`, with the retina grid's pitch ``dx_retina``;
+    ``converging=True`` returns the object field in the eye's frame (the converging phase towards the lens centre
+    removed), the frame :func:`cdfr` takes with ``converging=True``.
 
     Returns:
         ``(u, dx)`` on the object plane, ``dx = dx_retina L / d``.
@@ -161,7 +181,7 @@ def icdfr(
     w = 1 / L + 1 / de - 1 / f + dw
     d_object = lift(d, nb) * (L / de)[..., 0]  # (..., 2)
     if check:
-        L = check_eye_sampling(fn, (ny, nx), d_object, lam, L, de, w, pd)
+        L = check_eye_sampling(fn, u, d_object, lam, L, w, pd, object_chirp="none" if converging else "output")
     one = jnp.ones((), jnp.finfo(u.dtype).dtype)
     plus = jnp.ones((1,) * u.ndim, one.dtype)  # DFT sign, shaped like the batch parameters
     with jax.ensure_compile_time_eval():
@@ -173,12 +193,15 @@ def icdfr(
     g = separable(u, expi(-jnp.pi * y3**2 / ld, u.dtype), expi(-jnp.pi * x3**2 / ld, u.dtype))
     g = centred_dft2(g, -plus)
     g = centred_dft2(_pupil_plane(g, d_pupil, lam, w, pd, conjugate=True), -plus)
-    lL = (lam * L)[..., 0]
-    y1 = lift(coords(ny, one), nb) * d_object[..., 0:1]
-    x1 = lift(coords(nx, one), nb) * d_object[..., 1:2]
-    area = (d[0] * d[1]) * (d_pupil[..., 0] * d_pupil[..., 1])[..., None, None]
-    pre = carrier(-(L + de) / lam, u.dtype) * area / (-(lam**2) * L * de)  # 1/((-iλd)(-iλL))
-    out = separable(g, expi(-jnp.pi * y1**2 / lL, u.dtype), expi(-jnp.pi * x1**2 / lL, u.dtype)) * pre
+    pre = -de / (ny * nx * L)  # dx_r² dx2² / ((-iλd)(-iλL)) with dx2 = λd/(N dx_r)
+    if carrier:
+        pre = pre * carrier_factor(-(L + de) / lam, u.dtype)
+    out = g * pre
+    if not converging:  # the object-side chirp exp(-iπ|x1|²/(λL)); left out in the eye's frame
+        lL = (lam * L)[..., 0]
+        y1 = lift(coords(ny, one), nb) * d_object[..., 0:1]
+        x1 = lift(coords(nx, one), nb) * d_object[..., 1:2]
+        out = separable(out, expi(-jnp.pi * y1**2 / lL, u.dtype), expi(-jnp.pi * x1**2 / lL, u.dtype))
     return out, _pitch_like(dx_retina, d_object, ny, nx)
 
 

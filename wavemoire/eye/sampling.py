@@ -2,11 +2,16 @@
 
 With an object grid of N samples at pitch dx, a distance L, an eye length d and pupil diameter D:
 
-* pupil-plane pitch ``dx2 = λL/(N dx)``; samples across the pupil ``D/dx2 = D N dx/(λL)`` (want >= 16);
+* pupil-plane pitch ``dx2 = λL/(N dx)``; samples across the pupil ``D/dx2 = D N dx/(λL)``. Below
+  ``MIN_PUPIL_SAMPLES`` (16) the pupil edge is coarse (a :class:`~wavemoire.SamplingWarning`); below
+  ``HARD_PUPIL_SAMPLES`` (4) the Airy core spans a quarter of the retina window and wraps around (refused);
 * the residual defocus chirp ``exp(iπW|x2|²/λ)`` is sampled at the pupil edge while ``|W| <= λ/(D dx2)``
-  (without a pupil, at the window edge: ``|W| <= λ/(N dx2²)``);
-* the object-side SFT chirp ``exp(iπ|x1|²/(λL))`` is sampled while ``N dx² <= λL``;
-* the intensity is alias-free while ``dx <= λL/(2D)`` (the pupil passes object frequencies up to ``D/(2λL)``).
+  (without a pupil, at the window edge: ``|W| <= λ/(N dx2²)``); beyond, it aliases (refused);
+* the object-side SFT chirp ``exp(iπ|x1|²/(λL))`` is sampled over the object's support while
+  ``2 x_max dx <= λL`` (``x_max`` the farthest sample above 1e-4 of the peak; ``N dx/2`` for the whole window,
+  i.e. ``N dx² <= λL``); beyond, it aliases (refused);
+* the intensity is alias-free while ``dx <= λL/(2D)`` (the pupil passes object frequencies up to ``D/(2λL)``, the
+  intensity up to twice that); beyond, intensity harmonics fold back (a warning: the field itself is right).
 """
 
 from __future__ import annotations
@@ -17,53 +22,67 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import _checks
+from .. import _checks, _sampling
 from .._grid import lift
+from .._numerics import real_dtype
+from .._types import Param, PitchLike, Real, ArrayLike, Shape2
 
 MIN_PUPIL_SAMPLES = 16
+HARD_PUPIL_SAMPLES = 4
 
 
 @dataclass(frozen=True)
 class EyeSampling:
-    """What a CdFr grid can carry (SI units; dioptres for W), worst case over axes and batch."""
+    """What a CdFr grid can carry (SI units; dioptres for W), worst case over axes and batch.
+
+    ``problems`` make a result wrong (the kernels refuse them); ``warnings`` only make it coarse.
+    """
 
     pupil_samples: float | None  # samples across the pupil (None without a pupil)
     defocus: float  # |W| of the problem, dioptres
     defocus_limit: float  # largest |W| the pupil-plane grid carries, dioptres
-    object_chirp_ratio: float  # N dx² / (λ L): must be <= 1
+    object_chirp_ratio: float  # 2 x_max dx / (λ L): must be <= 1
     alias_free_pitch: float | None  # largest object pitch with alias-free intensity, m (None without a pupil)
     pitch: float  # the object pitch (largest axis), m
     problems: tuple[str, ...] = field(default=())
+    warnings: tuple[str, ...] = field(default=())
 
     @property
     def ok(self) -> bool:
+        """True when nothing would be wrong (warnings allowed)."""
         return not self.problems
 
     def __str__(self) -> str:
+        samples = "none (no pupil)" if self.pupil_samples is None else f"{self.pupil_samples:.1f}"
+        alias = "none (no pupil)" if self.alias_free_pitch is None else f"{self.alias_free_pitch:.4g} m"
         lines = [
-            f"pupil samples       {self.pupil_samples if self.pupil_samples is None else round(self.pupil_samples, 1)}"
-            f" (want >= {MIN_PUPIL_SAMPLES})",
+            f"pupil samples       {samples} (want >= {MIN_PUPIL_SAMPLES}, need >= {HARD_PUPIL_SAMPLES})",
             f"defocus |W|         {self.defocus:.4g} D (grid carries <= {self.defocus_limit:.4g} D)",
-            f"object chirp        N dx²/(λL) = {self.object_chirp_ratio:.3g} (must be <= 1)",
-            f"alias-free pitch    {self.alias_free_pitch if self.alias_free_pitch is None else f'{self.alias_free_pitch:.4g} m'}"
-            f" (pitch {self.pitch:.4g} m)",
+            f"object chirp        2 x_max dx/(λL) = {self.object_chirp_ratio:.3g} (must be <= 1)",
+            f"alias-free pitch    {alias} (pitch {self.pitch:.4g} m)",
         ]
-        return "\n".join(lines + [f"PROBLEM: {p}" for p in self.problems])
+        return "\n".join(lines + [f"PROBLEM: {p}" for p in self.problems] + [f"WARNING: {w}" for w in self.warnings])
 
 
-def _report(shape, d, lam, L, de, w, pd) -> EyeSampling:
-    """Host-side report from concrete numpy values; ``d`` is (..., 2), the rest broadcast over the batch."""
+def _report(shape, d, lam, L, w, pd, extent=None, object_chirp="input") -> EyeSampling:
+    """Host-side report from concrete numpy values; ``d`` is (..., 2), the rest broadcast over the batch.
+
+    ``extent`` is the object's support half-widths (m), default the window's. ``object_chirp`` says where the
+    object-side chirp is formed: "input" (CdFr: an aliased chirp is wrong), "output" (ICdFr: a warning, since output
+    samples of a chirp are right and the field is only under-sampled as a function) or "none" (the eye's frame).
+    """
     n = np.asarray(shape, float)
     d = np.asarray(d, float).reshape(-1, 2)
     lam, L, w = (np.asarray(a, float).reshape(-1, 1) for a in (lam, L, w))
+    ext = np.floor(n / 2) * d if extent is None else np.asarray(extent, float).reshape(-1, 2)
     dp = lam * L / (n * d)  # pupil-plane pitch (batch, 2)
-    problems = []
-    ratio = float(np.max(n * d**2 / (lam * L)))
-    if ratio > 1:
-        dmax = float(np.min(np.sqrt(lam * L / n)))
-        problems.append(
-            f"the object-side chirp is under-sampled: N dx²/(λL) = {ratio:.3g} > 1; use a pitch <= {dmax:.4g} m "
-            f"(or fewer samples), or check=False if the object vanishes near the window edges"
+    problems, warnings = [], []
+    ratio = float(np.max(2 * ext * d / (lam * L)))
+    if ratio > 1 and object_chirp != "none":
+        dmax = float(np.min(lam * L / (2 * ext)))
+        (warnings if object_chirp == "output" else problems).append(
+            f"the object-side chirp is under-sampled: 2 x_max dx/(λL) = {ratio:.3g} > 1; use a pitch <= "
+            f"{dmax:.4g} m (or a smaller object), or check=False if the object's own phase cancels the chirp"
         )
     wabs = float(np.max(np.abs(w)))
     if pd is None:
@@ -80,12 +99,16 @@ def _report(shape, d, lam, L, de, w, pd) -> EyeSampling:
         limit = float(np.min(lam / (D * dp)))
         samples = float(np.min(D / dp))
         alias = float(np.min(lam * L / (2 * D)))
-        if samples < MIN_PUPIL_SAMPLES:
-            nmin = int(np.max(np.ceil(MIN_PUPIL_SAMPLES * lam * L / (D * d))))
-            problems.append(
-                f"the pupil is under-sampled: {samples:.1f} samples across it, need >= {MIN_PUPIL_SAMPLES}; "
-                f"use N >= {nmin} samples per axis (a wider object window N dx)"
-            )
+        for need, bucket, why in ((HARD_PUPIL_SAMPLES, problems, "the Airy core would wrap around the window"),
+                                  (MIN_PUPIL_SAMPLES, warnings, "the pupil edge is coarse")):
+            if samples < need:
+                nmin = int(np.max(np.ceil(need * lam * L / (D * d))))
+                bucket.append(
+                    f"the pupil is under-sampled: {samples:.1f} samples across it, "
+                    f"{'need' if bucket is problems else 'want'} >= {need} ({why}); use N >= {nmin} samples per "
+                    f"axis (a wider object window N dx)"
+                )
+                break
         if wabs > limit:
             nmin = int(np.max(np.ceil(np.abs(w) * D * L / d)))
             problems.append(
@@ -93,62 +116,99 @@ def _report(shape, d, lam, L, de, w, pd) -> EyeSampling:
                 f"use N >= {nmin} samples per axis"
             )
         if float(np.max(d)) > alias:
-            problems.append(
-                f"the object pitch {float(np.max(d)):.4g} m aliases the intensity the pupil passes; "
-                f"use a pitch <= {alias:.4g} m"
+            warnings.append(
+                f"the object pitch {float(np.max(d)):.4g} m aliases the intensity the pupil passes (harmonics "
+                f"fold back on the retina grid); use a pitch <= {alias:.4g} m"
             )
-    return EyeSampling(samples, wabs, limit, ratio, alias, float(np.max(d)), tuple(problems))
+    return EyeSampling(samples, wabs, limit, ratio, alias, float(np.max(d)), tuple(problems), tuple(warnings))
 
 
-def eye_sampling(shape, dx, wavelength, distance, eye_length, focal_length, pupil_diameter=None, defocus=0.0):
+def eye_sampling(
+    shape: Shape2,
+    dx: PitchLike,
+    wavelength: Param,
+    distance: Param,
+    eye_length: Param,
+    focal_length: Param,
+    pupil_diameter: Param | None = None,
+    defocus: Param = 0.0,
+    *,
+    extent: Real[ArrayLike, "2"] | None = None,
+) -> EyeSampling:
     """Sampling report of a CdFr problem (host-side; all values concrete, SI units).
 
     Args:
         shape: object grid ``(ny, nx)``.
         dx: object pitch in metres, scalar or ``(dy, dx)``.
-        wavelength, distance, eye_length, focal_length: metres (scalars or arrays, worst case reported).
-        pupil_diameter: metres, or ``None``.
+        wavelength, distance, eye_length, focal_length: metres, > 0 (scalars or arrays, worst case reported).
+        pupil_diameter: metres (> 0), or ``None``.
         defocus: extra dioptres added to ``W = 1/L + 1/d - 1/f``.
+        extent: half-widths ``(y, x)`` in metres of the object's support, if smaller than the window.
 
     Returns:
-        :class:`EyeSampling`; ``.ok`` is False when a result would be wrong, ``.problems`` says how to fix it.
+        :class:`EyeSampling`; ``.ok`` is False when a result would be wrong, ``.problems`` says how to fix it and
+        ``.warnings`` what only makes it coarse.
     """
-    ny, nx = _checks.shape2("eye_sampling", shape)
-    d = np.broadcast_to(np.asarray(dx, float), (2,))
-    lam, L, de, f = (np.asarray(a, float) for a in (wavelength, distance, eye_length, focal_length))
-    w = 1 / L + 1 / de - 1 / f + np.asarray(defocus, float)
-    return _report((ny, nx), d, lam, L, de, w, pupil_diameter)
+    fn = "eye_sampling"
+    ny, nx = _checks.shape2(fn, shape)
+    rd = real_dtype(dx, wavelength, distance, eye_length, focal_length)
+    values = [_checks.concrete(_checks.pitch(fn, dx, rd))]
+    for name, x in (("wavelength", wavelength), ("distance", distance), ("eye_length", eye_length),
+                    ("focal_length", focal_length)):
+        values.append(_checks.concrete(_checks.positive(fn, name, x, rd)))
+    pd = None if pupil_diameter is None else _checks.concrete(_checks.positive(fn, "pupil_diameter",
+                                                                                pupil_diameter, rd))
+    dw = _checks.concrete(_checks.finite(fn, "defocus", defocus, rd, unit="dioptres"))
+    ext = None if extent is None else _checks.concrete(_checks.pair(fn, "extent", extent, rd))
+    if any(v is None for v in values + [dw]) or (pupil_diameter is not None and pd is None):
+        raise ValueError(f"{fn}: every argument must be concrete (a host-side report); got a traced value")
+    if ext is not None and np.any(ext < 0):
+        raise ValueError(f"{fn}: extent must be >= 0 (m); got {ext.tolist()}")
+    d, lam, L, de, f = values
+    _checks.broadcast(fn, wavelength=lam.shape, distance=L.shape, eye_length=de.shape, focal_length=f.shape,
+                      defocus=dw.shape, **({} if pd is None else {"pupil_diameter": pd.shape}))
+    w = 1 / L + 1 / de - 1 / f + dw
+    return _report((ny, nx), d, lam, L, w, pd, ext)
 
 
-def check_eye_sampling(fn, shape, d, lam, L, de, w, pd):
-    """Refuse a CdFr grid that under-samples the problem (``ValueError`` when concrete, ``error_if`` when traced).
+def check_eye_sampling(fn, u, d, lam, L, w, pd, *, object_chirp="input"):
+    """Refuse a CdFr grid that would give a wrong result, warn about one that gives a coarse result.
 
-    ``d`` is the object pitch, ``(2,)`` or batch-shaped ``(..., 2)``; the other parameters are ``(..., 1, 1)``.
-    Returns ``L`` (the traced check rides on the distance, not on the field).
+    ``u`` is the kernel's input field (its support is judged when it is concrete and the chirp is on the input);
+    ``d`` the object pitch, ``(2,)`` or batch-shaped ``(..., 2)``; the other parameters are ``(..., 1, 1)``.
+    A ``ValueError`` (or ``SamplingWarning``) when the parameters are concrete, an ``error_if`` on ``L`` for the
+    conditions that make a result wrong when they are traced. Returns ``L``.
     """
-    ny, nx = shape
-    values = [_checks.concrete(a) for a in (d, lam, L, de, w)] + [None if pd is None else _checks.concrete(pd)]
-    if all(v is not None for v in values[:5]) and (pd is None or values[5] is not None):
-        report = _report((ny, nx), *values[:5], values[5] if pd is not None else None)
+    ny, nx = u.shape[-2:]
+    extent = None
+    if object_chirp == "input" and d.ndim == 1:
+        support, judged = _sampling.support_extent(u, d)
+        extent = support if judged else None
+    values = [_checks.concrete(a) for a in (d, lam, L, w)]
+    pdv = None if pd is None else _checks.concrete(pd)
+    if all(v is not None for v in values) and (pd is None or pdv is not None):
+        report = _report((ny, nx), *values, pdv, extent, object_chirp)
         if not report.ok:
             raise ValueError(f"{fn}: " + "; ".join(report.problems) + " (pass check=False to skip this check)")
+        for message in report.warnings:
+            _sampling.warn(f"{fn}: {message}", stacklevel=4)
         return L
     with jax.ensure_compile_time_eval():
         n = jnp.asarray([ny, nx], jnp.result_type(d))
         dd = d if d.ndim > 1 else lift(d, lam.ndim - 2)
         lam1, L1, w1 = lam[..., 0], L[..., 0], jnp.abs(w[..., 0])  # (..., 1)
         dp = lam1 * L1 / (n * dd)
-        ok = jnp.all(n * dd**2 <= lam1 * L1)
+        ext = jnp.floor(n / 2) * dd if extent is None else jnp.asarray(extent, dd.dtype)
+        ok = jnp.all(2 * ext * dd <= lam1 * L1) if object_chirp == "input" else jnp.asarray(True)
         if pd is None:
             ok = ok & jnp.all(w1 <= lam1 / (n * dp**2))
         else:
             D = pd[..., 0]
-            ok = ok & jnp.all(D / dp >= MIN_PUPIL_SAMPLES) & jnp.all(w1 <= lam1 / (D * dp))
-            ok = ok & jnp.all(dd <= lam1 * L1 / (2 * D))
+            ok = ok & jnp.all(D / dp >= HARD_PUPIL_SAMPLES) & jnp.all(w1 <= lam1 / (D * dp))
     return _checks.require(
-        L, ok, f"{fn}: the grid under-samples the eye (pupil samples, residual defocus, object chirp or intensity "
-        f"aliasing); call wavemoire.eye_sampling(...) for the numbers, or pass check=False"
+        L, ok, f"{fn}: the grid under-samples the eye (pupil samples, residual defocus or object chirp); call "
+        f"wavemoire.eye_sampling(...) for the numbers, or pass check=False"
     )
 
 
-__all__ = ["EyeSampling", "eye_sampling", "check_eye_sampling", "MIN_PUPIL_SAMPLES"]
+__all__ = ["EyeSampling", "eye_sampling", "check_eye_sampling", "MIN_PUPIL_SAMPLES", "HARD_PUPIL_SAMPLES"]

@@ -18,20 +18,24 @@ never matters.
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
-from jaxtyping import Array, ArrayLike, Float, Inexact
 
 from .. import _checks
+from .._grid import to_rank
 from .._numerics import complex_dtype, safe_div, safe_sqrt
-from .triangle import _vertices, exp_divided_difference
+from .._types import AmplitudeLike, Array, ArrayLike, Float, Inexact, Real, Vector3
+from .triangle import exp_divided_difference
 
 __all__ = ["facet_normal", "facet_spectrum", "textured_facet_spectrum", "FacetFrame", "facet_frames", "remap_spectrum"]
 
 
-def facet_normal(vertices: Float[Array, "... 3 3"]) -> tuple[Float[Array, "... 3"], Float[Array, "..."]]:
+def facet_normal(vertices: Real[ArrayLike, "*b 3 3"]) -> tuple[Float[Array, "*b 3"], Float[Array, "*b"]]:
     """Unit normal (module rule: ``n̂_z > 0``, ties broken by ``n̂_y``, then ``n̂_x``) and area (m²) of 3D triangles."""
+    vertices = jnp.asarray(vertices)
     e1 = vertices[..., 1, :] - vertices[..., 0, :]
     e2 = vertices[..., 2, :] - vertices[..., 0, :]
     c = jnp.cross(e1, e2)
@@ -42,13 +46,19 @@ def facet_normal(vertices: Float[Array, "... 3 3"]) -> tuple[Float[Array, "... 3
     return jnp.where(flip[..., None], -n, n), norm / 2
 
 
-def illumination_direction(fn: str, illumination, rd, batched: bool = False) -> Float[Array, "... 3"]:
-    """The unit illumination direction ``ĉ``: a nonzero 3-vector (``(..., 3)`` if ``batched``), normalised."""
-    c = jnp.asarray(illumination, rd)
+def illumination_direction(fn: str, illumination, rd, batched: bool = False) -> Float[Array, "*b 3"]:
+    """The unit illumination direction ``ĉ``: a finite nonzero 3-vector (``(..., 3)`` if ``batched``), normalised."""
+    c = _checks.real(fn, "illumination", illumination, rd, unit="direction")
     if (c.shape[-1:] != (3,)) if batched else (c.shape != (3,)):
         raise ValueError(f"{fn}: illumination must be a 3-vector{' (..., 3)' if batched else ''}; got shape {c.shape}")
-    c = _checks.require(c, lambda: jnp.sum(c**2, axis=-1) > 0, f"{fn}: illumination must be a nonzero vector")
+    c = _checks.require(c, lambda: jnp.all(jnp.isfinite(c)) & jnp.all(jnp.sum(c**2, axis=-1) > 0),
+                        f"{fn}: illumination must be a finite nonzero vector; got {_checks.describe(c)}")
     return c / jnp.sqrt(jnp.sum(c**2, axis=-1, keepdims=True))
+
+
+def check_frequencies(fn: str, fx, fy, rd):
+    """Validated frequency arrays ``fx``, ``fy`` (cycles/m), finite, cast to ``rd``."""
+    return (_checks.finite(fn, "fx", fx, rd, unit="cycles/m"), _checks.finite(fn, "fy", fy, rd, unit="cycles/m"))
 
 
 def wave_vectors(fx, fy, lam, c):
@@ -70,13 +80,13 @@ def jacobian(n, fx, fy, w, propagating):
 
 
 def facet_spectrum(
-    vertices: Float[ArrayLike, "... 3 3"],
-    fx: Float[ArrayLike, "..."],
-    fy: Float[ArrayLike, "..."],
-    wavelength: Float[ArrayLike, "..."],
+    vertices: Real[ArrayLike, "... 3 3"],
+    fx: Real[ArrayLike, "..."],
+    fy: Real[ArrayLike, "..."],
+    wavelength: Real[ArrayLike, "..."],
     *,
-    amplitude: Inexact[ArrayLike, "..."] = 1.0,
-    illumination: Float[ArrayLike, "... 3"] = (0.0, 0.0, 1.0),
+    amplitude: AmplitudeLike = 1.0,
+    illumination: Real[ArrayLike, "... 3"] | tuple[float | int, float | int, float | int] = (0.0, 0.0, 1.0),
 ) -> Inexact[Array, "..."]:
     """Global angular spectrum ``H(u, v)`` (m²) of a uniform planar triangle in 3D.
 
@@ -93,31 +103,31 @@ def facet_spectrum(
         Complex ``H`` of the broadcast shape; zero for evanescent ``(u, v)`` and where ``n̂·k <= 0``.
     """
     fn = "facet_spectrum"
-    v = _vertices(fn, vertices, 3)
+    v = _checks.triangles(fn, vertices, 3, nondegenerate=True)
     cd = complex_dtype(v, fx, fy, wavelength, amplitude)
     rd = jnp.finfo(cd).dtype
     v = v.astype(rd)
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
     c = illumination_direction(fn, illumination, rd, batched=True)
-    fx, fy = jnp.asarray(fx, rd), jnp.asarray(fy, rd)
-    amp = jnp.asarray(amplitude, cd)
-    # Check the faces before broadcasting them over the frequency grid (a concrete check builds its arrays).
-    v = _checks.require(v, lambda: facet_normal(v)[1] > 0, f"{fn}: vertices must not form zero-area triangles")
-    shape = jnp.broadcast_shapes(v.shape[:-2], c.shape[:-1], jnp.shape(fx), jnp.shape(fy), lam.shape, amp.shape)
-    v = jnp.broadcast_to(v, shape + (3, 3))
-    c = jnp.broadcast_to(c, shape + (3,))
-    fx, fy, lam, amp = (jnp.broadcast_to(a, shape) for a in (fx, fy, lam, amp))
+    fx, fy = check_frequencies(fn, fx, fy, rd)
+    amp = _checks.amplitude(fn, "amplitude", amplitude, cd)
+    rank = len(_checks.broadcast(fn, vertices=v.shape[:-2], illumination=c.shape[:-1], fx=fx.shape, fy=fy.shape,
+                                 wavelength=lam.shape, amplitude=amp.shape))
+    v, c = to_rank(v, rank, 2), to_rank(c, rank, 1)
+    fx, fy, lam, amp = (to_rank(a, rank) for a in (fx, fy, lam, amp))
     return facet_spectrum_core(v, c, fx, fy, lam, amp)
 
 
 def facet_spectrum_core(v, c, fx, fy, lam, amp, s_uv=None, gm=None, cm=None):
-    """:func:`facet_spectrum` on validated, broadcast, same-dtype inputs (no checks; for kernels that loop).
+    """:func:`facet_spectrum` on validated same-dtype inputs of equal ranks (no checks; for kernels that loop).
 
-    With ``s_uv`` (..., 3, 2), ``gm`` (M, 2) and ``cm`` (M,) the facet carries the Fourier-series texture of
-    :func:`textured_facet_spectrum`.
+    Per-facet quantities (normal, area, amplitude) are formed on the vertices' own batch shape and only the phases
+    and the Jacobian per frequency sample. With ``s_uv`` (..., 3, 2), ``gm`` (M, 2) and ``cm`` (M,) the facet
+    carries the Fourier-series texture of :func:`textured_facet_spectrum`.
     """
     cd = amp.dtype
     n, area = facet_normal(v)
+    weight = amp * (2 * area)  # per facet
     q, w, propagating = wave_vectors(fx, fy, lam, c)
     t = jnp.sum(q[..., None, :] * v, axis=-1)  # (..., 3) cycles
     if gm is None:
@@ -126,20 +136,20 @@ def facet_spectrum_core(v, c, fx, fy, lam, amp, s_uv=None, gm=None, cm=None):
         shift = jnp.einsum("...id,md->...mi", s_uv, gm)  # (..., M, 3): g_m · s_i
         integral = jnp.einsum("...m,m->...", exp_divided_difference(t[..., None, :] - shift, cd), cm)
     jac, ok = jacobian(n, fx, fy, w, propagating)
-    return jnp.where(ok, amp * jac * 2 * area * integral, 0)
+    return jnp.where(ok, (weight * jac) * integral, 0)
 
 
 def textured_facet_spectrum(
-    vertices: Float[ArrayLike, "... 3 3"],
-    uv: Float[ArrayLike, "... 3 2"],
-    fx: Float[ArrayLike, "..."],
-    fy: Float[ArrayLike, "..."],
-    wavelength: Float[ArrayLike, "..."],
-    coefficients: Inexact[ArrayLike, " M"],
-    frequencies: Float[ArrayLike, "M 2"],
+    vertices: Real[ArrayLike, "... 3 3"],
+    uv: Real[ArrayLike, "... 3 2"],
+    fx: Real[ArrayLike, "..."],
+    fy: Real[ArrayLike, "..."],
+    wavelength: Real[ArrayLike, "..."],
+    coefficients: AmplitudeLike,
+    frequencies: Real[ArrayLike, "M 2"],
     *,
-    amplitude: Inexact[ArrayLike, "..."] = 1.0,
-    illumination: Float[ArrayLike, "3"] = (0.0, 0.0, 1.0),
+    amplitude: AmplitudeLike = 1.0,
+    illumination: Vector3 = (0.0, 0.0, 1.0),
 ) -> Inexact[Array, "..."]:
     """Angular spectrum of a facet textured by a Fourier series in UV coordinates (the analytic route).
 
@@ -157,25 +167,31 @@ def textured_facet_spectrum(
         coefficients: ``(M,)`` complex Fourier coefficients ``c_m``; frequencies: ``(M, 2)`` ``g_m`` in cycles/m.
     """
     fn = "textured_facet_spectrum"
-    v = _vertices(fn, vertices, 3)
-    s_uv = _vertices(fn, uv, 2, name="uv")
+    v = _checks.triangles(fn, vertices, 3, nondegenerate=True)
+    s_uv = _checks.triangles(fn, uv, 2, name="uv", nondegenerate=True)
     cd = complex_dtype(v, s_uv, fx, fy, wavelength, amplitude, coefficients, frequencies)
     rd = jnp.finfo(cd).dtype
     v, s_uv = v.astype(rd), s_uv.astype(rd)
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
-    cm = jnp.asarray(coefficients, cd)
-    gm = jnp.asarray(frequencies, rd)
+    cm, gm = fourier_terms(fn, coefficients, frequencies, cd)
+    c = illumination_direction(fn, illumination, rd)
+    fx, fy = check_frequencies(fn, fx, fy, rd)
+    amp = _checks.amplitude(fn, "amplitude", amplitude, cd)
+    rank = len(_checks.broadcast(fn, vertices=v.shape[:-2], uv=s_uv.shape[:-2], fx=fx.shape, fy=fy.shape,
+                                 wavelength=lam.shape, amplitude=amp.shape))
+    v, s_uv, c = to_rank(v, rank, 2), to_rank(s_uv, rank, 2), to_rank(c, rank, 1)
+    fx, fy, lam, amp = (to_rank(a, rank) for a in (fx, fy, lam, amp))
+    return facet_spectrum_core(v, c, fx, fy, lam, amp, s_uv, gm, cm)
+
+
+def fourier_terms(fn: str, coefficients, frequencies, cd):
+    """Validated Fourier-series terms: coefficients ``(M,)`` (complex, finite), frequencies ``(M, 2)`` (cycles/m)."""
+    cm = _checks.amplitude(fn, "coefficients", coefficients, cd)
+    gm = _checks.finite(fn, "frequencies", frequencies, jnp.finfo(cd).dtype, unit="cycles/m")
     if cm.ndim != 1 or gm.shape != (cm.shape[0], 2):
         raise ValueError(f"{fn}: coefficients must be (M,) and frequencies (M, 2) cycles/m; got {cm.shape} and "
                          f"{gm.shape}")
-    c = illumination_direction(fn, illumination, rd)
-    fx, fy, amp = jnp.asarray(fx, rd), jnp.asarray(fy, rd), jnp.asarray(amplitude, cd)
-    v = _checks.require(v, lambda: facet_normal(v)[1] > 0, f"{fn}: vertices must not form zero-area triangles")
-    shape = jnp.broadcast_shapes(v.shape[:-2], s_uv.shape[:-2], jnp.shape(fx), jnp.shape(fy), lam.shape, amp.shape)
-    v = jnp.broadcast_to(v, shape + (3, 3))
-    s_uv = jnp.broadcast_to(s_uv, shape + (3, 2))
-    fx, fy, lam, amp = (jnp.broadcast_to(a, shape) for a in (fx, fy, lam, amp))
-    return facet_spectrum_core(v, c, fx, fy, lam, amp, s_uv, gm, cm)
+    return cm, gm
 
 
 class FacetFrame(NamedTuple):
@@ -191,15 +207,15 @@ class FacetFrame(NamedTuple):
     phi: Float[Array, "..."]
 
 
-def facet_frames(vertices: Float[ArrayLike, "... 3 3"], uv: Float[ArrayLike, "... 3 2"] | None = None) -> FacetFrame:
+def facet_frames(vertices: Real[ArrayLike, "... 3 3"], uv: Real[ArrayLike, "... 3 2"] | None = None) -> FacetFrame:
     """Frames of triangles: ``e1`` along the first edge, or along the UV ``u`` axis when ``uv`` is given."""
     fn = "facet_frames"
-    v = _vertices(fn, vertices, 3)
+    v = _checks.triangles(fn, vertices, 3, nondegenerate=True)
     n, _ = facet_normal(v)
     if uv is None:
         along = v[..., 1, :] - v[..., 0, :]
     else:
-        s = _vertices(fn, uv, 2, name="uv").astype(v.dtype)
+        s = _checks.triangles(fn, uv, 2, name="uv", nondegenerate=True).astype(v.dtype)
         e = jnp.stack([v[..., 1, :] - v[..., 0, :], v[..., 2, :] - v[..., 0, :]], axis=-1)  # (..., 3, 2)
         m = jnp.stack([s[..., 1, :] - s[..., 0, :], s[..., 2, :] - s[..., 0, :]], axis=-1)  # (..., 2, 2)
         along = (e @ jnp.linalg.inv(m))[..., 0]  # dr/du
@@ -212,13 +228,13 @@ def facet_frames(vertices: Float[ArrayLike, "... 3 3"], uv: Float[ArrayLike, "..
 
 
 def remap_spectrum(
-    local_spectrum: Callable[[Array, Array], Array],
+    local_spectrum: Callable[[Array, Array], ArrayLike],
     frame: FacetFrame,
-    fx: Float[ArrayLike, "..."],
-    fy: Float[ArrayLike, "..."],
-    wavelength: Float[ArrayLike, "..."],
+    fx: Real[ArrayLike, "..."],
+    fy: Real[ArrayLike, "..."],
+    wavelength: Real[ArrayLike, "..."],
     *,
-    illumination: Float[ArrayLike, "3"] = (0.0, 0.0, 1.0),
+    illumination: Vector3 = (0.0, 0.0, 1.0),
 ) -> Inexact[Array, "..."]:
     """Rotational transformation of an angular spectrum: a facet's local spectrum onto global frequencies.
 
@@ -237,7 +253,7 @@ def remap_spectrum(
     rd = jnp.finfo(cd).dtype
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
     c = illumination_direction(fn, illumination, rd)
-    fx, fy = jnp.asarray(fx, rd), jnp.asarray(fy, rd)
+    fx, fy = check_frequencies(fn, fx, fy, rd)
     q, w, propagating = wave_vectors(fx, fy, lam, c)
     if frame.origin.shape != (3,):
         raise ValueError(f"{fn}: one frame at a time (vmap over facets); got origin shape {frame.origin.shape}")

@@ -8,17 +8,25 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, ArrayLike, Complex, Float, Inexact
+import numpy as np
 
-from .. import _checks
+from .. import _checks, _memory
 from .._grid import coords
-from .._numerics import carrier, complex_dtype, expi, propagation_residual
+from .._numerics import carrier_factor, complex_dtype, expi, propagation_residual
+from .._types import AmplitudeLike, Array, Complex, PitchLike, Real, ArrayLike, Scalar, Shape2, Vector3
 from ..propagation.fresnel import centred_dft2
-from .facet import facet_normal, facet_spectrum_core, illumination_direction
+from .facet import check_frequencies, facet_spectrum_core, fourier_terms, illumination_direction
 from .texture import FourierTexture
-from .triangle import _vertices
 
 __all__ = ["mesh_spectrum", "mesh_field", "DEFAULT_MEMORY_BUDGET"]
+
+
+def _amplitude(fn, amplitude, cd, n):
+    """Per-face complex amplitudes ``(n,)`` from one value for all or one per face."""
+    a = _checks.amplitude(fn, "amplitude", amplitude, cd)
+    if a.shape not in ((), (n,)):
+        raise ValueError(f"{fn}: amplitude must be a scalar or one per face ({n},); got shape {a.shape}")
+    return jnp.broadcast_to(a, (n,))
 
 DEFAULT_MEMORY_BUDGET = 512 * 2**20  # bytes of facet-spectrum work arrays per chunk
 _WORK_ARRAYS = 6  # complex grid-sized work arrays per facet (benchmarks/facets.py measured 2.5 to 4.6)
@@ -28,19 +36,24 @@ def _chunk_size(n_faces: int, n_freq: int, itemsize: int, budget: int) -> int:
     return int(max(1, min(n_faces, budget // max(1, _WORK_ARRAYS * n_freq * itemsize))))
 
 
+def _check_chunking(fn, chunk, memory_budget):
+    _checks.positive_int(fn, "chunk", chunk, allow_none=True)
+    _checks.positive_int(fn, "memory_budget", memory_budget)
+
+
 def mesh_spectrum(
-    faces: Float[ArrayLike, "F 3 3"],
-    fx: Float[ArrayLike, "ny nx"],
-    fy: Float[ArrayLike, "ny nx"],
-    wavelength: Float[ArrayLike, ""],
+    faces: Real[ArrayLike, "F 3 3"],
+    fx: Real[ArrayLike, "*grid"],
+    fy: Real[ArrayLike, "*grid"],
+    wavelength: Scalar,
     *,
-    amplitude: Inexact[ArrayLike, " F"] = 1.0,
-    illumination: Float[ArrayLike, "3"] = (0.0, 0.0, 1.0),
-    uv: Float[ArrayLike, "F 3 2"] | None = None,
+    amplitude: AmplitudeLike = 1.0,
+    illumination: Vector3 = (0.0, 0.0, 1.0),
+    uv: Real[ArrayLike, "F 3 2"] | None = None,
     texture: FourierTexture | None = None,
     chunk: int | None = None,
     memory_budget: int = DEFAULT_MEMORY_BUDGET,
-) -> Complex[Array, "ny nx"]:
+) -> Complex[Array, "*grid"]:
     """Global angular spectrum ``Σ_f H_f(u, v)`` (m²) of uniform triangular faces (see :func:`facet_spectrum`).
 
     Args:
@@ -57,39 +70,41 @@ def mesh_spectrum(
         The summed spectrum on the frequency grid, complex with the inputs' precision.
     """
     fn = "mesh_spectrum"
-    v = _vertices(fn, faces, 3, name="faces")
+    _check_chunking(fn, chunk, memory_budget)
+    v = _checks.triangles(fn, faces, 3, name="faces")
     if v.ndim != 3:
         raise ValueError(f"{fn}: faces must have shape (F, 3, 3) (triangles; F faces); got {tuple(v.shape)}")
     n_faces = v.shape[0]
     cd = complex_dtype(v, fx, fy, wavelength, amplitude)
     rd = jnp.finfo(cd).dtype
-    v = v.astype(rd)
-    v = _checks.require(v, lambda: facet_normal(v)[1] > 0,
-                        f"{fn}: faces must not have zero area (drop them with face_arrays(drop_degenerate=True))")
-    lam = _checks.positive(fn, "wavelength", wavelength, rd)
-    if lam.ndim:
-        raise ValueError(f"{fn}: wavelength must be a scalar (vmap over wavelengths); got shape {lam.shape}")
-    fx, fy = jnp.asarray(fx, rd), jnp.asarray(fy, rd)
+    v = _checks.triangles(fn, v.astype(rd), 3, name="faces", nondegenerate=True)
+    lam = _checks.positive(fn, "wavelength", _checks.scalar(fn, "wavelength", wavelength, " (vmap over wavelengths)"),
+                           rd)
+    fx, fy = check_frequencies(fn, fx, fy, rd)
     if fx.shape != fy.shape:
         raise ValueError(f"{fn}: fx and fy must have the same shape; got {fx.shape} and {fy.shape}")
-    amp = jnp.broadcast_to(jnp.asarray(amplitude, cd), (n_faces,))
+    amp = _amplitude(fn, amplitude, cd, n_faces)
     c = illumination_direction(fn, illumination, rd)
 
     textured = texture is not None
     if textured:
         if uv is None:
             raise ValueError(f"{fn}: a texture needs the faces' uv coordinates (F, 3, 2)")
-        s_uv = _vertices(fn, uv, 2, name="uv").astype(rd)
-        if s_uv.shape != (n_faces, 3, 2):
-            raise ValueError(f"{fn}: uv must have shape ({n_faces}, 3, 2); got {tuple(s_uv.shape)}")
-        cm = jnp.asarray(texture.coefficients, cd)
-        gm = jnp.asarray(texture.frequencies, rd)
+        if np.shape(uv) != (n_faces, 3, 2):
+            raise ValueError(f"{fn}: uv must have shape ({n_faces}, 3, 2); got {tuple(np.shape(uv))}")
+        s_uv = _checks.triangles(fn, uv, 2, name="uv", nondegenerate=True).astype(rd)
+        if not isinstance(texture, FourierTexture):
+            raise ValueError(f"{fn}: texture must be a FourierTexture (the analytic route); got "
+                             f"{type(texture).__name__}")
+        cm, gm = fourier_terms(fn, texture.coefficients, texture.frequencies, cd)
     else:
         s_uv = jnp.zeros((n_faces, 3, 2), rd)
     n_terms = cm.shape[0] if textured else 1
-    k = chunk or _chunk_size(n_faces, fx.size * n_terms, jnp.dtype(cd).itemsize, memory_budget)
-    if int(k) != k or k < 1:
-        raise ValueError(f"{fn}: chunk must be a positive int; got {chunk!r}")
+    itemsize = jnp.dtype(cd).itemsize
+    k = chunk or _chunk_size(n_faces, fx.size * n_terms, itemsize, memory_budget)
+    _memory.require_memory(fn, float(fx.size) * itemsize * (_WORK_ARRAYS * n_terms * min(k, n_faces) + 4),
+                           f"{n_faces} faces x {n_terms} texture terms on a {fx.shape} frequency grid "
+                           f"(chunk {min(k, n_faces)})")
     n_steps = -(-n_faces // k)
     pad = n_steps * k - n_faces
     # Padding faces repeat face 0 with amplitude 0 (a valid triangle contributing nothing).
@@ -117,18 +132,19 @@ def mesh_spectrum(
 
 
 def mesh_field(
-    faces: Float[ArrayLike, "F 3 3"],
-    shape: tuple[int, int],
-    dx: float | Float[ArrayLike, "2"],
-    wavelength: Float[ArrayLike, ""],
-    z: Float[ArrayLike, ""],
+    faces: Real[ArrayLike, "F 3 3"],
+    shape: Shape2,
+    dx: PitchLike,
+    wavelength: Scalar,
+    z: Scalar,
     *,
-    amplitude: Inexact[ArrayLike, " F"] = 1.0,
-    illumination: Float[ArrayLike, "3"] = (0.0, 0.0, 1.0),
-    uv: Float[ArrayLike, "F 3 2"] | None = None,
+    amplitude: AmplitudeLike = 1.0,
+    illumination: Vector3 = (0.0, 0.0, 1.0),
+    uv: Real[ArrayLike, "F 3 2"] | None = None,
     texture: FourierTexture | None = None,
     chunk: int | None = None,
     memory_budget: int = DEFAULT_MEMORY_BUDGET,
+    carrier: bool = False,
 ) -> Complex[Array, "ny nx"]:
     """Field of a mesh at the plane ``z`` on a centred ``shape`` grid of pitch ``dx`` (m).
 
@@ -137,22 +153,34 @@ def mesh_field(
     wraps around otherwise); ``z`` must lie above the mesh. Only propagating waves are kept. For steep facets the
     Jacobian ``n̂·k / w`` has an integrable ``1/w`` singularity at the evanescent edge, which this uniform-grid sum
     resolves only as ``sqrt(Δu)`` (tests/test_facet.py measured 1.6e-3 at 35° with a 1 mm window; a polar
-    ``(w, φ)`` quadrature, ``du dv = w dw dφ``, is exact there).
+    ``(w, φ)`` quadrature, ``du dv = w dw dφ``, is exact there). The carrier ``exp(i2π z/λ)`` is left out unless
+    ``carrier=True`` (a global phase; see :func:`~wavemoire.asm`). Other arguments as for :func:`mesh_spectrum`.
     """
     fn = "mesh_field"
     ny, nx = _checks.shape2(fn, shape)
-    cd = complex_dtype(faces, wavelength, z, amplitude)
+    _check_chunking(fn, chunk, memory_budget)
+    v = _checks.triangles(fn, faces, 3, name="faces")
+    cd = complex_dtype(v, wavelength, z, amplitude)
     rd = jnp.finfo(cd).dtype
     d = _checks.pitch(fn, dx, rd)
-    lam = _checks.positive(fn, "wavelength", wavelength, rd)
-    z = _checks.finite(fn, "z", z, rd)
+    lam = _checks.positive(fn, "wavelength", _checks.scalar(fn, "wavelength", wavelength, " (vmap over wavelengths)"),
+                           rd)
+    z = _checks.finite(fn, "z", _checks.scalar(fn, "z", z, " (vmap over distances)"), rd)
+    v = v.astype(rd)
+    z = _checks.require(z, lambda: z > jnp.max(v[..., 2]), f"{fn}: z must lie above the mesh (z > max vertex z = "
+                        f"{_checks.describe(jnp.max(v[..., 2]))} m); got {_checks.describe(z)}")
+    # The frequency grids, the spectrum and its transform: 2 real + 3 complex grids besides mesh_spectrum's chunk.
+    _memory.require_memory(fn, _memory.grid_bytes((ny, nx), 1, jnp.dtype(cd).itemsize, 4),
+                           f"a {ny}x{nx} field")
     fy = coords(ny, 1 / (ny * d[0]))
     fx = coords(nx, 1 / (nx * d[1]))
     FX, FY = jnp.broadcast_to(fx[None, :], (ny, nx)), jnp.broadcast_to(fy[:, None], (ny, nx))
-    H = mesh_spectrum(faces, FX, FY, lam, amplitude=amplitude, illumination=illumination, uv=uv, texture=texture,
+    H = mesh_spectrum(v, FX, FY, lam, amplitude=amplitude, illumination=illumination, uv=uv, texture=texture,
                       chunk=chunk, memory_budget=memory_budget)
     phase, ok = propagation_residual(lam**2 * (FX**2 + FY**2), z / lam)
-    H = jnp.where(ok, H * expi(phase, cd), 0) * carrier(z / lam, cd)
+    H = jnp.where(ok, H * expi(phase, cd), 0)
+    if carrier:
+        H = H * carrier_factor(z / lam, cd)
     area = 1 / (ny * d[0] * nx * d[1])  # Δu Δv
     minus = -jnp.ones((1, 1), rd)
     return centred_dft2(H, minus) * area

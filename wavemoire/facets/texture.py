@@ -24,13 +24,14 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 from jax.scipy.ndimage import map_coordinates
-from jaxtyping import Array, ArrayLike, Complex, Float, Inexact
 
 from .. import _checks
 from .._grid import coords
 from .._numerics import complex_dtype
-from .facet import facet_normal, illumination_direction, jacobian, textured_facet_spectrum, wave_vectors
-from .triangle import _vertices
+from .._types import AmplitudeLike, Array, ArrayLike, Complex, Float, Inexact, Num, PitchLike, PointLike, Real, \
+    Scalar, Shape2, Vector3
+from .facet import (check_frequencies, facet_normal, illumination_direction, jacobian, textured_facet_spectrum,
+                    wave_vectors)
 
 __all__ = ["sampled_facet_spectrum", "textured_facet", "FourierTexture", "SampledTexture", "METHODS",
            "TEXTURE_METHODS"]
@@ -65,14 +66,14 @@ def _coverage(s, shape, pitch, center, supersample):
 
 
 def sampled_facet_spectrum(
-    vertices: Float[ArrayLike, "3 3"],
-    uv: Float[ArrayLike, "3 2"],
-    fx: Float[ArrayLike, "..."],
-    fy: Float[ArrayLike, "..."],
-    wavelength: Float[ArrayLike, ""],
-    texture: Inexact[ArrayLike, "ty tx"],
-    texture_pitch: float | Float[ArrayLike, "2"],
-    texture_center: Float[ArrayLike, "2"] = (0.0, 0.0),
+    vertices: Real[ArrayLike, "3 3"],
+    uv: Real[ArrayLike, "3 2"],
+    fx: Real[ArrayLike, "..."],
+    fy: Real[ArrayLike, "..."],
+    wavelength: Scalar,
+    texture: Num[ArrayLike, "ty tx"],
+    texture_pitch: PitchLike,
+    texture_center: PointLike = (0.0, 0.0),
     *,
     method: str = "nufft",
     eps: float = 1e-9,
@@ -80,8 +81,8 @@ def sampled_facet_spectrum(
     order: int = 1,
     supersample: int = 4,
     nufft_opts=None,
-    amplitude: Inexact[ArrayLike, ""] = 1.0,
-    illumination: Float[ArrayLike, "3"] = (0.0, 0.0, 1.0),
+    amplitude: AmplitudeLike = 1.0,
+    illumination: Vector3 = (0.0, 0.0, 1.0),
 ) -> Complex[Array, "..."]:
     """Angular spectrum (m²) of one facet carrying a sampled texture (module docstring for the formula).
 
@@ -100,12 +101,12 @@ def sampled_facet_spectrum(
     """
     fn = "sampled_facet_spectrum"
     _checks.method(fn, "method", method, METHODS)
-    v = _vertices(fn, vertices, 3)
-    s_uv = _vertices(fn, uv, 2, name="uv")
+    v = _checks.triangles(fn, vertices, 3, nondegenerate=True)
+    s_uv = _checks.triangles(fn, uv, 2, name="uv", nondegenerate=True)
     if v.shape != (3, 3) or s_uv.shape != (3, 2):
         raise ValueError(f"{fn}: one facet at a time: vertices (3, 3) and uv (3, 2); got {v.shape}, {s_uv.shape} "
                          f"(vmap over facets)")
-    t = jnp.asarray(texture)
+    t = _checks.field(fn, texture, name="texture")
     if t.ndim != 2 or min(t.shape) < 2:
         raise ValueError(f"{fn}: texture must be a 2D array (ty, tx) with at least 2 samples per axis; got {t.shape}")
     cd = complex_dtype(v, s_uv, fx, fy, wavelength, t, amplitude)
@@ -113,17 +114,16 @@ def sampled_facet_spectrum(
     v, s_uv, t = v.astype(rd), s_uv.astype(rd), t.astype(cd)
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
     d = _checks.pitch(fn, texture_pitch, rd, name="texture_pitch")
-    sc = _checks.finite(fn, "texture_center", jnp.asarray(texture_center, rd), rd)
-    if sc.shape != (2,):
-        raise ValueError(f"{fn}: texture_center must be a pair (v_c, u_c) in metres; got shape {sc.shape}")
-    for name, value, lo in (("pad", pad, 1), ("supersample", supersample, 1)):
-        if int(value) != value or value < lo:
-            raise ValueError(f"{fn}: {name} must be an int >= {lo}; got {value!r}")
-    if order not in (0, 1):
+    sc = _checks.pair(fn, "texture_center", texture_center, rd)
+    pad = _checks.positive_int(fn, "pad", pad)
+    supersample = _checks.positive_int(fn, "supersample", supersample)
+    if isinstance(order, bool) or order not in (0, 1):
         raise ValueError(f"{fn}: order must be 0 or 1 (nearest or linear interpolation); got {order!r}")
+    if not (isinstance(eps, float | int) and 1e-15 <= eps < 1):
+        raise ValueError(f"{fn}: eps (the NUFFT tolerance) must be a number in [1e-15, 1); got {eps!r}")
     c = illumination_direction(fn, illumination, rd)
-    fx, fy = jnp.asarray(fx, rd), jnp.asarray(fy, rd)
-    amp = jnp.asarray(amplitude, cd)
+    fx, fy = check_frequencies(fn, fx, fy, rd)
+    amp = _checks.scalar(fn, "amplitude", _checks.amplitude(fn, "amplitude", amplitude, cd))
 
     n, _ = facet_normal(v)
     a_map, scale = _uv_map(v, s_uv)
@@ -165,12 +165,12 @@ class FourierTexture(NamedTuple):
     coefficients: Inexact[Array, " M"]
     frequencies: Float[Array, "M 2"]
 
-    def __call__(self, s: Float[ArrayLike, "... 2"]) -> Complex[Array, "..."]:
+    def __call__(self, s: Real[ArrayLike, "... 2"]) -> Complex[Array, "..."]:
         """Texture values at UV points ``(..., 2)`` (m)."""
         s = jnp.asarray(s)
         return jnp.exp(2j * jnp.pi * (s @ jnp.asarray(self.frequencies).T)) @ jnp.asarray(self.coefficients)
 
-    def sample(self, shape: tuple[int, int], pitch, center=(0.0, 0.0)) -> SampledTexture:
+    def sample(self, shape: Shape2, pitch: PitchLike, center: PointLike = (0.0, 0.0)) -> SampledTexture:
         """Point samples on a centred UV grid: row index along v, column along u (see :class:`SampledTexture`)."""
         ty, tx = _checks.shape2("FourierTexture.sample", shape)
         d = jnp.broadcast_to(jnp.asarray(pitch, float), (2,))
@@ -194,11 +194,11 @@ TEXTURE_METHODS = ("analytic",) + METHODS
 
 
 def textured_facet(
-    vertices: Float[ArrayLike, "3 3"],
-    uv: Float[ArrayLike, "3 2"],
-    fx: Float[ArrayLike, "..."],
-    fy: Float[ArrayLike, "..."],
-    wavelength: Float[ArrayLike, ""],
+    vertices: Real[ArrayLike, "3 3"],
+    uv: Real[ArrayLike, "3 2"],
+    fx: Real[ArrayLike, "..."],
+    fy: Real[ArrayLike, "..."],
+    wavelength: Scalar,
     texture: FourierTexture | SampledTexture,
     *,
     method: str = "analytic",

@@ -7,8 +7,13 @@ surfaces face +z (their outward normals have ``n_z > 0``), centred on the z axis
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 import trimesh
+
+from .._checks import DEGENERATE_TOLERANCE
 
 __all__ = ["grid_surface", "flat_rectangle", "cylindrical_cap", "spherical_cap", "curved_panel", "load_mesh",
            "face_arrays"]
@@ -88,31 +93,66 @@ def curved_panel(width: float, height: float, sag: float, nx: int, ny: int) -> t
     return grid_surface(lambda x, y: (x, y, -k * x**2), width, height, nx, ny, uv=lambda x, y: (arc(x), y))
 
 
-def load_mesh(path) -> trimesh.Trimesh:
-    """Load an OBJ / PLY / STL (anything trimesh reads) as one triangle mesh; UVs are kept when present."""
-    mesh = trimesh.load(path, force="mesh", process=False)
+MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+
+
+def load_mesh(path: str | os.PathLike) -> trimesh.Trimesh:
+    """Load an OBJ / PLY / STL / OFF / glTF file as one triangle mesh; UVs are kept when present.
+
+    Refuses (``ValueError``) a missing file, an unknown suffix, a file trimesh cannot parse, one without triangles
+    and one whose faces index vertices that do not exist.
+    """
+    fn = "load_mesh"
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"{fn}: no such file: {str(p)!r}")
+    if p.suffix.lower() not in MESH_SUFFIXES:
+        raise ValueError(f"{fn}: unknown mesh format {p.suffix!r}; use one of {', '.join(MESH_SUFFIXES)}")
+    try:
+        mesh = trimesh.load(p, force="mesh", process=False)
+    except Exception as err:  # trimesh raises many types (ValueError, IndexError, KeyError, struct.error, ...)
+        raise ValueError(f"{fn}: cannot read {str(p)!r} as a {p.suffix[1:].upper()} mesh: "
+                         f"{type(err).__name__}: {err}") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ValueError(f"load_mesh: {path!s} holds no triangle mesh")
+        raise ValueError(f"{fn}: {str(p)!r} holds no triangle mesh")
+    _check_faces(fn, mesh)
     return mesh
+
+
+def _check_faces(fn: str, mesh: trimesh.Trimesh) -> None:
+    faces = np.asarray(mesh.faces)
+    if faces.ndim != 2 or faces.shape[1] != 3:
+        raise ValueError(f"{fn}: faces must be triangles (F, 3); got shape {faces.shape}")
+    n = len(mesh.vertices)
+    if faces.size and (faces.min() < 0 or faces.max() >= n):
+        raise ValueError(f"{fn}: face indices must lie in [0, {n - 1}] ({n} vertices); got "
+                         f"[{int(faces.min())}, {int(faces.max())}]")
 
 
 def face_arrays(mesh: trimesh.Trimesh, *, drop_degenerate: bool = False, min_area: float = 0.0):
     """Per-face vertex positions ``(F, 3, 3)`` and UVs ``(F, 3, 2)`` (or ``None``) of a triangle mesh, metres.
 
-    Zero-area faces (area <= ``min_area`` m²) are refused, or dropped with ``drop_degenerate=True``; the number
+    Degenerate faces (area <= ``min_area`` m², or vertices collinear to rounding) are refused, or dropped with ``drop_degenerate=True``; the number
     dropped is returned as the third element.
     """
+    if not isinstance(mesh, trimesh.Trimesh):
+        raise ValueError(f"face_arrays: mesh must be a trimesh.Trimesh (e.g. from load_mesh or flat_rectangle); got "
+                         f"{type(mesh).__name__}")
+    if not (isinstance(min_area, int | float) and not isinstance(min_area, bool) and min_area >= 0):
+        raise ValueError(f"face_arrays: min_area must be a number >= 0 (m²); got {min_area!r}")
+    _check_faces("face_arrays", mesh)
     faces = np.asarray(mesh.faces)
-    if faces.ndim != 2 or faces.shape[1] != 3:
-        raise ValueError(f"face_arrays: faces must be triangles (F, 3); got shape {faces.shape}")
     verts = np.asarray(mesh.vertices, float)[faces]
     if not np.all(np.isfinite(verts)):
         raise ValueError("face_arrays: mesh vertices must be finite (m)")
     area = np.linalg.norm(np.cross(verts[:, 1] - verts[:, 0], verts[:, 2] - verts[:, 0]), axis=-1) / 2
-    bad = area <= min_area
+    edges = verts[:, [1, 2, 2]] - verts[:, [0, 0, 1]]
+    longest = np.max(np.sum(edges**2, axis=-1), axis=-1)
+    # Degenerate relative to the edge lengths (collinear vertices at any scale), as the kernels judge it.
+    bad = (area <= min_area) | (2 * area <= DEGENERATE_TOLERANCE * np.finfo(float).eps * longest)
     if np.any(bad) and not drop_degenerate:
-        raise ValueError(f"face_arrays: {int(bad.sum())} faces have zero area (first: face {int(np.argmax(bad))}); "
-                         f"pass drop_degenerate=True to drop them")
+        raise ValueError(f"face_arrays: {int(bad.sum())} faces have zero area or collinear vertices (first: face "
+                         f"{int(np.argmax(bad))}); pass drop_degenerate=True to drop them")
     uv = getattr(mesh.visual, "uv", None)
     uv = None if uv is None else np.asarray(uv, float)[faces]
     keep = ~bad

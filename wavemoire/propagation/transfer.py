@@ -10,23 +10,26 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, ArrayLike, Complex, Float
 
-from .. import _checks
+from .. import _checks, _memory
 from .._fft import cropped_ifft2, padded_fft2
 from .._grid import batch_broadcast, fft_freqs, lift, outer, separable
-from .._numerics import carrier, expi, propagation_residual, real_dtype
+from .._numerics import carrier_factor, expi, propagation_residual, real_dtype
+from .._types import Array, Complex, FieldLike, Param, PitchLike
 
 __all__ = ["asm", "fresnel_transfer"]
 
+_WORK_ARRAYS = 4  # padded complex grids alive at once per batch element (spectrum, transfer function, FFT buffers)
 
-def _prepare(fn, u, dx, wavelength, z):
+
+def _prepare(fn, u, dx, wavelength, z, periodic):
     u = _checks.field(fn, u)
     rd = real_dtype(u)
     d = _checks.pitch(fn, dx, rd)
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
     z = _checks.finite(fn, "z", z, rd)
-    u, (lam, z) = batch_broadcast(u, lam, z)
+    u, (lam, z) = batch_broadcast(fn, u, wavelength=lam, z=z)
+    _memory.require_field_memory(fn, u, (1 if periodic else 4) * _WORK_ARRAYS)
     return u, d, lam, z
 
 
@@ -54,97 +57,112 @@ def _check_band(fn, shape, z, zmax_fn):
         z,
         keeps_two,
         f"{fn}: z is too far for this grid: the band limit keeps fewer than 2 frequency samples on each side of "
-        f"DC (grid {ny}x{nx}, padded x2); use {limit}, a larger window, or fresnel() for the far field",
+        f"DC (grid {ny}x{nx}, padded x2); use {limit}, a larger window, fresnel() for the far field, or "
+        f"check=False",
     )
 
 
 def asm(
-    u: Complex[ArrayLike, "... ny nx"],
-    dx: float | Float[ArrayLike, "2"],
-    wavelength: Float[ArrayLike, "..."],
-    z: Float[ArrayLike, "..."],
+    u: FieldLike,
+    dx: PitchLike,
+    wavelength: Param,
+    z: Param,
     *,
     bandlimit: bool = True,
     periodic: bool = False,
+    carrier: bool = False,
+    check: bool = True,
 ) -> Complex[Array, "... ny nx"]:
     """Angular-spectrum propagation of a sampled field by a distance ``z``, output on the same grid.
 
     ``H(u, v) = exp(i2π z w)``, ``w = sqrt(1/λ² - u² - v²)``, evanescent components dropped. With ``bandlimit`` the
     transfer function is also cut to ``|u| < 1/(λ sqrt((2Δu z)² + 1))`` (Matsushima & Shimobaba 2009,
-    ``Δu = 1/(2 N dx)``), which removes the aliased part of the sampled chirp. The large phase ``k z`` is kept apart
-    as a carrier and only the residual ``2π z (w - 1/λ)`` is exponentiated.
+    ``Δu = 1/(2 N dx)``), which removes the aliased part of the sampled chirp. Only the residual phase
+    ``2π z (w - 1/λ)`` is exponentiated; the plane-wave carrier ``exp(i2π z/λ)`` is a global phase, left out unless
+    ``carrier=True``.
 
     Args:
-        u: complex field ``(..., ny, nx)`` (real input is promoted); leading axes are batch axes.
+        u: field ``(..., ny, nx)``, complex or real (promoted); leading axes are batch axes.
         dx: sample pitch in metres, a scalar or ``(dy, dx)``.
         wavelength: wavelength in metres, scalar or broadcastable to the batch axes.
         z: propagation distance in metres (negative propagates backwards), scalar or batch-broadcastable.
         bandlimit: apply the band limit (default). ``False`` is the unfiltered exact ASM.
         periodic: treat the window as one period of a periodic field: no zero padding and no band limit.
+        carrier: multiply by ``exp(i2π z/λ)``. Leave it off for gradients in float32: its derivative, ``2π/λ`` per
+            metre, is 1e8 times the part of ``du/dz`` that an intensity depends on (docs/precision.md).
+        check: refuse a distance at which the band limit keeps fewer than 2 frequency samples per side.
 
     Returns:
         The field at distance ``z`` on the input grid, complex with the input's precision.
     """
     fn = "asm"
-    u, d, lam, z = _prepare(fn, u, dx, wavelength, z)
+    u, d, lam, z = _prepare(fn, u, dx, wavelength, z, periodic)
     ny, nx = u.shape[-2:]
     my, mx = (ny, nx) if periodic else (2 * ny, 2 * nx)
     fy, fx = fft_freqs(my, d[0]), fft_freqs(mx, d[1])
     nb = u.ndim - 2
-    fy2 = lift(outer(fy**2, jnp.ones_like(fx)), nb) * lam**2  # (λ f_y)², (..., my, mx)
-    fx2 = lift(outer(jnp.ones_like(fy), fx**2), nb) * lam**2
-    s = fy2 + fx2
-    phase, propagating = propagation_residual(s, z / lam)
-    keep = propagating
-    if bandlimit and not periodic:
-        # (λ f)² (1 + (2 Δu z)²) < 1 along each axis, Δu = 1 / (padded width).
-        gy = 1 + (2 * z / (my * d[0])) ** 2
-        gx = 1 + (2 * z / (mx * d[1])) ** 2
-        keep = keep & (fy2 * gy < 1) & (fx2 * gx < 1)
+    limited = bandlimit and not periodic
+    if limited and check:
         # 2 Δu passes while (2 λ Δu)² (1 + (2 Δu z)²) < 1, i.e. |z| < sqrt(1/(2λΔu)² - 1) / (2Δu).
         def zmax():
             du = lift(1 / (jnp.asarray([my, mx], d.dtype) * d), nb)
             return jnp.min(jnp.sqrt(jnp.maximum(1 / (2 * lam[..., 0] * du) ** 2 - 1, 0)) / (2 * du), axis=-1)
 
         z = _check_band(fn, (ny, nx), z, zmax)
-    H = jnp.where(keep, expi(phase, u.dtype), 0) * carrier(z / lam, u.dtype)
+    fy2 = lift(outer(fy**2, jnp.ones_like(fx)), nb) * lam**2  # (λ f_y)², (..., my, mx)
+    fx2 = lift(outer(jnp.ones_like(fy), fx**2), nb) * lam**2
+    phase, keep = propagation_residual(fy2 + fx2, z / lam)
+    if limited:
+        # (λ f)² (1 + (2 Δu z)²) < 1 along each axis, Δu = 1 / (padded width).
+        gy = 1 + (2 * z / (my * d[0])) ** 2
+        gx = 1 + (2 * z / (mx * d[1])) ** 2
+        keep = keep & (fy2 * gy < 1) & (fx2 * gx < 1)
+    H = jnp.where(keep, expi(phase, u.dtype), 0)
+    if carrier:
+        H = H * carrier_factor(z / lam, u.dtype)
     return _convolve(u, lambda U: U * H, periodic)
 
 
 def fresnel_transfer(
-    u: Complex[ArrayLike, "... ny nx"],
-    dx: float | Float[ArrayLike, "2"],
-    wavelength: Float[ArrayLike, "..."],
-    z: Float[ArrayLike, "..."],
+    u: FieldLike,
+    dx: PitchLike,
+    wavelength: Param,
+    z: Param,
     *,
     bandlimit: bool = True,
     periodic: bool = False,
+    carrier: bool = False,
+    check: bool = True,
 ) -> Complex[Array, "... ny nx"]:
     """Fresnel (paraxial) propagation by its transfer function, output on the same grid.
 
     ``H(u, v) = exp(ikz) exp(-iπ λ z (u² + v²))``; separable, so it costs two 1D chirps and an outer product.
     With ``bandlimit`` the chirp is cut where its local impulse-response position ``λ z u`` leaves the padded window,
-    ``|u| < 1/(2 Δu λ |z|)`` (the paraxial form of the ASM band limit). Arguments as for :func:`asm`.
+    ``|u| < 1/(2 Δu λ |z|)`` (the paraxial form of the ASM band limit). The carrier ``exp(ikz)`` is left out unless
+    ``carrier=True``. Arguments as for :func:`asm`.
 
     Returns:
         The paraxial field at distance ``z`` on the input grid.
     """
     fn = "fresnel_transfer"
-    u, d, lam, z = _prepare(fn, u, dx, wavelength, z)
+    u, d, lam, z = _prepare(fn, u, dx, wavelength, z, periodic)
     ny, nx = u.shape[-2:]
     my, mx = (ny, nx) if periodic else (2 * ny, 2 * nx)
     fy, fx = fft_freqs(my, d[0]), fft_freqs(mx, d[1])
     # Per-axis factors with the batch parameters' (..., 1) shape: (..., my) and (..., mx).
     nb = u.ndim - 2
+    duy, dux = 1 / (my * d[0]), 1 / (mx * d[1])
+    limited = bandlimit and not periodic
+    if limited and check:  # 2 Δu passes while 4 Δu² λ |z| < 1
+        z = _check_band(fn, (ny, nx), z, lambda: jnp.minimum(1 / (4 * duy**2), 1 / (4 * dux**2)) / lam[..., 0, 0])
     lz = (lam * z)[..., 0]
     fy, fx = lift(fy, nb), lift(fx, nb)
     hy = expi(-jnp.pi * lz * fy**2, u.dtype)
     hx = expi(-jnp.pi * lz * fx**2, u.dtype)
-    if bandlimit and not periodic:
-        duy, dux = 1 / (my * d[0]), 1 / (mx * d[1])
+    if limited:
         hy = jnp.where((2 * duy * lz * fy) ** 2 < 1, hy, 0)
         hx = jnp.where((2 * dux * lz * fx) ** 2 < 1, hx, 0)
-        # 2 Δu passes while 4 Δu² λ |z| < 1.
-        z = _check_band(fn, (ny, nx), z, lambda: jnp.minimum(1 / (4 * duy**2), 1 / (4 * dux**2)) / lam[..., 0, 0])
-    c = carrier(z / lam, u.dtype)
-    return _convolve(u, lambda U: separable(U, hy, hx) * c, periodic)
+    if carrier:
+        c = carrier_factor(z / lam, u.dtype)
+        return _convolve(u, lambda U: separable(U, hy, hx) * c, periodic)
+    return _convolve(u, lambda U: separable(U, hy, hx), periodic)

@@ -9,27 +9,28 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, ArrayLike, Complex, Float
 
-from .. import _checks
+from .. import _checks, _memory, _sampling
 from .._czt import zoom_dft2
+from .._fft import fast_length
 from .._grid import batch_broadcast, coords, lift, separable
-from .._numerics import carrier, expi, real_dtype
-from .fresnel import check_chirp_sampling
+from .._numerics import carrier_factor, expi, real_dtype
+from .._types import Array, Complex, FieldLike, Param, PitchLike, PointLike, Shape2
 
 __all__ = ["fresnel_zoom"]
 
 
 def fresnel_zoom(
-    u: Complex[ArrayLike, "... ny nx"],
-    dx: float | Float[ArrayLike, "2"],
-    wavelength: Float[ArrayLike, "..."],
-    z: Float[ArrayLike, "..."],
+    u: FieldLike,
+    dx: PitchLike,
+    wavelength: Param,
+    z: Param,
     *,
-    dx_out: float | Float[ArrayLike, "2"],
-    shape_out: tuple[int, int] | None = None,
-    offset: Float[ArrayLike, "2"] = (0.0, 0.0),
+    dx_out: PitchLike,
+    shape_out: Shape2 | None = None,
+    offset: PointLike = (0.0, 0.0),
     check: bool = True,
+    carrier: bool = False,
 ) -> Complex[Array, "... my mx"]:
     """Fresnel transform of a sampled field onto a chosen output window (chirp-z transform).
 
@@ -41,8 +42,10 @@ def fresnel_zoom(
         dx_out: output pitch in metres, a scalar or ``(dy, dx)``.
         shape_out: output grid ``(my, mx)``; default the input's.
         offset: ``(y0, x0)`` in metres: the position of the output grid's centre sample ``(my//2, mx//2)``.
-        check: refuse an under-sampled input chirp (``N dx² > λ|z|``) and an output window that reaches beyond the
-            input sampling's band ``|x2| <= λ|z| / (2 dx)`` (where the sampled integral repeats itself).
+        check: refuse an input chirp aliased over the field's support (as :func:`~wavemoire.fresnel`) and an output
+            window that reaches beyond the input sampling's band ``|x2| <= λ|z| / (2 dx)`` (where the sampled
+            integral repeats itself).
+        carrier: multiply by the plane-wave carrier ``exp(i2π z/λ)`` (a global phase; see :func:`~wavemoire.asm`).
 
     Returns:
         The field on the output grid, with the input's precision.
@@ -53,21 +56,21 @@ def fresnel_zoom(
     d = _checks.pitch(fn, dx, rd)
     d2 = _checks.pitch(fn, dx_out, rd, name="dx_out")
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
-    z = _checks.finite(fn, "z", z, rd)
-    z = _checks.require(z, lambda: z != 0, f"{fn}: z must be nonzero (m); the Fresnel transform is singular at z = 0")
-    off = jnp.asarray(offset, rd)
-    if off.shape != (2,):
-        raise ValueError(f"{fn}: offset must be a pair (y0, x0) in metres; got shape {off.shape}")
-    off = _checks.finite(fn, "offset", off, rd)
+    z = _checks.nonzero(fn, "z", z, rd, why="; the Fresnel transform is singular at z = 0")
+    off = _checks.pair(fn, "offset", offset, rd)
     ny, nx = u.shape[-2:]
     my, mx = (ny, nx) if shape_out is None else _checks.shape2(fn, shape_out, "shape_out")
-    u, (lam, z) = batch_broadcast(u, lam, z)
+    u, (lam, z) = batch_broadcast(fn, u, wavelength=lam, z=z)
+    # Two chirp-z passes: FFTs of length L >= n + m - 1 along each axis, with the field, its transposes and chirps.
+    ly, lx = fast_length(ny + my - 1), fast_length(nx + mx - 1)
+    _memory.require_field_memory(fn, u, 3 * max(ly * nx, my * lx) / (ny * nx) + 2)
     nb = u.ndim - 2
-    with jax.ensure_compile_time_eval():
-        lz = lam * z  # (..., 1, 1), signed
 
     if check:
-        z = check_chirp_sampling(fn, z, (ny, nx), d, lam, z)
+        z = _sampling.check_chirp(fn, z, u, d, lam, z)
+        with jax.ensure_compile_time_eval():
+            lz = lam * z  # (..., 1, 1), signed
+
         def inside_band():
             half = jnp.abs(off) + jnp.asarray([my // 2, mx // 2], rd) * d2  # farthest output sample per axis
             return jnp.all(lift(half, nb) <= jnp.abs(lz[..., 0]) / (2 * d))  # band (..., 2)
@@ -79,6 +82,7 @@ def fresnel_zoom(
             f"the band that the input sampling resolves; shrink dx_out or shape_out, move offset, or refine dx",
         )
 
+    lz = lam * z
     one = jnp.ones((), rd)
     y1, x1 = lift(coords(ny, d[0]), nb), lift(coords(nx, d[1]), nb)
     y2 = off[0] + lift(coords(my, one), nb) * d2[0]
@@ -87,5 +91,7 @@ def fresnel_zoom(
     chirp = lambda t: expi(jnp.pi * t**2 / lz1, u.dtype)  # noqa: E731
     g = separable(u, chirp(y1), chirp(x1))
     G = zoom_dft2(g, d, (off[0] / lz, off[1] / lz), (d2[0] / lz, d2[1] / lz), (my, mx))
-    pre = carrier(z / lam, u.dtype) * (d[0] * d[1]) / (1j * lz)
+    pre = (d[0] * d[1]) / (1j * lz)
+    if carrier:
+        pre = pre * carrier_factor(z / lam, u.dtype)
     return separable(G, chirp(y2), chirp(x2)) * pre
