@@ -1,9 +1,12 @@
 """wavemoire: differentiable wave optics of layered, patterned, semi-transparent curved surfaces.
 
 The public API is what this module re-exports; everything else is private. Conventions (SI units, centred grids,
-dtype follows input, residual phases) are in DESIGN.md §2.
+dtype follows input, residual phases, carriers left out) are in docs/conventions.md.
 """
 
+from importlib.metadata import PackageNotFoundError, version
+
+from ._sampling import SamplingWarning as SamplingWarning
 from .elements.aperture import circular_aperture as circular_aperture
 from .elements.aperture import rect_aperture as rect_aperture
 from .elements.lens import thin_lens as thin_lens
@@ -28,6 +31,7 @@ from .facets.texture import SampledTexture as SampledTexture
 from .facets.texture import sampled_facet_spectrum as sampled_facet_spectrum
 from .facets.texture import textured_facet as textured_facet
 from .facets.triangle import triangle_spectrum as triangle_spectrum
+from .field import Field as Field
 from .mesh.surfaces import curved_panel as curved_panel
 from .mesh.surfaces import cylindrical_cap as cylindrical_cap
 from .mesh.surfaces import face_arrays as face_arrays
@@ -40,9 +44,14 @@ from .propagation.transfer import asm as asm
 from .propagation.transfer import fresnel_transfer as fresnel_transfer
 from .propagation.zoom import fresnel_zoom as fresnel_zoom
 
-__version__ = "0.1.0"
+try:
+    __version__ = version("wavemoire")
+except PackageNotFoundError:  # running from a source tree that was never installed
+    __version__ = "0+unknown"
 
 __all__ = [
+    "Field",
+    "SamplingWarning",
     "asm",
     "fresnel",
     "fresnel_transfer",
