@@ -3,15 +3,40 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
+from pathlib import Path
+
+GRID_RANGE = (64, 8192)
+OUTPUT_SUFFIXES = (".png",)
 
 
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 64 or value > 8192:
-        raise argparse.ArgumentTypeError(f"grid size must be an int in [64, 8192]; got {value}")
+def _grid_size(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = None
+    lo, hi = GRID_RANGE
+    if value is None or not lo <= value <= hi:
+        raise argparse.ArgumentTypeError(f"grid size must be an int in [{lo}, {hi}]; got {text!r}")
     return value
+
+
+def check_output(path: str) -> Path:
+    """Refuse an output path that cannot be written, before any work: a known suffix, a directory that exists or
+    can be created, writable, and not a directory itself."""
+    out = Path(path)
+    if out.suffix.lower() not in OUTPUT_SUFFIXES:
+        raise ValueError(f"--out must end in {' or '.join(OUTPUT_SUFFIXES)}; got {path!r}")
+    if out.is_dir():
+        raise ValueError(f"--out is a directory, not a file: {path!r}")
+    parent = out.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise ValueError(f"--out cannot be written: {str(parent)!r} is not a writable directory")
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -19,16 +44,21 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     render = sub.add_parser("render", help="run the built-in default scene and write a PNG")
     render.add_argument("--out", default="out/wavemoire.png", help="output PNG path (written atomically)")
-    render.add_argument("--n", type=_positive_int, default=512, help="grid size per axis (default 512)")
+    render.add_argument("--n", type=_grid_size, default=512, help="grid size per axis (default 512)")
     args = parser.parse_args(argv)
 
-    if args.command == "render":
-        from .demo import write_demo
+    try:
+        if args.command == "render":
+            out = check_output(args.out)
+            from .demo import write_demo
 
-        t0 = time.perf_counter()
-        res = write_demo(args.out, n=args.n)
-        print(res.summary())
-        print(f"wrote {args.out} in {time.perf_counter() - t0:.1f} s")
+            t0 = time.perf_counter()
+            res = write_demo(out, n=args.n)
+            print(res.summary())
+            print(f"wrote {out} in {time.perf_counter() - t0:.1f} s")
+    except ValueError as err:  # bad input: one line, non-zero exit
+        print(f"wavemoire {args.command}: error: {err}", file=sys.stderr)
+        return 2
     return 0
 
 

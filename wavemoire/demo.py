@@ -80,7 +80,10 @@ def run_demo(n: int = 512, wavelength: float = 532e-9) -> DemoResult:
     diam, f = 0.6e-3, 30e-3
     dl = 2.5 * diam / n  # the window holds the pupil 2.5 times
     pupil = circular_aperture((n, n), dl, diam)
-    focus = _timed(res, "lens focus", jax.jit(lambda p: asm(p * thin_lens((n, n), dl, lam, f), dl, lam, f)), pupil)
+    # The lens chirp is only needed inside the pupil, where it is sampled for n >= 57 (local frequency D/(2λf) below
+    # Nyquist n/(5D)); near the window edge, where it aliases for n < 141, the pupil is zero: check=False.
+    lens = thin_lens((n, n), dl, lam, f, check=False)
+    focus = _timed(res, "lens focus", jax.jit(lambda p: asm(p * lens, dl, lam, f)), pupil)
     row = np.asarray(focus)[n // 2, n // 2 :]
     prof = np.abs(row) ** 2 / np.abs(row[0]) ** 2
     # The field's real part (phase referred to the centre) changes sign at each zero: interpolate the crossing.
