@@ -27,7 +27,7 @@ def test_gaussian_beam_closed_form(ratio):
     zr = np.pi * w0**2 / lam
     u0 = gaussian_beam(x, x, 0.0, w0, lam)
     z = ratio * zr
-    got = wm.asm(jnp.asarray(u0), dx, lam, z)
+    got = wm.asm(jnp.asarray(u0), dx, lam, z, carrier=True)
     assert got.dtype == jnp.complex128
     assert rel_l2(got, gaussian_beam(x, x, z, w0, lam)) <= 1e-4
 
@@ -40,7 +40,7 @@ def test_square_aperture_fresnel_integrals():
     # Fresnel number 0.5 aperture at 1 m: the Fresnel approximation errs by < 2e-4 rad inside the 16 mm window.
     lam, a, n, dx, z = 500e-9, 1e-3, 2048, 8e-6, 1.0
     u = wm.rect_aperture((n, n), dx, a, dtype=jnp.float64)
-    got = np.asarray(wm.asm(u, dx, lam, z))
+    got = np.asarray(wm.asm(u, dx, lam, z, carrier=True))
     x = centred(n, dx)
     ref = square_aperture_field(x, a, lam, z)
     assert rel_l2(abs(got) ** 2, abs(ref) ** 2) <= 1e-2

@@ -207,17 +207,65 @@ def test_vmap_over_eight_focus_distances_compiles_once():
     assert len(traces) == 2  # the per-distance loop compiled once more, not eight times
 
 
-def test_eye_sampling_report_and_errors():
-    rep = wm.eye_sampling((64, 64), 5e-6, LAM, 0.3, DE, wm.eye_focal_length(0.3, DE), 3e-3)
-    assert not rep.ok and "pupil is under-sampled" in rep.problems[0]
-    # The smallest grid it names does work.
-    nmin = int(rep.problems[0].split("N >= ")[1].split()[0])
-    assert wm.eye_sampling((nmin, nmin), 5e-6, LAM, 0.3, DE, wm.eye_focal_length(0.3, DE), 3e-3).ok
-    with pytest.raises(ValueError, match=r"cdfr: the pupil is under-sampled.*N >= "):
-        wm.cdfr(point(64), 5e-6, LAM, 0.3, DE, wm.eye_focal_length(0.3, DE), 3e-3)
-    wm.cdfr(point(64), 5e-6, LAM, 0.3, DE, wm.eye_focal_length(0.3, DE), 3e-3, check=False)  # opt-out
+def test_eye_sampling_report_refuses_wrong_and_warns_coarse():
+    f = wm.eye_focal_length(0.3, DE)
+    # 5 µm pitch, 0.3 m, 3 mm pupil: pupil samples = D N dx / (λ L) = N / 11 at 550 nm.
+    assert abs(wm.eye_sampling((64, 64), 5e-6, LAM, 0.3, DE, f, 3e-3).pupil_samples - 3e-3 * 64 * 5e-6 / (LAM * 0.3)) \
+        <= 1e-9
+    coarse = wm.eye_sampling((64, 64), 5e-6, LAM, 0.3, DE, f, 3e-3)  # 5.8 samples: coarse, not wrong
+    assert coarse.ok and "pupil is under-sampled" in coarse.warnings[0]
+    wrong = wm.eye_sampling((32, 32), 5e-6, LAM, 0.3, DE, f, 3e-3)  # 2.9 samples: the Airy core wraps around
+    assert not wrong.ok and "need >= 4" in wrong.problems[0]
+    # The smallest grids it names do work: the one for "want" has no warning, the one for "need" is ok.
+    for rep, key in ((coarse, "warnings"), (wrong, "problems")):
+        nmin = int(getattr(rep, key)[0].split("N >= ")[1].split()[0])
+        again = wm.eye_sampling((nmin, nmin), 5e-6, LAM, 0.3, DE, f, 3e-3)
+        assert again.ok and (key == "problems" or not again.warnings)
+    with pytest.raises(ValueError, match=r"cdfr: the pupil is under-sampled: 2.9 samples across it, need >= 4"):
+        wm.cdfr(point(32), 5e-6, LAM, 0.3, DE, f, 3e-3)
+    with pytest.warns(wm.SamplingWarning, match=r"cdfr: the pupil is under-sampled: 5.8 samples across it"):
+        wm.cdfr(point(64), 5e-6, LAM, 0.3, DE, f, 3e-3)
+    wm.cdfr(point(32), 5e-6, LAM, 0.3, DE, f, 3e-3, check=False)  # opt-out: neither error nor warning
     with pytest.raises(ValueError, match=r"residual defocus"):
         wm.cdfr(point(256), 5e-6, LAM, 0.3, DE, wm.eye_focal_length(0.1, DE), 3e-3)
+
+
+def test_coarse_pupil_at_two_metres_is_right_and_only_warned():
+    # 1024², 5 µm, 3 mm pupil at 2 m gives D N dx/(λL) = 14 pupil samples (< 16) at 550 nm. The image of an
+    # off-axis point must still sit where geometric optics puts it, -x d/L (inverted, magnified d/L).
+    n, dx, L = 1024, 5e-6, 2.0
+    u = np.zeros((n, n))
+    u[n // 2, n // 2 + 40] = 1.0  # a point 200 µm off axis
+    with pytest.warns(wm.SamplingWarning, match=rf"{3e-3 * n * dx / (LAM * L):.1f} samples across it"):
+        ur, dr = wm.cdfr(jnp.asarray(u), dx, LAM, L, DE, wm.eye_focal_length(L, DE), 3e-3)
+    i = np.abs(np.asarray(ur)) ** 2
+    x = centred(n, float(dr))
+    expect = -40 * dx * DE / L
+    # Centroid over the Airy core (radius 1.22 λd/D; the periodic window folds the far rings over).
+    core = np.abs(x - expect) <= 0.8 * 1.22 * LAM * DE / 3e-3
+    profile = i.sum(axis=0)[core]
+    centroid = float(np.sum(profile * x[core]) / profile.sum())
+    assert abs(centroid - expect) <= 0.01 * float(dr)
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        ({"distance": np.nan}, "distance must be finite and > 0"),
+        ({"wavelength": 0.0}, "wavelength must be finite and > 0"),
+        ({"dx": -5e-6}, "dx must be finite and > 0"),
+        ({"shape": (-64, 64)}, r"shape must be a pair of positive ints"),
+        ({"pupil_diameter": -3e-3}, "pupil_diameter must be finite and > 0"),
+        ({"defocus": np.inf}, "defocus must be finite"),
+        ({"extent": (1e-3,)}, "extent must be a pair"),
+    ],
+)
+def test_eye_sampling_validates_its_inputs(args, match):
+    kw = dict(shape=(64, 64), dx=5e-6, wavelength=LAM, distance=0.3, eye_length=DE, focal_length=0.0157,
+              pupil_diameter=3e-3)
+    kw.update(args)
+    with pytest.raises(ValueError, match=f"eye_sampling: {match}"):
+        wm.eye_sampling(**kw)
 
 
 @pytest.mark.parametrize(

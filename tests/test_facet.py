@@ -150,7 +150,7 @@ def test_frames_follow_the_uv_axes():
 
 def test_illumination_is_validated():
     tri = jnp.asarray(tilted_triangle(35))
-    with pytest.raises(ValueError, match=r"facet_spectrum: illumination must be a nonzero vector"):
+    with pytest.raises(ValueError, match=r"facet_spectrum: illumination must be a finite nonzero vector"):
         wm.facet_spectrum(tri, 0.0, 0.0, LAM, illumination=(0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match=r"mesh_spectrum: illumination must be a 3-vector"):
         wm.mesh_spectrum(tri[None], jnp.zeros((2, 2)), jnp.zeros((2, 2)), LAM, illumination=(0.0, 1.0))

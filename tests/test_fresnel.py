@@ -24,7 +24,7 @@ def direct_fresnel(u, dy, dx, lam, z, yo, xo):
 def test_fresnel_transfer_square_aperture():
     lam, a, n, dx, z = 500e-9, 1e-3, 1024, 4e-6, 0.2
     u = wm.rect_aperture((n, n), dx, a, dtype=jnp.float64)
-    got = np.asarray(wm.fresnel_transfer(u, dx, lam, z))
+    got = np.asarray(wm.fresnel_transfer(u, dx, lam, z, carrier=True))
     x = centred(n, dx)
     ref = square_field(x, x, a, lam, z)
     assert rel_l2(abs(got) ** 2, abs(ref) ** 2) <= 1e-2
@@ -35,7 +35,7 @@ def test_fresnel_transfer_square_aperture():
 def test_sft_square_aperture():
     lam, a, n, dx, z = 500e-9, 1e-3, 1024, 5e-6, 1.0  # N dx² = 2.6e-8 <= λz = 5e-7
     u = wm.rect_aperture((n, n), dx, a, dtype=jnp.float64)
-    got, dx2 = wm.fresnel(u, dx, lam, z)
+    got, dx2 = wm.fresnel(u, dx, lam, z, carrier=True)
     assert np.isclose(float(dx2), lam * z / (n * dx), rtol=1e-14)
     x2 = centred(n, float(dx2))
     ref = square_field(x2, x2, a, lam, z)
@@ -49,7 +49,7 @@ def test_zoom_square_aperture_magnified_view():
     # A 3 mm window at 12 µm pitch (8x finer than the SFT's) straight from the chirp-z transform.
     lam, a, n, dx, z = 500e-9, 1e-3, 512, 5e-6, 1.0
     u = wm.rect_aperture((n, n), dx, a, dtype=jnp.float64)
-    got = np.asarray(wm.fresnel_zoom(u, dx, lam, z, dx_out=12e-6, shape_out=(251, 251)))
+    got = np.asarray(wm.fresnel_zoom(u, dx, lam, z, dx_out=12e-6, shape_out=(251, 251), carrier=True))
     xo = centred(251, 12e-6)
     assert rel_l2(got, square_field(xo, xo, a, lam, z)) <= 1e-3
 
@@ -59,7 +59,7 @@ def test_sft_equals_direct_sum(z):
     rng = np.random.default_rng(1)
     ny, nx, dy, dx, lam = 48, 64, 6e-6, 5e-6, 600e-9
     u = rng.normal(size=(ny, nx)) + 1j * rng.normal(size=(ny, nx))
-    got, d2 = wm.fresnel(jnp.asarray(u), (dy, dx), lam, z)
+    got, d2 = wm.fresnel(jnp.asarray(u), (dy, dx), lam, z, carrier=True)
     d2 = np.asarray(d2)
     assert d2.shape == (2,)
     np.testing.assert_allclose(d2, [lam * abs(z) / (ny * dy), lam * abs(z) / (nx * dx)], rtol=1e-14)
@@ -90,7 +90,8 @@ def test_zoom_equals_direct_evaluation(z, shape_out, dx_out, offset):
     rng = np.random.default_rng(3)
     ny, nx, dy, dx, lam = 50, 64, 5e-6, 4e-6, 633e-9
     u = rng.normal(size=(ny, nx)) + 1j * rng.normal(size=(ny, nx))
-    got = wm.fresnel_zoom(jnp.asarray(u), (dy, dx), lam, z, dx_out=dx_out, shape_out=shape_out, offset=offset)
+    got = wm.fresnel_zoom(jnp.asarray(u), (dy, dx), lam, z, dx_out=dx_out, shape_out=shape_out, offset=offset,
+                          carrier=True)
     d2 = np.broadcast_to(np.asarray(dx_out, float), (2,))
     yo = offset[0] + centred(shape_out[0], d2[0])
     xo = offset[1] + centred(shape_out[1], d2[1])

@@ -25,7 +25,7 @@ def loss_factory(kernel, u, dx, **kw):
     t = jnp.asarray(rng.normal(size=shape) + 1j * rng.normal(size=shape))
 
     def loss(u, lam, z):
-        out = kernel(u, dx, lam, z, **kw)
+        out = kernel(u, dx, lam, z, carrier=True, **kw)
         out = out[0] if isinstance(out, tuple) else out
         return jnp.sum(w * jnp.abs(out) ** 2) + jnp.real(jnp.sum(jnp.conj(t) * out))
 

@@ -68,7 +68,7 @@ def test_mesh_field_of_a_flat_mesh_equals_asm_of_the_aperture():
     n, dx, z = 128, 0.5e-6, 20e-6
     a, b = 12e-6, 8e-6
     faces = jnp.asarray(wm.face_arrays(wm.flat_rectangle(a, b, 4, 4))[0])
-    got = wm.mesh_field(faces, (n, n), dx, LAM, z)
+    got = wm.mesh_field(faces, (n, n), dx, LAM, z, carrier=True)
     f = centred(n, 1 / (n * dx))
     FX, FY = np.meshgrid(f, f)
     spec = rectangle_spectrum(a, b, FX, FY)
@@ -103,11 +103,11 @@ def test_degenerate_faces_are_refused_or_dropped(tmp_path):
     faces = np.asarray(mesh.faces).copy()
     faces = np.vstack([faces, [[0, 0, 1]], [[2, 2, 2]]])  # two zero-area faces
     bad = trimesh.Trimesh(verts, faces, process=False)
-    with pytest.raises(ValueError, match=r"face_arrays: 2 faces have zero area"):
+    with pytest.raises(ValueError, match=r"face_arrays: 2 faces have zero area or collinear vertices"):
         wm.face_arrays(bad)
     kept, _, dropped = wm.face_arrays(bad, drop_degenerate=True)
     assert dropped == 2 and kept.shape[0] == 8
-    with pytest.raises(ValueError, match=r"mesh_spectrum: faces must not have zero area"):
+    with pytest.raises(ValueError, match=r"mesh_spectrum: faces must not form degenerate \(zero-area or collinear\) triangles"):
         wm.mesh_spectrum(jnp.asarray(np.asarray(verts)[faces]), np.zeros((2, 2)), np.zeros((2, 2)), LAM)
     with pytest.raises(ValueError, match=r"mesh_spectrum: faces must have shape \(\.\.\., 3, 3\)"):
         wm.mesh_spectrum(jnp.ones((4, 4, 3)), np.zeros((2, 2)), np.zeros((2, 2)), LAM)

@@ -51,7 +51,7 @@ def test_grid_too_small_for_the_distance(kernel):
 
 
 def test_sft_refuses_an_undersampled_chirp():
-    with pytest.raises(ValueError, match=r"fresnel: the input chirp is under-sampled.*\|z\| >= 0.000256 m"):
+    with pytest.raises(ValueError, match=r"fresnel: the input chirp is under-sampled \(aliased\): 2 x_max dx / \(wavelength \|z\|\) = 2.56 > 1"):
         wm.fresnel(U, 2e-6, 500e-9, 1e-4)
     wm.fresnel(U, 2e-6, 500e-9, 1e-4, check=False)  # explicit opt-out
     with pytest.raises(ValueError, match=r"fresnel: z must be nonzero"):
