@@ -2,7 +2,7 @@
 
 Concrete values (numpy arrays, Python numbers, jax arrays outside a trace) are checked on the host and raise
 ``ValueError``. Traced values cannot be inspected, so the same condition is attached with ``equinox.error_if``:
-the jitted computation then raises at run time instead of returning garbage (DESIGN §2). Every message starts with
+the jitted computation then raises at run time instead of returning garbage (docs/conventions.md). Every message starts with
 the function's name and names the parameter and what is allowed.
 """
 
@@ -181,17 +181,20 @@ def field(fn: str, u, name: str = "u", min_ndim: int = 2):
             finite_everywhere = bool(jnp.all(jnp.isfinite(u)))
         if not finite_everywhere:
             raise ValueError(f"{fn}: {name} must be finite everywhere (found NaN or inf)")
+        with jax.ensure_compile_time_eval():  # a numpy field stays concrete inside jit (its support can be judged)
+            return jnp.asarray(u, complex_dtype(u))
     return jnp.asarray(u, complex_dtype(u))
 
 
-DEGENERATE_TOLERANCE = 100
-"""A triangle is degenerate when twice its area is below this many machine epsilons times its longest edge²."""
+DEGENERATE_TOLERANCE = 1e4
+"""A triangle is degenerate when twice its area is below this many machine epsilons times its longest edge²: its
+normal (a cross product of edges rounded to eps |e|) could not be formed to better than 1e-4."""
 
 
 def triangles(fn: str, v, ndim: int, name: str = "vertices", *, nondegenerate: bool = False):
     """Validated ``(..., 3, ndim)`` triangle vertices (metres): real, the right shape, finite, and (if asked) not
-    degenerate, judged relative to the edge lengths: ``2|T| > 100 eps max|e|²`` (eps of the dtype), so a collinear
-    triple is refused at any scale while a 1e6:1 sliver in float64 passes."""
+    degenerate, judged relative to the edge lengths: ``2|T| > 1e4 eps max|e|²`` (eps of the dtype), so a collinear
+    triple is refused at any scale, while slivers up to ~4e11:1 in float64 (~800:1 in float32) pass."""
     kind = numeric_kind(v)
     if kind not in ("i", "u", "f"):
         what = "bool" if kind == "b" else "complex" if kind == "c" else type(v).__name__

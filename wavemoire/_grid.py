@@ -1,6 +1,6 @@
 """Centred sample grids, FFT frequency grids and explicit batch broadcasting.
 
-Sample ``(i, j)`` of a centred grid sits at ``x = (j - nx//2) dx``, ``y = (i - ny//2) dy`` (DESIGN §2). Arrays are
+Sample ``(i, j)`` of a centred grid sits at ``x = (j - nx//2) dx``, ``y = (i - ny//2) dy`` (docs/conventions.md). Arrays are
 ``(..., ny, nx)`` with batch axes leading; physical parameters broadcast over the batch axes only, and every
 broadcast is written out so that ``jax_numpy_rank_promotion="raise"`` holds.
 """
@@ -10,7 +10,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from . import _checks
+from . import _checks, _memory
 from ._numerics import materialize
 from ._types import Array, Float, Inexact, Shaped
 
@@ -25,14 +25,20 @@ def fft_freqs(n: int, d: Float[Array, ""]) -> Float[Array, " n"]:
     return jnp.fft.fftfreq(n).astype(jnp.result_type(d)) / d
 
 
-def batch_broadcast(fn: str, u: Shaped[Array, "... ny nx"], **params) -> tuple[Shaped[Array, "... ny nx"], list]:
+def batch_broadcast(
+    fn: str, u: Shaped[Array, "... ny nx"], *, work: float | int = 0, **params
+) -> tuple[Shaped[Array, "... ny nx"], list]:
     """Broadcast ``u`` and named per-batch parameters to one batch shape.
 
     ``u`` has shape ``(*b, ny, nx)``; each parameter is a scalar or an array broadcastable to the batch shape (a
-    ``ValueError`` names the parameters when they are not). Returns ``u`` with the full batch shape and each
-    parameter reshaped to ``(*batch, 1, 1)`` so it multiplies the grid axes without implicit rank promotion.
+    ``ValueError`` names the parameters when they are not). ``work`` is the number of grid-sized arrays of ``u``'s
+    dtype the caller keeps alive per batch element: the call is refused before anything is broadcast if they cannot
+    fit in memory. Returns ``u`` with the full batch shape and each parameter reshaped to ``(*batch, 1, 1)`` so it
+    multiplies the grid axes without implicit rank promotion.
     """
     batch = _checks.broadcast(fn, u=u.shape[:-2], **{k: jnp.shape(p) for k, p in params.items()})
+    if work:
+        _memory.require_field_memory(fn, u, work, batch=batch)
     if u.shape[:-2] != batch:
         u = jnp.broadcast_to(u, batch + u.shape[-2:])
     return u, batch_params(fn, batch=batch, **params)

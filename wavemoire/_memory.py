@@ -11,6 +11,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import jax.numpy as jnp
+
 GB = 1e9
 
 
@@ -46,17 +48,23 @@ def available_bytes() -> int:
     return max(0, min(candidates))
 
 
-def require_memory(fn: str, nbytes: float, what: str) -> None:
+def _gb(nbytes: float | int) -> str:
+    """Bytes as GB for a message: 3 significant digits, never in exponent notation."""
+    gb = nbytes / GB
+    return f"{gb:.0f}" if gb >= 100 else f"{gb:.3g}" if gb >= 1e-3 else f"{gb:.6f}"
+
+
+def require_memory(fn: str, nbytes: float | int, what: str) -> None:
     """Raise ``ValueError`` when ``nbytes`` (the call's estimated peak) exceeds the available memory."""
     limit = available_bytes()
     if nbytes > limit:
         raise ValueError(
-            f"{fn}: {what} needs about {nbytes / GB:.3g} GB, more than the {limit / GB:.3g} GB available on this "
+            f"{fn}: {what} needs about {_gb(nbytes)} GB, more than the {_gb(limit)} GB available on this "
             f"machine; use a smaller grid, a smaller batch or chunk, or complex64 inputs"
         )
 
 
-def grid_bytes(shape, batch: int, itemsize: int, arrays: float) -> float:
+def grid_bytes(shape, batch: int, itemsize: int, arrays: float | int) -> float:
     """Bytes of ``arrays`` grid-sized work arrays of ``itemsize`` bytes over a batch."""
     n = 1
     for s in shape:
@@ -64,15 +72,16 @@ def grid_bytes(shape, batch: int, itemsize: int, arrays: float) -> float:
     return float(n) * max(int(batch), 1) * itemsize * arrays
 
 
-def require_field_memory(fn: str, u, arrays: float, shape=None) -> None:
-    """Refuse a kernel call on the field ``u`` (``(..., ny, nx)``) that keeps ``arrays`` complex grids of ``shape``
-    (default the field's own) per batch element alive at once."""
-    ny, nx = u.shape[-2:] if shape is None else shape
-    batch = 1
-    for s in u.shape[:-2]:
-        batch *= int(s)
-    need = grid_bytes((ny, nx), batch, u.dtype.itemsize, arrays)
-    require_memory(fn, need, f"a {ny}x{nx} grid (batch {tuple(u.shape[:-2])}, {arrays:g} work arrays)")
+def require_field_memory(fn: str, u, arrays: float | int, batch=None) -> None:
+    """Refuse a kernel call on the field ``u`` (``(..., ny, nx)``) that keeps ``arrays`` grids of its size and
+    dtype alive at once per element of its batch (``batch``, default the field's own batch shape)."""
+    ny, nx = u.shape[-2:]
+    batch = tuple(u.shape[:-2]) if batch is None else tuple(batch)
+    count = 1
+    for s in batch:
+        count *= int(s)
+    need = grid_bytes((ny, nx), count, jnp.dtype(u.dtype).itemsize, arrays)
+    require_memory(fn, need, f"a {ny}x{nx} grid (batch {batch}, {arrays:g} work arrays)")
 
 
 __all__ = ["available_bytes", "require_memory", "require_field_memory", "grid_bytes", "GB"]

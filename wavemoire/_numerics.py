@@ -2,7 +2,7 @@
 
 All of them are pure, jittable and safe to differentiate: singular points are handled with the double-where
 pattern ``where(ok, f(where(ok, x, safe)), fallback)`` so that neither the value nor the gradient is NaN
-(DESIGN §2).
+(docs/conventions.md).
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 from jax import lax
-from jaxtyping import Array, Bool, Float, Inexact
+from jaxtyping import Array, ArrayLike, Bool, Float, Inexact
 
 __all__ = [
     "complex_dtype",
@@ -38,7 +38,7 @@ def complex_dtype(*xs) -> jnp.dtype:
         if isinstance(x, (tuple, list)):
             for item in x:
                 gather(item)
-        elif x is not None:
+        elif x is not None and not isinstance(x, (str, bytes)):  # non-numbers are refused by the validators
             flat.append(x)
 
     for x in xs:
@@ -51,20 +51,22 @@ def real_dtype(*xs) -> jnp.dtype:
     return jnp.finfo(complex_dtype(*xs)).dtype
 
 
-def safe_sqrt(x: Float[Array, "..."], ok: Bool[Array, "..."] | None = None, fallback=0.0) -> Float[Array, "..."]:
+def safe_sqrt(x: Float[ArrayLike, "..."], ok: Bool[ArrayLike, "..."] | None = None, fallback=0.0) -> Float[Array, "..."]:
     """``sqrt(x)`` where ``ok`` (default ``x > 0``), ``fallback`` elsewhere; value and gradient finite everywhere."""
+    x = jnp.asarray(x)
     if ok is None:
         ok = x > 0
     return jnp.where(ok, jnp.sqrt(jnp.where(ok, x, jnp.ones_like(x))), fallback)
 
 
-def safe_div(num: Inexact[Array, "..."], den: Inexact[Array, "..."], fallback=0.0) -> Inexact[Array, "..."]:
+def safe_div(num: Inexact[ArrayLike, "..."], den: Inexact[ArrayLike, "..."], fallback=0.0) -> Inexact[Array, "..."]:
     """``num / den`` where ``den != 0``, ``fallback`` elsewhere; value and gradient finite everywhere."""
+    num, den = jnp.asarray(num), jnp.asarray(den)
     ok = den != 0
     return jnp.where(ok, num / jnp.where(ok, den, jnp.ones_like(den)), fallback)
 
 
-def direction_cosine_root(s: Float[Array, "..."]) -> tuple[Float[Array, "..."], Bool[Array, "..."]]:
+def direction_cosine_root(s: Float[ArrayLike, "..."]) -> tuple[Float[Array, "..."], Bool[Array, "..."]]:
     """``(sqrt(1 - s), propagating)`` for ``s = (λu)² + (λv)²``; 0 on and beyond the evanescent edge ``s >= 1``.
 
     ``sqrt(1 - s)`` is the direction cosine ``λw`` of a plane wave; its derivative is infinite at the edge, so the
@@ -75,19 +77,19 @@ def direction_cosine_root(s: Float[Array, "..."]) -> tuple[Float[Array, "..."], 
 
 
 def propagation_residual(
-    s: Float[Array, "..."], z_over_wavelength: Float[Array, "..."]
+    s: Float[ArrayLike, "..."], z_over_wavelength: Float[ArrayLike, "..."]
 ) -> tuple[Float[Array, "..."], Bool[Array, "..."]]:
     """Residual propagation phase ``2π z (w - 1/λ)`` in radians, and the propagating mask.
 
     Written as ``-2π (z/λ) s / (1 + sqrt(1 - s))`` with ``s = λ²(u² + v²)``: the large phase ``k z`` is never formed
-    and subtracted, so float32 keeps its accuracy at metre distances (DESIGN §2). Zero where evanescent.
+    and subtracted, so float32 keeps its accuracy at metre distances (docs/conventions.md). Zero where evanescent.
     """
-    root, propagating = direction_cosine_root(s)
+    root, propagating = direction_cosine_root(jnp.asarray(s))
     phase = -2 * jnp.pi * z_over_wavelength * s / (1 + root)
     return jnp.where(propagating, phase, 0.0), propagating
 
 
-def carrier_factor(z_over_wavelength: Float[Array, "..."], dtype) -> Inexact[Array, "..."]:
+def carrier_factor(z_over_wavelength: Float[ArrayLike, "..."], dtype) -> Inexact[Array, "..."]:
     """Global plane-wave phase ``exp(i k z) = exp(i2π z/λ)``, with the whole cycles removed before the exponential.
 
     The fractional part is exact to the precision of ``z/λ`` itself: float64 carries it to ~1e-9 rad at 10 m, float32
@@ -118,7 +120,7 @@ SINC_SERIES_BELOW = 0.1
 """``|x|`` below which :func:`sinc` uses its Maclaurin series (truncation < 1e-16 relative)."""
 
 
-def sinc(x: Float[Array, "..."]) -> Float[Array, "..."]:
+def sinc(x: Float[ArrayLike, "..."]) -> Float[Array, "..."]:
     """``sin(πx)/(πx)`` (1 at 0), accurate in value and derivative at every ``x`` in float32 and float64.
 
     ``jnp.sinc`` differentiates the quotient, whose derivative ``(πx cos πx - sin πx)/(πx²)`` cancels catastrophically
@@ -126,6 +128,7 @@ def sinc(x: Float[Array, "..."]) -> Float[Array, "..."]:
     series ``1 - y/3! + y²/5! - ... + y⁵/11!``, ``y = (πx)²`` (double-where, so neither branch leaks NaN or
     cancellation into the other's gradient); relative error of value and slope <= 3e-6 in float32, 1e-14 in float64.
     """
+    x = jnp.asarray(x)
     small = jnp.abs(x) < SINC_SERIES_BELOW
     y = jnp.where(small, (jnp.pi * x) ** 2, jnp.zeros_like(x))
     series = 1 - y / 6 * (1 - y / 20 * (1 - y / 42 * (1 - y / 72 * (1 - y / 110))))
@@ -133,7 +136,7 @@ def sinc(x: Float[Array, "..."]) -> Float[Array, "..."]:
     return jnp.where(small, series, jnp.sin(jnp.pi * xs) / (jnp.pi * xs))
 
 
-def expi(phase: Float[Array, "..."], dtype) -> Inexact[Array, "..."]:
+def expi(phase: Float[ArrayLike, "..."], dtype) -> Inexact[Array, "..."]:
     """``exp(i phase)`` as the complex ``dtype``, built from cos and sin of the real phase."""
     phase = jnp.asarray(phase, jnp.finfo(dtype).dtype)
     return lax.complex(jnp.cos(phase), jnp.sin(phase))

@@ -47,18 +47,15 @@ def _support_index(u):
     return (jnp.max(jnp.where(jnp.any(inside, axis=1), iy, 0)), jnp.max(jnp.where(jnp.any(inside, axis=0), ix, 0)))
 
 
-def support_extent(u, d) -> tuple[np.ndarray, bool]:
-    """``(extent, judged)``: the half-widths ``(y, x)`` in metres of the field's support (positions of the farthest
-    samples above the threshold) and whether the field was concrete; for a traced field (or traced pitch) the
-    window's own half-widths and ``False``."""
+def support_samples(u) -> tuple[np.ndarray, bool]:
+    """``(k, judged)``: the largest ``|i - ny//2|`` and ``|j - nx//2|`` (in samples) of the field's support, and
+    whether the field was concrete; for a traced field the window's own half-widths ``(ny//2, nx//2)`` and False."""
     ny, nx = u.shape[-2:]
-    dv = _checks.concrete(d)
-    half = np.array([ny // 2, nx // 2], float)
-    if isinstance(u, jax.core.Tracer) or dv is None:
-        return (half * dv if dv is not None else None), False
+    if isinstance(u, jax.core.Tracer):
+        return np.array([ny // 2, nx // 2], float), False
     with jax.ensure_compile_time_eval():
         iy, ix = (int(k) for k in _support_index(u))
-    return np.array([iy, ix], float) * dv, True
+    return np.array([iy, ix], float), True
 
 
 def chirp_ok(extent, d, lz_abs):
@@ -73,18 +70,16 @@ def chirp_ok(extent, d, lz_abs):
 def check_chirp(fn: str, x, u, d, lam, z, *, what: str = "input chirp", name: str = "z"):
     """Refuse a Fresnel chirp ``exp(iπ|x|²/(λz))`` under-sampled over the field's support (wrong, not coarse).
 
-    ``lam`` and ``z`` are the batch-shaped ``(..., 1, 1)`` parameters. Returns ``x`` (the traced check rides on it).
+    ``d`` is the ``(2,)`` pitch, ``lam`` and ``z`` the batch-shaped ``(..., 1, 1)`` parameters. Returns ``x`` (the
+    traced check rides on it).
     """
-    extent, judged = support_extent(u, d)
+    k, judged = support_samples(u)
     where = "the field's support" if judged else "the window"
     with jax.ensure_compile_time_eval():
         lz = jnp.abs(lam * z)[..., 0, 0]
-        if extent is None:  # traced pitch: judge the window
-            extent_arr = jnp.asarray([u.shape[-2] // 2, u.shape[-1] // 2], d.dtype) * d
-        else:
-            extent_arr = jnp.asarray(extent, d.dtype)
-        ok = chirp_ok(extent_arr, d, lz)
-        need = _checks.concrete(jnp.max(2 * extent_arr * d) / jnp.min(lz))
+        extent = jnp.asarray(k, d.dtype) * d
+        ok = chirp_ok(extent, d, lz)
+        need = _checks.concrete(jnp.max(2 * extent * d) / jnp.min(lz))
     figure = f"2 x_max dx / (wavelength |{name}|) = {float(need):.3g} > 1 over {where}; " if need is not None else ""
     return _checks.require(
         x,
@@ -94,4 +89,4 @@ def check_chirp(fn: str, x, u, d, lam, z, *, what: str = "input chirp", name: st
     )
 
 
-__all__ = ["SamplingWarning", "SUPPORT_THRESHOLD", "warn", "support_extent", "chirp_ok", "check_chirp"]
+__all__ = ["SamplingWarning", "SUPPORT_THRESHOLD", "warn", "support_samples", "chirp_ok", "check_chirp"]

@@ -12,8 +12,11 @@ from jaxtyping import Array, ArrayLike, Bool, Complex, Float, Inexact, Num, Real
 Number = int | float
 """A Python real number (beartype does not let ``int`` pass for ``float`` by itself)."""
 
-Pair = tuple[Number, Number]
-"""``(y, x)`` or ``(dy, dx)`` as Python numbers (metres)."""
+Coordinate = Number | Real[ArrayLike, ""]
+"""One real value: a Python number or a 0-d array (possibly traced)."""
+
+Pair = tuple[Coordinate, Coordinate]
+"""``(y, x)`` or ``(dy, dx)`` as a tuple of numbers or scalars (metres)."""
 
 Shape2 = tuple[int, int]
 """A grid shape ``(ny, nx)``."""
@@ -36,10 +39,10 @@ FieldLike = Num[ArrayLike, "... ny nx"]
 AmplitudeLike = Num[ArrayLike, "..."]
 """A complex (or real) amplitude, scalar or batch."""
 
-Vector3 = Real[ArrayLike, "3"] | tuple[Number, Number, Number]
+Vector3 = Real[ArrayLike, "3"] | tuple[Coordinate, Coordinate, Coordinate]
 """A 3-vector, e.g. a direction."""
 
 __all__ = [
     "Array", "ArrayLike", "Bool", "Complex", "Float", "Inexact", "Num", "Real", "Shaped",
-    "Number", "Pair", "Shape2", "Param", "Scalar", "PitchLike", "PointLike", "FieldLike", "AmplitudeLike", "Vector3",
+    "Number", "Coordinate", "Pair", "Shape2", "Param", "Scalar", "PitchLike", "PointLike", "FieldLike", "AmplitudeLike", "Vector3",
 ]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -31,17 +32,30 @@ def check_output(path: str) -> Path:
         raise ValueError(f"--out must end in {' or '.join(OUTPUT_SUFFIXES)}; got {path!r}")
     if out.is_dir():
         raise ValueError(f"--out is a directory, not a file: {path!r}")
-    parent = out.parent
+    parent = out.absolute().parent
     while not parent.exists():
         parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise ValueError(f"--out cannot be written: {str(parent)!r} is not a writable directory")
+    try:  # probe the deepest existing folder with a temporary file (permissions alone miss read-only mounts)
+        if not parent.is_dir():
+            raise OSError(f"{str(parent)!r} is not a directory")
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=".wavemoire-probe-")
+        os.close(fd)
+        os.remove(probe)
+    except OSError as err:
+        raise ValueError(f"--out cannot be written under {str(parent)!r}: {err}") from None
     return out
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr (and exit status 2), without the usage block."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="wavemoire", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = _Parser(prog="wavemoire", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     render = sub.add_parser("render", help="run the built-in default scene and write a PNG")
     render.add_argument("--out", default="out/wavemoire.png", help="output PNG path (written atomically)")
     render.add_argument("--n", type=_grid_size, default=512, help="grid size per axis (default 512)")

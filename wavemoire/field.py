@@ -8,7 +8,7 @@ the samples, so that stages compose without re-stating pitches, and it records w
   stage adds its distance to ``path``; :meth:`Field.physical` puts it back when an absolute phase is wanted.
 * ``frame`` (static): ``"plane"``, the field on a plane (up to the carrier), or ``"eye"``, the field with the
   converging phase ``exp(-iπ|x|²/(λR))`` towards an eye lens centre at distance ``radius`` removed (the frame in
-  which each point's light heads for the pupil and the eye's object-side chirp cancels, DESIGN §3.2, §3.5).
+  which each point's light heads for the pupil and the eye's object-side chirp cancels, docs/eye.md).
 * ``origin`` (m): the position ``(y, x)`` of the centre sample ``(ny//2, nx//2)``, for tiles of a larger field.
 
 A ``Field`` is an equinox pytree: ``values``, ``pitch``, ``wavelength``, ``origin``, ``path`` and ``radius`` are

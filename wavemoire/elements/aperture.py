@@ -57,7 +57,7 @@ def rect_aperture(
     """Axis-aligned rectangular aperture with exact pixel-area coverage.
 
     Args:
-        shape: grid ``(ny, nx)`` (centred, DESIGN §2).
+        shape: grid ``(ny, nx)`` (centred, docs/conventions.md).
         dx: pitch in metres, a scalar or ``(dy, dx)``.
         size: full side lengths ``(height, width)`` in metres, or one side for a square; batch axes lead.
         center: ``(y0, x0)`` in metres; batch axes lead.

@@ -1,4 +1,4 @@
-"""The eye as a cascaded Fresnel transform (CdFr) and its inverse / adjoint (ICdFr), DESIGN §3.2.
+"""The eye as a cascaded Fresnel transform (CdFr) and its inverse / adjoint (ICdFr), docs/eye.md.
 
 ``CdFr: U1 --SFT over L--> U2 --pupil P, lens exp(-iπ|x|²/(λf))--> U2' --SFT over d--> U3`` (retina).
 
@@ -14,11 +14,13 @@ exact adjoint with one.
 
 from __future__ import annotations
 
+from functools import partial
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import _checks, _memory
+from .. import _checks
 from .._grid import batch_broadcast, coords, lift, separable
 from .._numerics import carrier_factor, expi, real_dtype
 from .._types import Array, Complex, FieldLike, Float, Param, PitchLike
@@ -52,9 +54,8 @@ def _prepare(fn, u, dx, wavelength, distance, eye_length, focal_length, pupil_di
     dw = _checks.finite(fn, "defocus", defocus, rd, unit="dioptres")
     has_pupil = pupil_diameter is not None
     pd = _checks.positive(fn, "pupil_diameter", pupil_diameter if has_pupil else 1.0, rd)
-    u, (lam, L, de, f, pd, dw) = batch_broadcast(fn, u, wavelength=lam, distance=L, eye_length=de,
+    u, (lam, L, de, f, pd, dw) = batch_broadcast(fn, u, work=4, wavelength=lam, distance=L, eye_length=de,
                                                  focal_length=f, pupil_diameter=pd, defocus=dw)
-    _memory.require_field_memory(fn, u, 4)
     return u, d, lam, L, de, f, (pd if has_pupil else None), dw
 
 
@@ -106,7 +107,7 @@ def cdfr(
         carrier: multiply by the plane-wave carrier ``exp(i2π (L + d)/λ)`` (a global phase; see
             :func:`~wavemoire.asm`).
         converging: ``u`` is given in the eye's frame: the converging phase ``exp(-iπ|x|²/(λL))`` towards the lens
-            centre (the light of each point heading for the pupil, DESIGN §3.5) has been removed from it. The
+            centre (the light of each point heading for the pupil, docs/eye.md) has been removed from it. The
             object-side chirp that this phase cancels is then not formed at all.
 
     Returns:
@@ -120,10 +121,17 @@ def cdfr(
     w = 1 / L + 1 / de - 1 / f + dw
     if check:
         L = check_eye_sampling(fn, u, d, lam, L, w, pd, object_chirp="none" if converging else "input")
+    out, d_retina = _cdfr_core(u, d, lam, L, de, w, pd, converging=converging, carrier=carrier)
+    return out, _pitch_like(dx, d_retina, ny, nx)
+
+
+@partial(jax.jit, static_argnames=("converging", "carrier"))
+def _cdfr_core(u, d, lam, L, de, w, pd, *, converging: bool, carrier: bool):
+    """:func:`cdfr` on validated inputs: ``(u_retina, d_retina)`` with ``d_retina`` ``(..., 2)``."""
+    ny, nx = u.shape[-2:]
+    nb = u.ndim - 2
     one = jnp.ones((), jnp.finfo(u.dtype).dtype)
-    plus = jnp.ones((1,) * u.ndim, one.dtype)  # DFT sign, shaped like the batch parameters
-    with jax.ensure_compile_time_eval():
-        shape = jnp.asarray([ny, nx], d.dtype)
+    shape = jnp.asarray([ny, nx], d.dtype)
     d_pupil = lift(1 / (shape * d), nb) * (lam * L)[..., 0]  # (..., 2): λL/(N dx)
     d_retina = lift(d, nb) * (de / L)[..., 0]  # (..., 2): dx d / L
 
@@ -132,9 +140,9 @@ def cdfr(
         lL = (lam * L)[..., 0]
         y1, x1 = lift(coords(ny, d[0]), nb), lift(coords(nx, d[1]), nb)
         u = separable(u, expi(jnp.pi * y1**2 / lL, u.dtype), expi(jnp.pi * x1**2 / lL, u.dtype))
-    g = centred_dft2(u, plus)
+    g = centred_dft2(u, 1)
     # Pupil plane: only the residual chirp W, then the second centred DFT.
-    g = centred_dft2(_pupil_plane(g, d_pupil, lam, w, pd, conjugate=False), plus)
+    g = centred_dft2(_pupil_plane(g, d_pupil, lam, w, pd, conjugate=False), 1)
     # Retina: the second SFT's output chirp exp(iπ|x3|²/(λd)) and the scale factors of both SFTs.
     ld = (lam * de)[..., 0]
     y3 = lift(coords(ny, one), nb) * d_retina[..., 0:1]
@@ -145,7 +153,7 @@ def cdfr(
     if carrier:
         pre = pre * carrier_factor((L + de) / lam, u.dtype)
     out = separable(g, expi(jnp.pi * y3**2 / ld, u.dtype), expi(jnp.pi * x3**2 / ld, u.dtype)) * pre
-    return out, _pitch_like(dx, d_retina, ny, nx)
+    return out, d_retina
 
 
 def icdfr(
@@ -182,17 +190,24 @@ def icdfr(
     d_object = lift(d, nb) * (L / de)[..., 0]  # (..., 2)
     if check:
         L = check_eye_sampling(fn, u, d_object, lam, L, w, pd, object_chirp="none" if converging else "output")
+    out = _icdfr_core(u, d, d_object, lam, L, de, w, pd, converging=converging, carrier=carrier)
+    return out, _pitch_like(dx_retina, d_object, ny, nx)
+
+
+@partial(jax.jit, static_argnames=("converging", "carrier"))
+def _icdfr_core(u, d, d_object, lam, L, de, w, pd, *, converging: bool, carrier: bool):
+    """:func:`icdfr` on validated inputs."""
+    ny, nx = u.shape[-2:]
+    nb = u.ndim - 2
     one = jnp.ones((), jnp.finfo(u.dtype).dtype)
-    plus = jnp.ones((1,) * u.ndim, one.dtype)  # DFT sign, shaped like the batch parameters
-    with jax.ensure_compile_time_eval():
-        shape = jnp.asarray([ny, nx], d.dtype)
+    shape = jnp.asarray([ny, nx], d.dtype)
     d_pupil = lift(1 / (shape * d), nb) * (lam * de)[..., 0]  # λd/(N dx_r) = λL/(N dx)
 
     ld = (lam * de)[..., 0]
     y3, x3 = lift(coords(ny, d[0]), nb), lift(coords(nx, d[1]), nb)
     g = separable(u, expi(-jnp.pi * y3**2 / ld, u.dtype), expi(-jnp.pi * x3**2 / ld, u.dtype))
-    g = centred_dft2(g, -plus)
-    g = centred_dft2(_pupil_plane(g, d_pupil, lam, w, pd, conjugate=True), -plus)
+    g = centred_dft2(g, -1)
+    g = centred_dft2(_pupil_plane(g, d_pupil, lam, w, pd, conjugate=True), -1)
     pre = -de / (ny * nx * L)  # dx_r² dx2² / ((-iλd)(-iλL)) with dx2 = λd/(N dx_r)
     if carrier:
         pre = pre * carrier_factor(-(L + de) / lam, u.dtype)
@@ -202,7 +217,7 @@ def icdfr(
         y1 = lift(coords(ny, one), nb) * d_object[..., 0:1]
         x1 = lift(coords(nx, one), nb) * d_object[..., 1:2]
         out = separable(out, expi(-jnp.pi * y1**2 / lL, u.dtype), expi(-jnp.pi * x1**2 / lL, u.dtype))
-    return out, _pitch_like(dx_retina, d_object, ny, nx)
+    return out
 
 
 def _pitch_like(dx_in, d_out, ny, nx):

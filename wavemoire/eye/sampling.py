@@ -1,4 +1,4 @@
-"""Sampling diagnostics of the cascaded Fresnel transform (DESIGN §3.2), as a report and as a check.
+"""Sampling diagnostics of the cascaded Fresnel transform (docs/eye.md), as a report and as a check.
 
 With an object grid of N samples at pitch dx, a distance L, an eye length d and pupil diameter D:
 
@@ -180,11 +180,9 @@ def check_eye_sampling(fn, u, d, lam, L, w, pd, *, object_chirp="input"):
     conditions that make a result wrong when they are traced. Returns ``L``.
     """
     ny, nx = u.shape[-2:]
-    extent = None
-    if object_chirp == "input" and d.ndim == 1:
-        support, judged = _sampling.support_extent(u, d)
-        extent = support if judged else None
+    k, judged = _sampling.support_samples(u) if object_chirp == "input" else (None, False)
     values = [_checks.concrete(a) for a in (d, lam, L, w)]
+    extent = k * values[0] if judged and values[0] is not None else None
     pdv = None if pd is None else _checks.concrete(pd)
     if all(v is not None for v in values) and (pd is None or pdv is not None):
         report = _report((ny, nx), *values, pdv, extent, object_chirp)
@@ -198,7 +196,7 @@ def check_eye_sampling(fn, u, d, lam, L, w, pd, *, object_chirp="input"):
         dd = d if d.ndim > 1 else lift(d, lam.ndim - 2)
         lam1, L1, w1 = lam[..., 0], L[..., 0], jnp.abs(w[..., 0])  # (..., 1)
         dp = lam1 * L1 / (n * dd)
-        ext = jnp.floor(n / 2) * dd if extent is None else jnp.asarray(extent, dd.dtype)
+        ext = (jnp.floor(n / 2) if k is None else jnp.asarray(k, dd.dtype)) * dd
         ok = jnp.all(2 * ext * dd <= lam1 * L1) if object_chirp == "input" else jnp.asarray(True)
         if pd is None:
             ok = ok & jnp.all(w1 <= lam1 / (n * dp**2))

@@ -1,4 +1,4 @@
-"""Angular spectrum of a uniform planar triangle in 3D (DESIGN §3.4, paper Eq. 7-9).
+"""Angular spectrum of a uniform planar triangle in 3D (docs/facets.md, paper Eq. 7-9).
 
 A facet whose field on its own plane is ``a exp(i2π ĉ·r/λ)`` (amplitude ``a``, unit illumination direction ``ĉ``)
 has the global angular spectrum
@@ -86,7 +86,7 @@ def facet_spectrum(
     wavelength: Real[ArrayLike, "..."],
     *,
     amplitude: AmplitudeLike = 1.0,
-    illumination: Real[ArrayLike, "... 3"] | tuple[float | int, float | int, float | int] = (0.0, 0.0, 1.0),
+    illumination: Real[ArrayLike, "... 3"] | Vector3 = (0.0, 0.0, 1.0),
 ) -> Inexact[Array, "..."]:
     """Global angular spectrum ``H(u, v)`` (m²) of a uniform planar triangle in 3D.
 
@@ -118,6 +118,7 @@ def facet_spectrum(
     return facet_spectrum_core(v, c, fx, fy, lam, amp)
 
 
+@jax.jit
 def facet_spectrum_core(v, c, fx, fy, lam, amp, s_uv=None, gm=None, cm=None):
     """:func:`facet_spectrum` on validated same-dtype inputs of equal ranks (no checks; for kernels that loop).
 
@@ -129,12 +130,21 @@ def facet_spectrum_core(v, c, fx, fy, lam, amp, s_uv=None, gm=None, cm=None):
     n, area = facet_normal(v)
     weight = amp * (2 * area)  # per facet
     q, w, propagating = wave_vectors(fx, fy, lam, c)
-    t = jnp.sum(q[..., None, :] * v, axis=-1)  # (..., 3) cycles
+    # Phases relative to the facet's centroid (their differences keep every digit in float32 however far the facet
+    # is from the origin); the centroid's own phase q·P_c enters the one shared exponential.
+    centroid = jnp.mean(v, axis=-2)
+    rel = v - centroid[..., None, :]  # per facet
+    qx, qy, qz = q[..., 0:1], q[..., 1:2], q[..., 2:3]
+    # Dot products written out over the 3 components (a size-3 reduction is slow on XLA's CPU backend).
+    t = qx * rel[..., 0] + qy * rel[..., 1] + qz * rel[..., 2]  # (..., 3) cycles
+    tc = qx[..., 0] * centroid[..., 0] + qy[..., 0] * centroid[..., 1] + qz[..., 0] * centroid[..., 2]
     if gm is None:
-        integral = exp_divided_difference(t, cd)
+        integral = exp_divided_difference(t, cd, tc)
     else:
-        shift = jnp.einsum("...id,md->...mi", s_uv, gm)  # (..., M, 3): g_m · s_i
-        integral = jnp.einsum("...m,m->...", exp_divided_difference(t[..., None, :] - shift, cd), cm)
+        s_c = jnp.mean(s_uv, axis=-2)
+        shift = jnp.einsum("...id,md->...mi", s_uv - s_c[..., None, :], gm)  # (..., M, 3): g_m · (s_i - s_c)
+        offset = tc[..., None] - jnp.einsum("...d,md->...m", s_c, gm)
+        integral = jnp.einsum("...m,m->...", exp_divided_difference(t[..., None, :] - shift, cd, offset), cm)
     jac, ok = jacobian(n, fx, fy, w, propagating)
     return jnp.where(ok, (weight * jac) * integral, 0)
 

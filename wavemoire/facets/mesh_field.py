@@ -182,5 +182,4 @@ def mesh_field(
     if carrier:
         H = H * carrier_factor(z / lam, cd)
     area = 1 / (ny * d[0] * nx * d[1])  # Δu Δv
-    minus = -jnp.ones((1, 1), rd)
-    return centred_dft2(H, minus) * area
+    return centred_dft2(H, -1) * area

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 from jax.scipy.ndimage import map_coordinates
 
@@ -76,7 +77,7 @@ def sampled_facet_spectrum(
     texture_center: PointLike = (0.0, 0.0),
     *,
     method: str = "nufft",
-    eps: float = 1e-9,
+    eps: float | int = 1e-9,
     pad: int = 2,
     order: int = 1,
     supersample: int = 4,
@@ -140,7 +141,9 @@ def sampled_facet_spectrum(
 
         ang_v = jnp.mod(2 * jnp.pi * f_uv[..., 1] * d[0] + jnp.pi, 2 * jnp.pi) - jnp.pi
         ang_u = jnp.mod(2 * jnp.pi * f_uv[..., 0] * d[1] + jnp.pi, 2 * jnp.pi) - jnp.pi
-        flat = nufft2(g, ang_v.reshape(-1), ang_u.reshape(-1), eps=eps, opts=nufft_opts)
+        # jax-finufft's own derivative rules broadcast with implicit rank promotion; allow it inside its call only.
+        with jax.numpy_rank_promotion("allow"):
+            flat = nufft2(g, ang_v.reshape(-1), ang_u.reshape(-1), eps=eps, opts=nufft_opts)
         dtft = flat.reshape(fx.shape)
     else:
         ty, tx = t.shape

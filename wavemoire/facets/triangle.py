@@ -1,4 +1,4 @@
-"""Fourier transform of a triangle's indicator, stable on and near the singular lines (DESIGN §3.3).
+"""Fourier transform of a triangle's indicator, stable on and near the singular lines (docs/facets.md).
 
 For a flat triangle with vertices ``P_i`` (in 2D, or in 3D for a surface integral) and a frequency vector ``q``,
 
@@ -10,9 +10,12 @@ two ``q·P_i`` coincide (the lines perpendicular to the edges). Here, with ``t_i
 
 * first differences are ``exp[a_i, a_j] = exp(-iπ(t_i + t_j)) sinc(t_i - t_j)`` (no division by a small gap);
 * the second difference divides by the largest of the three gaps only, the middle point chosen accordingly;
-* when all three ``t_i`` lie within ``1e-3`` cycles a Taylor series about their mean ``c`` is used instead:
-  ``exp[a] = e^c (1/2 + h_2/24 + h_3/120 + h_4/720)``, ``h_k`` the complete homogeneous polynomials of the
-  deviations ``δ_i = a_i - c`` (truncation below 1e-12 relative at the threshold).
+* when all three ``t_i`` lie within ``1e-3`` cycles a Taylor series about the midpoint ``m`` of the first pair
+  is used instead: ``exp[a] = e^{a_m} (1/2 + h_1/6 + h_2/24 + h_3/120 + h_4/720)``, ``h_k`` the complete homogeneous
+  polynomials of the deviations ``δ_i = a_i - a_m`` (truncation below 1e-13 relative at the threshold); both
+  branches share the exponential ``e^{a_m}``;
+* phases are taken relative to the triangle's centroid, whose own phase enters only that shared exponential, so
+  the differences keep every digit wherever the triangle sits.
 
 Both branches are evaluated under the double-where pattern, so values and gradients are finite everywhere; no
 ``==`` test on floating-point values is made.
@@ -20,6 +23,7 @@ Both branches are evaluated under the double-where pattern, so values and gradie
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 from jax import lax
 
@@ -31,12 +35,17 @@ from .._types import Array, ArrayLike, Float, Inexact, Real
 TAYLOR_GAP = 1e-3  # cycles: below this largest gap the series is used
 
 
-def exp_divided_difference(t: Float[Array, "*b 3"], dtype) -> Inexact[Array, "*b"]:
-    """``exp[a_1, a_2, a_3]`` for ``a_i = -i2π t_i`` (``t`` in cycles, last axis the three points).
+def exp_divided_difference(
+    t: Float[Array, "*b 3"], dtype, offset: Float[Array, "*#b"] | None = None
+) -> Inexact[Array, "*b"]:
+    """``exp[a_1, a_2, a_3]`` for ``a_i = -i2π (t_i + offset)`` (cycles; last axis of ``t`` the three points).
 
     Args:
-        t: ``(..., 3)`` real phases in cycles.
+        t: ``(..., 3)`` real phases in cycles, best relative to the triangle's centroid (small, so that their
+            differences keep every digit).
         dtype: complex dtype of the result.
+        offset: a common phase (cycles) of the three points, e.g. ``q·centroid``; it enters only the one shared
+            exponential, so a large offset costs phase accuracy but never the accuracy of the differences.
 
     Returns:
         The second divided difference, complex, shape ``(...)``. It is ``1/2`` when all ``t_i`` are equal.
@@ -56,17 +65,19 @@ def exp_divided_difference(t: Float[Array, "*b 3"], dtype) -> Inexact[Array, "*b
     gap = lo - hi
     far = jnp.abs(gap) > TAYLOR_GAP
     m0 = (lo + mid) / 2
-    e0 = expi(-2 * jnp.pi * m0, dtype)  # e^{a_m}, shared by both branches
+    c = jnp.zeros_like(m0) if offset is None else offset
+    e0 = expi(-2 * jnp.pi * (m0 + c), dtype)  # e^{a_m}, shared by both branches
 
     # Divided-difference branch: (exp[lo, mid] - exp[mid, hi]) / (a_lo - a_hi), exp[x, y] = e^{-iπ(x+y)} sinc(x - y).
-    diff = e0 * sinc(lo - mid) - expi(-jnp.pi * (mid + hi), dtype) * sinc(mid - hi)
+    diff = e0 * sinc(lo - mid) - expi(-jnp.pi * (mid + hi) - 2 * jnp.pi * c, dtype) * sinc(mid - hi)
     scale = 1 / (2 * jnp.pi * jnp.where(far, gap, jnp.ones_like(gap)))  # 1/(a_lo - a_hi) = i scale
     dd = lax.complex(-jnp.imag(diff) * scale, jnp.real(diff) * scale)
 
     # Series about m: e^{a_m} Σ_n h_{n-2}(δ)/n!, δ_i = a_i - a_m = -i2π s_i; with P_k = (2π)^k Σ s_i^k the power
     # sums are p1 = -i P1, p2 = -P2, p3 = i P3, p4 = P4, and h_0..h_4 (complete homogeneous) are real or imaginary.
-    s = jnp.where(far[..., None], jnp.zeros_like(t), t - m0[..., None])
-    P1, P2, P3, P4 = ((2 * jnp.pi) ** k * jnp.sum(s**k, axis=-1) for k in (1, 2, 3, 4))
+    # (Power sums from the three slices: a size-3 reduction over the last axis is slow on XLA's CPU backend.)
+    s1, s2, s3 = (jnp.where(far, jnp.zeros_like(m0), ti - m0) for ti in (t1, t2, t3))
+    P1, P2, P3, P4 = ((2 * jnp.pi) ** k * (s1**k + s2**k + s3**k) for k in (1, 2, 3, 4))
     h2 = -(P1**2 + P2) / 2
     h3 = (P1**3 + 3 * P1 * P2 + 2 * P3) / 6  # h_3 = i h3
     h4 = (P1**4 + 6 * P1**2 * P2 + 3 * P2**2 + 8 * P1 * P3 + 6 * P4) / 24
@@ -107,8 +118,16 @@ def triangle_spectrum(
     fx = _checks.finite(fn, "fx", fx, rd, unit="cycles/m")
     fy = _checks.finite(fn, "fy", fy, rd, unit="cycles/m")
     rank = len(_checks.broadcast(fn, vertices=v.shape[:-2], fx=fx.shape, fy=fy.shape))
-    v, fx, fy = to_rank(v, rank, 2), to_rank(fx, rank), to_rank(fy, rank)
+    return _triangle_core(to_rank(v, rank, 2), to_rank(fx, rank), to_rank(fy, rank))
+
+
+@jax.jit
+def _triangle_core(v, fx, fy):
+    """:func:`triangle_spectrum` on validated inputs of equal ranks (one compiled program per shape)."""
+    cd = complex_dtype(v)
     # Per-triangle quantities stay on the vertices' batch shape; only the phases are formed per frequency sample.
     area2 = 2 * triangle_area(v)
-    t = fx[..., None] * v[..., 0] + fy[..., None] * v[..., 1]  # (..., 3) cycles
-    return area2 * exp_divided_difference(t, cd)
+    centroid = jnp.mean(v, axis=-2)
+    rel = v - centroid[..., None, :]
+    t = fx[..., None] * rel[..., 0] + fy[..., None] * rel[..., 1]  # (..., 3) cycles, relative to the centroid
+    return area2 * exp_divided_difference(t, cd, fx * centroid[..., 0] + fy * centroid[..., 1])

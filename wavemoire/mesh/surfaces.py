@@ -7,30 +7,38 @@ surfaces face +z (their outward normals have ``n_z > 0``), centred on the z axis
 
 from __future__ import annotations
 
+import numbers
 import os
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
-from .._checks import DEGENERATE_TOLERANCE
+from .._checks import DEGENERATE_TOLERANCE, positive_int
+from .._types import Number
 
 __all__ = ["grid_surface", "flat_rectangle", "cylindrical_cap", "spherical_cap", "curved_panel", "load_mesh",
            "face_arrays"]
 
 
 def _check_counts(fn, nx, ny):
-    if int(nx) != nx or int(ny) != ny or nx < 1 or ny < 1:
-        raise ValueError(f"{fn}: nx and ny (cells per side) must be positive ints; got {nx!r}, {ny!r}")
+    for name, value in (("nx", nx), ("ny", ny)):
+        positive_int(fn, name, value)
+
+
+def _number(fn, name, value):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
+        raise ValueError(f"{fn}: {name} must be a finite number (m); got {value!r}")
+    return float(value)
 
 
 def _check_size(fn, **sizes):
     for name, value in sizes.items():
-        if not (np.isfinite(value) and value > 0):
+        if not _number(fn, name, value) > 0:
             raise ValueError(f"{fn}: {name} must be finite and > 0 (m); got {value!r}")
 
 
-def grid_surface(xy_to_xyz, width: float, height: float, nx: int, ny: int, uv=None) -> trimesh.Trimesh:
+def grid_surface(xy_to_xyz, width: Number, height: Number, nx: int, ny: int, uv=None) -> trimesh.Trimesh:
     """Triangulate ``(x, y) -> (x, y, z)`` over ``[-w/2, w/2] x [-h/2, h/2]`` with ``nx x ny`` cells, 2 triangles each.
 
     ``uv`` maps the parameter grid to texture metres (default: the parameters themselves).
@@ -49,14 +57,15 @@ def grid_surface(xy_to_xyz, width: float, height: float, nx: int, ny: int, uv=No
     return mesh
 
 
-def flat_rectangle(width: float, height: float, nx: int = 1, ny: int = 1, z: float = 0.0) -> trimesh.Trimesh:
+def flat_rectangle(width: Number, height: Number, nx: int = 1, ny: int = 1, z: Number = 0.0) -> trimesh.Trimesh:
     """A ``width x height`` rectangle (m) in the plane ``z``, ``2 nx ny`` triangles."""
     _check_counts("flat_rectangle", nx, ny)
     _check_size("flat_rectangle", width=width, height=height)
+    _number("flat_rectangle", "z", z)
     return grid_surface(lambda x, y: (x, y, np.full_like(x, z)), width, height, nx, ny)
 
 
-def cylindrical_cap(width: float, height: float, radius: float, nx: int, ny: int) -> trimesh.Trimesh:
+def cylindrical_cap(width: Number, height: Number, radius: Number, nx: int, ny: int) -> trimesh.Trimesh:
     """A patch of a cylinder of ``radius`` (m, axis along y, convex towards +z): arc length ``width`` across x."""
     _check_counts("cylindrical_cap", nx, ny)
     _check_size("cylindrical_cap", width=width, height=height, radius=radius)
@@ -70,7 +79,7 @@ def cylindrical_cap(width: float, height: float, radius: float, nx: int, ny: int
     return grid_surface(xyz, width, height, nx, ny)
 
 
-def spherical_cap(diameter: float, radius: float, n: int) -> trimesh.Trimesh:
+def spherical_cap(diameter: Number, radius: Number, n: int) -> trimesh.Trimesh:
     """A square patch (``diameter`` across, m) of a sphere of ``radius`` (convex towards +z), ``2 n²`` triangles."""
     _check_counts("spherical_cap", n, n)
     _check_size("spherical_cap", diameter=diameter, radius=radius)
@@ -79,12 +88,11 @@ def spherical_cap(diameter: float, radius: float, n: int) -> trimesh.Trimesh:
     return grid_surface(lambda x, y: (x, y, np.sqrt(radius**2 - x**2 - y**2) - radius), diameter, diameter, n, n)
 
 
-def curved_panel(width: float, height: float, sag: float, nx: int, ny: int) -> trimesh.Trimesh:
+def curved_panel(width: Number, height: Number, sag: Number, nx: int, ny: int) -> trimesh.Trimesh:
     """A gently curved display panel: ``z = -sag (2x/width)²`` (m), bent about y, UVs in unrolled metres."""
     _check_counts("curved_panel", nx, ny)
     _check_size("curved_panel", width=width, height=height)
-    if not np.isfinite(sag):
-        raise ValueError(f"curved_panel: sag must be finite (m); got {sag!r}")
+    _number("curved_panel", "sag", sag)
     k = 4 * sag / width**2
 
     def arc(x):  # arc length of z = -k x² from 0 to x
@@ -129,7 +137,7 @@ def _check_faces(fn: str, mesh: trimesh.Trimesh) -> None:
                          f"[{int(faces.min())}, {int(faces.max())}]")
 
 
-def face_arrays(mesh: trimesh.Trimesh, *, drop_degenerate: bool = False, min_area: float = 0.0):
+def face_arrays(mesh: trimesh.Trimesh, *, drop_degenerate: bool = False, min_area: Number = 0.0):
     """Per-face vertex positions ``(F, 3, 3)`` and UVs ``(F, 3, 2)`` (or ``None``) of a triangle mesh, metres.
 
     Degenerate faces (area <= ``min_area`` m², or vertices collinear to rounding) are refused, or dropped with ``drop_degenerate=True``; the number

@@ -7,15 +7,18 @@ the conjugate DFT so one kernel serves both directions.
 
 from __future__ import annotations
 
+from functools import partial
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import _checks, _memory, _sampling
+from .. import _checks, _sampling
 from .._grid import batch_broadcast, centre_constant_phase, centre_phase, coords, lift, separable
 from .._numerics import carrier_factor, expi, real_dtype
 from .._types import Array, Complex, FieldLike, Float, Param, PitchLike
 
-__all__ = ["fresnel", "sft_pitch", "centred_dft2"]
+__all__ = ["fresnel", "sft_pitch", "centred_dft2", "direction"]
 
 
 def sft_pitch(n: int, dx: PitchLike, wavelength: Param, z: Param) -> Float[Array, "..."]:
@@ -33,22 +36,27 @@ def sft_pitch(n: int, dx: PitchLike, wavelength: Param, z: Param) -> Float[Array
     return lam * jnp.abs(z) / (n * d)
 
 
-def centred_dft2(g: Complex[Array, "*b ny nx"], sign: Float[Array, "*#b 1 1"]) -> Complex[Array, "*b ny nx"]:
+def centred_dft2(g: Complex[Array, "*b ny nx"], sign: int | Float[Array, "*#b 1 1"]) -> Complex[Array, "*b ny nx"]:
     """Centred 2D DFT ``Σ_j g_j exp(-i2π sign (j - c)(m - c)/n)`` on both axes (``c = n//2``), ``sign = ±1``.
 
-    The centring is folded into 1D phase factors around a plain FFT (no fftshift passes), and ``sign < 0`` is the
-    conjugate transform ``conj(fft2(conj(g)))``; the factors fuse with a caller's chirps into one pass each side.
+    The centring is folded into 1D phase factors around a plain FFT (no fftshift passes). ``sign`` is a Python
+    ``+1`` / ``-1`` (one direction, fixed while tracing; ``-1`` is the unnormalised inverse FFT) or a batch-shaped
+    array of signs, for which ``sign < 0`` selects the conjugate transform ``conj(fft2(conj(g)))`` element by
+    element; the factors fuse with a caller's chirps into one pass each side.
     """
     ny, nx = g.shape[-2:]
     rd = jnp.finfo(g.dtype).dtype
     nb = g.ndim - 2
-    s = sign[..., 0]
+    s = sign if isinstance(sign, int) else sign[..., 0]
     ey = expi(s * lift(centre_phase(ny, rd), nb), g.dtype)
     ex = expi(s * lift(centre_phase(nx, rd), nb), g.dtype)
-    neg = sign < 0
     h = separable(g, ey, ex)
-    H = jnp.fft.fft2(jnp.where(neg, jnp.conj(h), h))
-    H = jnp.where(neg, jnp.conj(H), H)
+    if isinstance(sign, int):
+        H = jnp.fft.fft2(h) if sign > 0 else jnp.fft.ifft2(h) * (ny * nx)
+    else:
+        neg = sign < 0
+        H = jnp.fft.fft2(jnp.where(neg, jnp.conj(h), h))
+        H = jnp.where(neg, jnp.conj(H), H)
     const = expi(sign * (centre_constant_phase(ny, rd) + centre_constant_phase(nx, rd)), g.dtype)
     return separable(H, ey, ex) * const
 
@@ -84,25 +92,39 @@ def fresnel(
     d = _checks.pitch(fn, dx, rd)
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
     z = _checks.nonzero(fn, "z", z, rd, why="; the Fresnel transform is singular at z = 0")
-    u, (lam, z) = batch_broadcast(fn, u, wavelength=lam, z=z)
-    _memory.require_field_memory(fn, u, 4)
+    u, (lam, z) = batch_broadcast(fn, u, work=4, wavelength=lam, z=z)
     if check:
         z = _sampling.check_chirp(fn, z, u, d, lam, z)
+    out, dy2, dx2 = _fresnel_core(u, d, lam, z, carrier=carrier, direction=direction(z))
+    if np.ndim(dx) == 0 and u.shape[-2] == u.shape[-1]:
+        return out, dx2[..., 0, 0]
+    return out, jnp.stack([dy2[..., 0, 0], dx2[..., 0, 0]], axis=-1)
+
+
+def direction(z) -> int:
+    """``+1`` or ``-1`` when every distance is concretely of that sign (one DFT direction, fixed while tracing),
+    ``0`` when it is traced or mixed (both directions selected per batch element)."""
+    value = _checks.concrete(z)
+    if value is None:
+        return 0
+    return 1 if np.all(value > 0) else -1 if np.all(value < 0) else 0
+
+
+@partial(jax.jit, static_argnames=("carrier", "direction"))
+def _fresnel_core(u, d, lam, z, *, carrier: bool, direction: int):
+    """:func:`fresnel` on validated inputs: ``(out, dy2, dx2)``, the pitches batch-shaped ``(..., 1, 1)``."""
     ny, nx = u.shape[-2:]
     nb = u.ndim - 2
-
+    rd = jnp.finfo(u.dtype).dtype
     lz = (lam * z)[..., 0]  # (..., 1), signed
     y1, x1 = lift(coords(ny, d[0]), nb), lift(coords(nx, d[1]), nb)
     dy2, dx2 = jnp.abs(lz) / (ny * d[0]), jnp.abs(lz) / (nx * d[1])
     one = jnp.ones((), rd)
     y2, x2 = lift(coords(ny, one), nb) * dy2, lift(coords(nx, one), nb) * dx2
     chirp = lambda t: expi(jnp.pi * t**2 / lz, u.dtype)  # noqa: E731
-    G = centred_dft2(separable(u, chirp(y1), chirp(x1)), jnp.sign(z))
+    G = centred_dft2(separable(u, chirp(y1), chirp(x1)), direction if direction else jnp.sign(z))
     pre = (d[0] * d[1]) / (1j * lz[..., None])
     if carrier:
         pre = pre * carrier_factor(z / lam, u.dtype)
     out = separable(G, chirp(y2), chirp(x2)) * pre.astype(u.dtype)
-
-    if np.ndim(dx) == 0 and ny == nx:
-        return out, dx2[..., 0]
-    return out, jnp.stack([dy2[..., 0], dx2[..., 0]], axis=-1)
+    return out, dy2[..., None], dx2[..., None]

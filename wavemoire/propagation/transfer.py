@@ -7,11 +7,13 @@ limit). ``periodic=True`` skips the padding and treats the window as one period 
 
 from __future__ import annotations
 
+from functools import partial
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import _checks, _memory
+from .. import _checks
 from .._fft import cropped_ifft2, padded_fft2
 from .._grid import batch_broadcast, fft_freqs, lift, outer, separable
 from .._numerics import carrier_factor, expi, propagation_residual, real_dtype
@@ -28,8 +30,7 @@ def _prepare(fn, u, dx, wavelength, z, periodic):
     d = _checks.pitch(fn, dx, rd)
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
     z = _checks.finite(fn, "z", z, rd)
-    u, (lam, z) = batch_broadcast(fn, u, wavelength=lam, z=z)
-    _memory.require_field_memory(fn, u, (1 if periodic else 4) * _WORK_ARRAYS)
+    u, (lam, z) = batch_broadcast(fn, u, work=(1 if periodic else 4) * _WORK_ARRAYS, wavelength=lam, z=z)
     return u, d, lam, z
 
 
@@ -99,7 +100,6 @@ def asm(
     u, d, lam, z = _prepare(fn, u, dx, wavelength, z, periodic)
     ny, nx = u.shape[-2:]
     my, mx = (ny, nx) if periodic else (2 * ny, 2 * nx)
-    fy, fx = fft_freqs(my, d[0]), fft_freqs(mx, d[1])
     nb = u.ndim - 2
     limited = bandlimit and not periodic
     if limited and check:
@@ -109,6 +109,16 @@ def asm(
             return jnp.min(jnp.sqrt(jnp.maximum(1 / (2 * lam[..., 0] * du) ** 2 - 1, 0)) / (2 * du), axis=-1)
 
         z = _check_band(fn, (ny, nx), z, zmax)
+    return _asm_core(u, d, lam, z, limited=limited, periodic=periodic, carrier=carrier)
+
+
+@partial(jax.jit, static_argnames=("limited", "periodic", "carrier"))
+def _asm_core(u, d, lam, z, *, limited: bool, periodic: bool, carrier: bool):
+    """:func:`asm` on validated inputs (``lam``, ``z`` batch-shaped): one compiled program per shape."""
+    ny, nx = u.shape[-2:]
+    my, mx = (ny, nx) if periodic else (2 * ny, 2 * nx)
+    fy, fx = fft_freqs(my, d[0]), fft_freqs(mx, d[1])
+    nb = u.ndim - 2
     fy2 = lift(outer(fy**2, jnp.ones_like(fx)), nb) * lam**2  # (λ f_y)², (..., my, mx)
     fx2 = lift(outer(jnp.ones_like(fy), fx**2), nb) * lam**2
     phase, keep = propagation_residual(fy2 + fx2, z / lam)
@@ -148,13 +158,22 @@ def fresnel_transfer(
     u, d, lam, z = _prepare(fn, u, dx, wavelength, z, periodic)
     ny, nx = u.shape[-2:]
     my, mx = (ny, nx) if periodic else (2 * ny, 2 * nx)
+    limited = bandlimit and not periodic
+    if limited and check:  # 2 Δu passes while 4 Δu² λ |z| < 1
+        duy, dux = 1 / (my * d[0]), 1 / (mx * d[1])
+        z = _check_band(fn, (ny, nx), z, lambda: jnp.minimum(1 / (4 * duy**2), 1 / (4 * dux**2)) / lam[..., 0, 0])
+    return _fresnel_transfer_core(u, d, lam, z, limited=limited, periodic=periodic, carrier=carrier)
+
+
+@partial(jax.jit, static_argnames=("limited", "periodic", "carrier"))
+def _fresnel_transfer_core(u, d, lam, z, *, limited: bool, periodic: bool, carrier: bool):
+    """:func:`fresnel_transfer` on validated inputs: one compiled program per shape."""
+    ny, nx = u.shape[-2:]
+    my, mx = (ny, nx) if periodic else (2 * ny, 2 * nx)
     fy, fx = fft_freqs(my, d[0]), fft_freqs(mx, d[1])
     # Per-axis factors with the batch parameters' (..., 1) shape: (..., my) and (..., mx).
     nb = u.ndim - 2
     duy, dux = 1 / (my * d[0]), 1 / (mx * d[1])
-    limited = bandlimit and not periodic
-    if limited and check:  # 2 Δu passes while 4 Δu² λ |z| < 1
-        z = _check_band(fn, (ny, nx), z, lambda: jnp.minimum(1 / (4 * duy**2), 1 / (4 * dux**2)) / lam[..., 0, 0])
     lz = (lam * z)[..., 0]
     fy, fx = lift(fy, nb), lift(fx, nb)
     hy = expi(-jnp.pi * lz * fy**2, u.dtype)

@@ -7,10 +7,12 @@ view of the single-FFT result, at about the cost of a 2x padded FFT pair, withou
 
 from __future__ import annotations
 
+from functools import partial
+
 import jax
 import jax.numpy as jnp
 
-from .. import _checks, _memory, _sampling
+from .. import _checks, _sampling
 from .._czt import zoom_dft2
 from .._fft import fast_length
 from .._grid import batch_broadcast, coords, lift, separable
@@ -60,10 +62,9 @@ def fresnel_zoom(
     off = _checks.pair(fn, "offset", offset, rd)
     ny, nx = u.shape[-2:]
     my, mx = (ny, nx) if shape_out is None else _checks.shape2(fn, shape_out, "shape_out")
-    u, (lam, z) = batch_broadcast(fn, u, wavelength=lam, z=z)
     # Two chirp-z passes: FFTs of length L >= n + m - 1 along each axis, with the field, its transposes and chirps.
     ly, lx = fast_length(ny + my - 1), fast_length(nx + mx - 1)
-    _memory.require_field_memory(fn, u, 3 * max(ly * nx, my * lx) / (ny * nx) + 2)
+    u, (lam, z) = batch_broadcast(fn, u, work=3 * max(ly * nx, my * lx) / (ny * nx) + 2, wavelength=lam, z=z)
     nb = u.ndim - 2
 
     if check:
@@ -82,8 +83,17 @@ def fresnel_zoom(
             f"the band that the input sampling resolves; shrink dx_out or shape_out, move offset, or refine dx",
         )
 
+    return _zoom_core(u, d, d2, off, lam, z, shape_out=(my, mx), carrier=carrier)
+
+
+@partial(jax.jit, static_argnames=("shape_out", "carrier"))
+def _zoom_core(u, d, d2, off, lam, z, *, shape_out: tuple[int, int], carrier: bool):
+    """:func:`fresnel_zoom` on validated inputs."""
+    ny, nx = u.shape[-2:]
+    my, mx = shape_out
+    nb = u.ndim - 2
     lz = lam * z
-    one = jnp.ones((), rd)
+    one = jnp.ones((), jnp.finfo(u.dtype).dtype)
     y1, x1 = lift(coords(ny, d[0]), nb), lift(coords(nx, d[1]), nb)
     y2 = off[0] + lift(coords(my, one), nb) * d2[0]
     x2 = off[1] + lift(coords(mx, one), nb) * d2[1]
