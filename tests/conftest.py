@@ -1,9 +1,31 @@
 """Strict test set-up (as in diffrax's conftest): float64 by default, no implicit rank promotion, warnings are errors.
 
-float32 behaviour is tested explicitly by passing complex64/float32 inputs, with its own tolerances.
+float32 behaviour is tested explicitly by passing complex64/float32 inputs, with its own tolerances. The suite runs
+under jaxtyping's runtime checker (``--jaxtyping-packages=wavemoire,beartype.beartype`` in pyproject's addopts), so
+every annotation in the package is checked against the values the tests pass; ``WAVEMOIRE_TYPECHECKED``
+(environment) tells the tests whether it is on: the bad-input tests expect the checker's error first for inputs that
+violate an annotation.
 """
+
+import os
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
+
+
+
+def pytest_configure(config):
+    os.environ["WAVEMOIRE_TYPECHECKED"] = "1" if config.getoption("jaxtyping_packages", default=None) else "0"
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_programs():
+    """Drop JAX's compiled programs after each test module: the suite compiles hundreds of shapes, and keeping them
+    all would hold gigabytes for the whole run."""
+    yield
+    jax.clear_caches()

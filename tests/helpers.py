@@ -31,7 +31,7 @@ def fd_step(x: float, rel: float = 1e-4) -> float:
 
 
 def centred(n: int, d: float) -> np.ndarray:
-    """Centred sample positions ``(j - n//2) d`` (DESIGN §2), independent of the library."""
+    """Centred sample positions ``(j - n//2) d`` (docs/conventions.md), independent of the library."""
     return (np.arange(n) - n // 2) * d
 
 
@@ -77,3 +77,18 @@ def triangle_quadrature(m: int):
                 pts.append(local @ corners)
                 weights.append(w / m**2)
     return np.concatenate(pts), np.concatenate(weights)
+
+
+def refused(match: str, typed: str | None = None):
+    """``pytest.raises`` for bad input: a ``ValueError`` matching ``match``. When the input also violates the
+    annotation of parameter ``typed`` and the suite runs under jaxtyping's runtime checker, the checker's
+    ``TypeCheckError`` comes first and is accepted instead (test_bad_input.py checks the ValueError unchecked)."""
+    import os
+
+    import pytest
+
+    if typed is not None and os.environ.get("WAVEMOIRE_TYPECHECKED") == "1":
+        from jaxtyping import TypeCheckError
+
+        return pytest.raises((ValueError, TypeCheckError), match=rf"{match}|parameter '{typed}'")
+    return pytest.raises(ValueError, match=match)

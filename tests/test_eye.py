@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import central_difference, centred, fd_step, rel_l2
+from helpers import central_difference, centred, fd_step, rel_l2, refused
 from scipy.special import j1
 
 import wavemoire as wm
@@ -264,7 +264,7 @@ def test_eye_sampling_validates_its_inputs(args, match):
     kw = dict(shape=(64, 64), dx=5e-6, wavelength=LAM, distance=0.3, eye_length=DE, focal_length=0.0157,
               pupil_diameter=3e-3)
     kw.update(args)
-    with pytest.raises(ValueError, match=f"eye_sampling: {match}"):
+    with refused(f"eye_sampling: {match}", "extent" if "extent" in args else None):
         wm.eye_sampling(**kw)
 
 

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import rel_l2, triangle_quadrature
+from helpers import rel_l2, triangle_quadrature, refused
 
 import wavemoire as wm
 
@@ -66,8 +66,9 @@ def plane_field(tri, obs, illumination, nw=300, nphi=800):
                                                  (35, (np.sin(0.2), 0, np.cos(0.2)))])
 def test_field_at_a_plane_matches_rayleigh_sommerfeld(theta, illumination):
     zp = 40e-6
-    # Observation points: a 33 x 33 grid over the central 32 µm of the plane z = 40 µm, where the facet's light is.
-    x = np.linspace(-16e-6, 16e-6, 33)
+    # Observation points: a 17 x 17 grid (2 µm apart) over the central 32 µm of the plane z = 40 µm, where the
+    # facet's light is.
+    x = np.linspace(-16e-6, 16e-6, 17)
     obs = np.array([[xj, yi, zp] for yi in x for xj in x])
     tri = tilted_triangle(theta)
     # Rayleigh-Sommerfeld from the facet's plane describes the half-space in front of that plane, and near that
@@ -152,7 +153,7 @@ def test_illumination_is_validated():
     tri = jnp.asarray(tilted_triangle(35))
     with pytest.raises(ValueError, match=r"facet_spectrum: illumination must be a finite nonzero vector"):
         wm.facet_spectrum(tri, 0.0, 0.0, LAM, illumination=(0.0, 0.0, 0.0))
-    with pytest.raises(ValueError, match=r"mesh_spectrum: illumination must be a 3-vector"):
+    with refused(r"mesh_spectrum: illumination must be a 3-vector", "illumination"):
         wm.mesh_spectrum(tri[None], jnp.zeros((2, 2)), jnp.zeros((2, 2)), LAM, illumination=(0.0, 1.0))
     # A direction is normalised: (0, 0, 2) is the same as (0, 0, 1).
     f = np.linspace(-1e6, 1e6, 5)

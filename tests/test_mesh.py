@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import trimesh
-from helpers import centred, rel_l2
+from helpers import centred, rel_l2, refused
 
 import wavemoire as wm
 
@@ -109,7 +109,7 @@ def test_degenerate_faces_are_refused_or_dropped(tmp_path):
     assert dropped == 2 and kept.shape[0] == 8
     with pytest.raises(ValueError, match=r"mesh_spectrum: faces must not form degenerate \(zero-area or collinear\) triangles"):
         wm.mesh_spectrum(jnp.asarray(np.asarray(verts)[faces]), np.zeros((2, 2)), np.zeros((2, 2)), LAM)
-    with pytest.raises(ValueError, match=r"mesh_spectrum: faces must have shape \(\.\.\., 3, 3\)"):
+    with refused(r"mesh_spectrum: faces must have shape \(\.\.\., 3, 3\)", "faces"):
         wm.mesh_spectrum(jnp.ones((4, 4, 3)), np.zeros((2, 2)), np.zeros((2, 2)), LAM)
     with pytest.raises(ValueError, match=r"mesh_spectrum: faces must be finite"):
         wm.mesh_spectrum(jnp.full((1, 3, 3), jnp.nan), np.zeros((2, 2)), np.zeros((2, 2)), LAM)

@@ -71,7 +71,8 @@ def test_uniform_texture_is_the_uniform_facet_and_gradients_are_finite():
     f = np.linspace(-1.2e6, 1.2e6, 7)
     fx, fy = np.meshgrid(f, f)
     uniform = wm.facet_spectrum(jnp.asarray(vertices), fx, fy, LAM)
-    textured = wm.textured_facet_spectrum(jnp.asarray(vertices), jnp.asarray(local), fx, fy, LAM, [1.0], [[0.0, 0.0]])
+    textured = wm.textured_facet_spectrum(jnp.asarray(vertices), jnp.asarray(local), fx, fy, LAM, jnp.ones(1),
+                                          jnp.zeros((1, 2)))
     np.testing.assert_allclose(np.asarray(textured), np.asarray(uniform), atol=1e-12 * float(jnp.max(jnp.abs(uniform))))
     g = jax.grad(lambda v: jnp.sum(jnp.abs(wm.textured_facet_spectrum(v, jnp.asarray(local), fx, fy, LAM, COEF,
                                                                       FREQ)) ** 2))(jnp.asarray(vertices))

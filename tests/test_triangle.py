@@ -6,6 +6,8 @@ import mpmath
 import numpy as np
 import pytest
 
+from helpers import refused
+
 import wavemoire as wm
 
 mpmath.mp.dps = 40
@@ -126,7 +128,7 @@ def test_gradients_finite_on_singular_lines_and_match_fd():
 
 
 def test_bad_vertices():
-    with pytest.raises(ValueError, match=r"triangle_spectrum: vertices must have shape \(\.\.\., 3, 2\)"):
+    with refused(r"triangle_spectrum: vertices must have shape \(\.\.\., 3, 2\)", "vertices"):
         wm.triangle_spectrum(jnp.ones((4, 2)), 0.0, 0.0)
     with pytest.raises(ValueError, match=r"triangle_spectrum: vertices must be finite"):
         wm.triangle_spectrum(jnp.asarray([[0.0, 0.0], [1.0, jnp.nan], [0.0, 1.0]]), 0.0, 0.0)

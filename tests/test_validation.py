@@ -6,6 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from helpers import refused
+
 import wavemoire as wm
 
 U = jnp.ones((32, 32), jnp.complex128)
@@ -31,14 +33,16 @@ def calls(u=U, dx=2e-6, lam=500e-9, z=1e-3):
         ({"lam": jnp.nan}, r"wavelength must be finite and > 0"),
         ({"dx": 0.0}, r"dx must be finite and > 0"),
         ({"dx": (1e-6, -1e-6)}, r"dx must be finite and > 0"),
-        ({"dx": (1e-6, 1e-6, 1e-6)}, r"dx must be a scalar or a pair"),
-        ({"u": jnp.ones(32)}, r"u must have at least 2 axes"),
+        ({"dx": (1e-6, 1e-6, 1e-6)}, r"dx must be a scalar or a pair"),  # also violates dx's annotation
+        ({"u": jnp.ones(32)}, r"u must have at least 2 axes"),  # also violates u's annotation
         ({"u": jnp.ones((0, 4))}, r"u must not have an empty axis"),
         ({"z": np.inf}, r"z must be finite"),
     ],
 )
 def test_bad_input_raises_value_error(name, bad, match):
-    with pytest.raises(ValueError, match=f"{name}: {match}"):
+    typed = {"dx": "dx", "u": "u"}.get(next(iter(bad))) if "must be a scalar or a pair" in match or "2 axes" in match \
+        else None
+    with refused(f"{name}: {match}", typed):
         calls(**bad)[name]()
 
 
@@ -64,7 +68,7 @@ def test_zoom_refuses_a_window_beyond_the_band():
         wm.fresnel_zoom(U, 2e-6, 500e-9, 0.1, dx_out=1e-3, shape_out=(40, 40))
     with pytest.raises(ValueError, match=r"fresnel_zoom: shape_out must be a pair of positive ints"):
         wm.fresnel_zoom(U, 2e-6, 500e-9, 0.1, dx_out=1e-6, shape_out=(0, 4))
-    with pytest.raises(ValueError, match=r"fresnel_zoom: offset must be a pair"):
+    with refused(r"fresnel_zoom: offset must be a pair", "offset"):
         wm.fresnel_zoom(U, 2e-6, 500e-9, 0.1, dx_out=1e-6, offset=(1.0, 2.0, 3.0))
     with pytest.raises(ValueError, match=r"fresnel_zoom: dx_out must be finite and > 0"):
         wm.fresnel_zoom(U, 2e-6, 500e-9, 0.1, dx_out=-1e-6)
@@ -73,13 +77,13 @@ def test_zoom_refuses_a_window_beyond_the_band():
 def test_elements_validate():
     with pytest.raises(ValueError, match=r"thin_lens: focal_length must be nonzero"):
         wm.thin_lens((8, 8), 1e-6, 5e-7, 0.0)
-    with pytest.raises(ValueError, match=r"thin_lens: shape must be a pair of positive ints"):
+    with refused(r"thin_lens: shape must be a pair of positive ints", None):
         wm.thin_lens((8, -1), 1e-6, 5e-7, 0.1)
     with pytest.raises(ValueError, match=r"circular_aperture: diameter must be finite and > 0"):
         wm.circular_aperture((8, 8), 1e-6, -1e-6)
     with pytest.raises(ValueError, match=r"rect_aperture: size must be finite and > 0"):
         wm.rect_aperture((8, 8), 1e-6, (1e-6, 0.0))
-    with pytest.raises(ValueError, match=r"circular_aperture: center must be a pair"):
+    with refused(r"circular_aperture: center must be a pair", "center"):
         wm.circular_aperture((8, 8), 1e-6, 1e-6, center=(0.0,))
     with pytest.raises(ValueError, match=r"thin_lens: dtype must be complex64 or complex128"):
         wm.thin_lens((8, 8), 1e-6, 5e-7, 0.1, dtype=jnp.float32)
