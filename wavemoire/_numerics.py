@@ -7,6 +7,8 @@ pattern ``where(ok, f(where(ok, x, safe)), fallback)`` so that neither the value
 
 from __future__ import annotations
 
+from functools import partial
+
 import jax
 import jax.numpy as jnp
 from jax import lax
@@ -23,6 +25,7 @@ __all__ = [
     "sinc",
     "expi",
     "materialize",
+    "materialize_when_differentiated",
 ]
 
 
@@ -125,18 +128,72 @@ def sinc(x: Float[ArrayLike, "..."]) -> Float[Array, "..."]:
 
     ``jnp.sinc`` differentiates the quotient, whose derivative ``(πx cos πx - sin πx)/(πx²)`` cancels catastrophically
     near 0: in float32 ``jax.grad(jnp.sinc)(1e-5)`` is -6.1e-3 (exact -3.3e-5). Below ``|x| < 0.1`` this uses the
-    series ``1 - y/3! + y²/5! - ... + y⁵/11!``, ``y = (πx)²`` (double-where, so neither branch leaks NaN or
-    cancellation into the other's gradient); relative error of value and slope <= 3e-6 in float32, 1e-14 in float64.
+    series ``1 - y/3! + y²/5! - ... + y⁵/11!``, ``y = (πx)²``, and its own series for the slope (double-where, so
+    neither branch leaks NaN or cancellation into the other); relative error of value and slope <= 3e-6 in float32,
+    1e-13 in float64. The slope is a custom JVP formed with the value (one cosine more, kept as the residual of
+    reverse mode instead of re-evaluated by it).
     """
-    x = jnp.asarray(x)
+    return _sinc(jnp.asarray(x))
+
+
+def _sinc_parts(x):
     small = jnp.abs(x) < SINC_SERIES_BELOW
     y = jnp.where(small, (jnp.pi * x) ** 2, jnp.zeros_like(x))
-    series = 1 - y / 6 * (1 - y / 20 * (1 - y / 42 * (1 - y / 72 * (1 - y / 110))))
     xs = jnp.where(small, jnp.ones_like(x), x)
+    return small, y, xs
+
+
+@jax.custom_jvp
+def _sinc(x):
+    small, y, xs = _sinc_parts(x)
+    series = 1 - y / 6 * (1 - y / 20 * (1 - y / 42 * (1 - y / 72 * (1 - y / 110))))
     return jnp.where(small, series, jnp.sin(jnp.pi * xs) / (jnp.pi * xs))
 
 
+@_sinc.defjvp
+def _sinc_jvp(primals, tangents):
+    (x,), (dx,) = primals, tangents
+    value = _sinc(x)
+    small, y, xs = _sinc_parts(x)
+    # d/dx: -(π² x / 3)(1 - y/10 + y²/280 - y³/15120 + y⁴/1330560) below the threshold, (cos πx - sinc x)/x above.
+    series = -(jnp.pi**2 * x / 3) * (1 - y / 10 * (1 - y / 28 * (1 - y / 54 * (1 - y / 88))))
+    slope = jnp.where(small, series, (jnp.cos(jnp.pi * xs) - value) / xs)
+    return value, slope * dx
+
+
+@jax.custom_jvp
+def materialize_when_differentiated(*xs):
+    """Return ``xs`` unchanged; under differentiation, computed once into buffers (:func:`materialize`).
+
+    In a reverse pass XLA otherwise recomputes costly elementwise producers (cosines, sines) in every fusion of the
+    backward pass that needs them; a plain forward call keeps its single fused loop.
+    """
+    return xs if len(xs) > 1 else xs[0]
+
+
+@materialize_when_differentiated.defjvp
+def _materialize_when_differentiated_jvp(primals, tangents):
+    out = materialize(*primals)
+    return (out, tangents) if len(primals) > 1 else (out, tangents[0])
+
+
 def expi(phase: Float[ArrayLike, "..."], dtype) -> Inexact[Array, "..."]:
-    """``exp(i phase)`` as the complex ``dtype``, built from cos and sin of the real phase."""
-    phase = jnp.asarray(phase, jnp.finfo(dtype).dtype)
-    return lax.complex(jnp.cos(phase), jnp.sin(phase))
+    """``exp(i phase)`` as the complex ``dtype``, built from cos and sin of the real phase.
+
+    Its derivative ``i exp(i phase) dphase`` reuses the value (a custom JVP): JAX's own rules for cos and sin would
+    evaluate sin and cos again, and in reverse mode XLA then recomputes them in every fusion of the backward pass
+    (the gradient of a triangle spectrum cost 10-19x its forward because of it).
+    """
+    return _expi(jnp.asarray(phase, jnp.finfo(dtype).dtype), jnp.dtype(dtype))
+
+
+@partial(jax.custom_jvp, nondiff_argnums=(1,))
+def _expi(phase, dtype):
+    return lax.complex(jnp.cos(phase), jnp.sin(phase)).astype(dtype)
+
+
+@_expi.defjvp
+def _expi_jvp(dtype, primals, tangents):
+    (phase,), (dphase,) = primals, tangents
+    e = _expi(phase, dtype)
+    return e, e * lax.complex(jnp.zeros_like(dphase), dphase).astype(dtype)

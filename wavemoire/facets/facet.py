@@ -61,15 +61,20 @@ def check_frequencies(fn: str, fx, fy, rd):
     return (_checks.finite(fn, "fx", fx, rd, unit="cycles/m"), _checks.finite(fn, "fy", fy, rd, unit="cycles/m"))
 
 
-def wave_vectors(fx, fy, lam, c):
-    """``(q, w, propagating)``: ``q = k - ĉ/λ`` (..., 3) in cycles/m with ``k_z - ĉ_z/λ`` from the residual
-    ``w - 1/λ = -(u² + v²) λ / (1 + λw)`` (no cancellation), ``w`` (0 where evanescent) and the propagating mask."""
+def wave_components(fx, fy, lam, c):
+    """``(qx, qy, qz, w, propagating)``: the components of ``q = k - ĉ/λ`` in cycles/m, with ``k_z - ĉ_z/λ`` from the
+    residual ``w - 1/λ = -(u² + v²) λ / (1 + λw)`` (no cancellation), ``w`` (0 where evanescent) and the mask."""
     s = (lam * fx) ** 2 + (lam * fy) ** 2  # squared direction sine
     propagating = s < 1
     root = safe_sqrt(1 - s, propagating)  # λ w
     qz = -s / (lam * (1 + root)) + (1 - c[..., 2]) / lam
-    q = jnp.stack(jnp.broadcast_arrays(fx - c[..., 0] / lam, fy - c[..., 1] / lam, qz), axis=-1)
-    return q, root / lam, propagating
+    return fx - c[..., 0] / lam, fy - c[..., 1] / lam, qz, root / lam, propagating
+
+
+def wave_vectors(fx, fy, lam, c):
+    """``(q, w, propagating)`` with ``q`` stacked ``(..., 3)`` (see :func:`wave_components`)."""
+    qx, qy, qz, w, propagating = wave_components(fx, fy, lam, c)
+    return jnp.stack(jnp.broadcast_arrays(qx, qy, qz), axis=-1), w, propagating
 
 
 def jacobian(n, fx, fy, w, propagating):
@@ -129,22 +134,22 @@ def facet_spectrum_core(v, c, fx, fy, lam, amp, s_uv=None, gm=None, cm=None):
     cd = amp.dtype
     n, area = facet_normal(v)
     weight = amp * (2 * area)  # per facet
-    q, w, propagating = wave_vectors(fx, fy, lam, c)
+    qx, qy, qz, w, propagating = wave_components(fx, fy, lam, c)
     # Phases relative to the facet's centroid (their differences keep every digit in float32 however far the facet
-    # is from the origin); the centroid's own phase q·P_c enters the one shared exponential.
+    # is from the origin); the centroid's own phase q·P_c enters the one shared exponential. Each vertex's phase is
+    # its own array (a minor axis of 3 is slow on XLA's CPU backend, above all in the reverse pass).
     centroid = jnp.mean(v, axis=-2)
     rel = v - centroid[..., None, :]  # per facet
-    qx, qy, qz = q[..., 0:1], q[..., 1:2], q[..., 2:3]
-    # Dot products written out over the 3 components (a size-3 reduction is slow on XLA's CPU backend).
-    t = qx * rel[..., 0] + qy * rel[..., 1] + qz * rel[..., 2]  # (..., 3) cycles
-    tc = qx[..., 0] * centroid[..., 0] + qy[..., 0] * centroid[..., 1] + qz[..., 0] * centroid[..., 2]
+    t = [qx * rel[..., i, 0] + qy * rel[..., i, 1] + qz * rel[..., i, 2] for i in range(3)]  # cycles
+    tc = qx * centroid[..., 0] + qy * centroid[..., 1] + qz * centroid[..., 2]
     if gm is None:
-        integral = exp_divided_difference(t, cd, tc)
+        integral = exp_divided_difference(*t, cd, tc)
     else:
         s_c = jnp.mean(s_uv, axis=-2)
-        shift = jnp.einsum("...id,md->...mi", s_uv - s_c[..., None, :], gm)  # (..., M, 3): g_m · (s_i - s_c)
+        shift = jnp.einsum("...id,md->...im", s_uv - s_c[..., None, :], gm)  # (..., 3, M): g_m · (s_i - s_c)
         offset = tc[..., None] - jnp.einsum("...d,md->...m", s_c, gm)
-        integral = jnp.einsum("...m,m->...", exp_divided_difference(t[..., None, :] - shift, cd, offset), cm)
+        terms = exp_divided_difference(*(t[i][..., None] - shift[..., i, :] for i in range(3)), cd, offset)
+        integral = jnp.einsum("...m,m->...", terms, cm)
     jac, ok = jacobian(n, fx, fy, w, propagating)
     return jnp.where(ok, (weight * jac) * integral, 0)
 

@@ -29,20 +29,23 @@ from jax import lax
 
 from .. import _checks
 from .._grid import to_rank
-from .._numerics import complex_dtype, expi, sinc
+from .._numerics import complex_dtype, expi, materialize_when_differentiated, sinc
 from .._types import Array, ArrayLike, Float, Inexact, Real
 
 TAYLOR_GAP = 1e-3  # cycles: below this largest gap the series is used
 
 
 def exp_divided_difference(
-    t: Float[Array, "*b 3"], dtype, offset: Float[Array, "*#b"] | None = None
+    t1: Float[Array, "*b"], t2: Float[Array, "*b"], t3: Float[Array, "*b"], dtype,
+    offset: Float[Array, "*#b"] | None = None,
 ) -> Inexact[Array, "*b"]:
-    """``exp[a_1, a_2, a_3]`` for ``a_i = -i2π (t_i + offset)`` (cycles; last axis of ``t`` the three points).
+    """``exp[a_1, a_2, a_3]`` for ``a_i = -i2π (t_i + offset)`` (cycles).
 
     Args:
-        t: ``(..., 3)`` real phases in cycles, best relative to the triangle's centroid (small, so that their
-            differences keep every digit).
+        t1, t2, t3: real phases in cycles of the three points, best relative to the triangle's centroid (small, so
+            that their differences keep every digit). Three arrays rather than one ``(..., 3)``: XLA's CPU backend
+            handles a minor axis of 3 badly, most of all in the reverse pass (the gradient cost 11x the forward
+            instead of 6x).
         dtype: complex dtype of the result.
         offset: a common phase (cycles) of the three points, e.g. ``q·centroid``; it enters only the one shared
             exponential, so a large offset costs phase accuracy but never the accuracy of the differences.
@@ -54,7 +57,6 @@ def exp_divided_difference(
     arithmetic is real wherever the factors are purely real or imaginary: the divided-difference branch divides by
     the imaginary ``a_lo - a_hi`` as a real scale and a quarter turn, the series is assembled from real power sums.
     """
-    t1, t2, t3 = t[..., 0], t[..., 1], t[..., 2]
     g12, g23, g13 = jnp.abs(t1 - t2), jnp.abs(t2 - t3), jnp.abs(t1 - t3)
     # The ends of the largest gap and the middle point, chosen without comparing floats for equality.
     use12 = (g12 >= g23) & (g12 >= g13)
@@ -67,9 +69,13 @@ def exp_divided_difference(
     m0 = (lo + mid) / 2
     c = jnp.zeros_like(m0) if offset is None else offset
     e0 = expi(-2 * jnp.pi * (m0 + c), dtype)  # e^{a_m}, shared by both branches
+    e1 = expi(-jnp.pi * (mid + hi) - 2 * jnp.pi * c, dtype)
+    # Under differentiation these four are computed once into buffers: XLA would otherwise recompute their cosines
+    # and sines in each fusion of the reverse pass (the gradient cost 7x the forward instead of 4x).
+    e0, e1, sa, sb = materialize_when_differentiated(e0, e1, sinc(lo - mid), sinc(mid - hi))
 
     # Divided-difference branch: (exp[lo, mid] - exp[mid, hi]) / (a_lo - a_hi), exp[x, y] = e^{-iπ(x+y)} sinc(x - y).
-    diff = e0 * sinc(lo - mid) - expi(-jnp.pi * (mid + hi) - 2 * jnp.pi * c, dtype) * sinc(mid - hi)
+    diff = e0 * sa - e1 * sb
     scale = 1 / (2 * jnp.pi * jnp.where(far, gap, jnp.ones_like(gap)))  # 1/(a_lo - a_hi) = i scale
     dd = lax.complex(-jnp.imag(diff) * scale, jnp.real(diff) * scale)
 
@@ -129,5 +135,5 @@ def _triangle_core(v, fx, fy):
     area2 = 2 * triangle_area(v)
     centroid = jnp.mean(v, axis=-2)
     rel = v - centroid[..., None, :]
-    t = fx[..., None] * rel[..., 0] + fy[..., None] * rel[..., 1]  # (..., 3) cycles, relative to the centroid
-    return area2 * exp_divided_difference(t, cd, fx * centroid[..., 0] + fy * centroid[..., 1])
+    t = [fx * rel[..., i, 0] + fy * rel[..., i, 1] for i in range(3)]  # cycles, relative to the centroid
+    return area2 * exp_divided_difference(*t, cd, fx * centroid[..., 0] + fy * centroid[..., 1])
