@@ -31,8 +31,10 @@ x0 = (y, x) = (-12, +20) um. Its image is inverted and blurred by the pupil (Air
 * errors, on the samples the method's grid shares with the reference grid (pitch k dx_ref, so the reference is
   subsampled by k; a wider window is cropped to the reference window, which holds all but ~2e-7 of the retinal
   energy): relative L2 of the retinal intensity against each reference; relative L2 of the complex field against
-  the non-paraxial reference after removing the best global phase, and that global phase (rad) (float32 cannot
-  carry the absolute phase exp(ik(L + d)): (L + d) / lam = 6e4 cycles in float32 is off by ~1e-3 cycle).
+  the non-paraxial reference after removing the best global phase, and that global phase (rad). Every kernel
+  runs with its default ``carrier=False``: cdfr leaves out exp(i2pi (L + d) / lam) and each asm its exp(i2pi z /
+  lam), the same factor, so the phase is the methods' own disagreement (with the carriers, float32 could not carry
+  (L + d) / lam = 6e4 cycles to better than ~1e-3 cycle).
 
 **2. Realistic viewing, point source** (L = 0.3 m, pupil 3 mm, in focus). The object is one sample of amplitude 1
 at the grid centre at object pitch dr L / d, so the retina pitch is dr = 0.25 um; N in ``--airy-sizes``. Closed
@@ -48,13 +50,15 @@ first), one warm-up call is made, then the median of ``--repeats`` calls is repo
 ``block_until_ready``. All methods at one N are timed in alternation (A, B, C, A, B, C, ...) so that they see the
 same momentary load of the machine. Errors are computed on the host from the warm-up call's output.
 
-Results go to ``benchmarks/results/eye.md`` (tables) and ``benchmarks/results/eye.png`` (log-log error vs time),
-both written atomically.
+Results go to ``eye.md`` (tables, rewritten atomically after every N, so an interrupted run keeps what it
+measured) and ``eye.png`` (log-log error vs time) in ``benchmarks/results/local/`` (git-ignored), or in
+``benchmarks/results/`` (the committed files) with ``--write-results``. ``SamplingWarning`` s (issued when the
+jitted methods are traced) are recorded in the notes.
 
 Usage::
 
     .venv/bin/python benchmarks/eye.py [--sizes 128 256 512 1024 2048] [--airy-sizes 256 512 1024 2048]
-                                       [--ref-n 4096] [--repeats 5] [--quick]
+                                       [--ref-n 4096] [--repeats 5] [--quick] [--write-results]
 """
 
 from __future__ import annotations
@@ -63,7 +67,6 @@ import argparse
 import gc
 import math
 import os
-import platform
 import sys
 import time
 from dataclasses import dataclass, field
@@ -79,9 +82,10 @@ from scipy.special import j1, jn_zeros  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import wavemoire as wm  # noqa: E402
-from wavemoire._io import save_figure, save_text  # noqa: E402
 
-from _timing import median_times  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+from _bench import (  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+    Report, Timing, add_output_args, output_dir, pyplot, sampling_notes, save_plot, time_jit,
+)
 
 WAVELENGTH = 550e-9  # (m)
 EYE_LENGTH = wm.DEFAULT_EYE_LENGTH  # d (m)
@@ -101,7 +105,6 @@ DARK_RINGS = jn_zeros(1, 4)  # zeros of J1: the Airy dark rings in v
 RING = 4  # compare up to this dark ring
 
 PRECISIONS = {"float64": np.complex128, "float32": np.complex64}
-RESULTS = Path(__file__).resolve().parent / "results"
 
 
 # Eye focal lengths (m), computed once on the host (in float64) so that the jitted methods see constants.
@@ -115,15 +118,6 @@ def focal(distance: float) -> float:
 # --------------------------------------------------------------------------------------------------------------------
 # Results
 # --------------------------------------------------------------------------------------------------------------------
-
-
-@dataclass
-class Timing:
-    """Median wall time of one jitted call (s), how many calls it took, (max - min) / median."""
-
-    median_s: float | None
-    repeats: int = 0
-    spread: float | None = None
 
 
 @dataclass
@@ -170,25 +164,9 @@ class Results:
     notes: list[str] = field(default_factory=list)
 
 
-# --------------------------------------------------------------------------------------------------------------------
-# Timing helpers (as in benchmarks/propagation.py)
-# --------------------------------------------------------------------------------------------------------------------
-
-
 def time_jax(fns_args, repeats: int, budget_s: float) -> tuple[list[Timing], list[np.ndarray]]:
-    """Compile ``[(fn, args), ...]`` (``jax.jit``), make one warm-up call each (its output is returned, as a host
-    array, for the error), then time them in alternation; ``block_until_ready`` ends each call."""
-    compiled = [(jax.jit(fn).lower(*args).compile(), args) for fn, args in fns_args]
-    outputs, warm = [], []
-    for c, args in compiled:
-        t0 = time.perf_counter()
-        out = jax.block_until_ready(c(*args))
-        warm.append(time.perf_counter() - t0)
-        outputs.append(np.asarray(out))
-        del out
-    calls = [(lambda c=c, args=args: jax.block_until_ready(c(*args))) for c, args in compiled]
-    stats = median_times(calls, repeats, budget_s, warm)
-    return [Timing(med, k, sp) for med, k, sp in stats], outputs
+    """``_bench.time_jit`` keeping each method's warm-up output (a host array) for its error."""
+    return time_jit(fns_args, repeats, budget_s, outputs=True)
 
 
 # --------------------------------------------------------------------------------------------------------------------
@@ -305,7 +283,7 @@ def problem1(n: int, ref, par, ref_n: int, repeats: int, budget_s: float, res: R
                         + (
                             "; the aliasing criterion is about the intensity between samples, which an error "
                             "taken at the samples does not see"
-                            if any("aliases" in p for p in rep.problems)
+                            if any("aliases" in p for p in rep.problems + rep.warnings)
                             else ""
                         )
                         + ")."
@@ -393,27 +371,30 @@ def problem2(n: int, repeats: int, budget_s: float, res: Results) -> None:
 # --------------------------------------------------------------------------------------------------------------------
 
 
-def run(sizes: list[int], airy_sizes: list[int], ref_n: int, repeats: int, budget_s: float) -> Results:
-    res = Results(sizes=sizes, airy_sizes=airy_sizes, ref_n=ref_n)
-    cases = [("references", ref_n)] + [("problem 1", n) for n in sizes] + [("problem 2", n) for n in airy_sizes]
+def run(res: Results, repeats: int, budget_s: float, report: Report) -> None:
+    """All cases in order; the report is rewritten before each (with the previous one's rows) and at the end."""
+    cases = ([("references", res.ref_n)] + [("problem 1", n) for n in res.sizes]
+             + [("problem 2", n) for n in res.airy_sizes])
     ref = par = None
     bar = tqdm(cases, desc="cases", unit="case", file=sys.stderr)
-    for kind, n in bar:
+    for i, (kind, n) in enumerate(bar):
         bar.set_postfix_str(f"{kind} N={n}")
         gc.collect()
-        if kind == "references":
-            ref, par = references(ref_n, res)
-            res.model_floor = rel_l2(np.abs(par) ** 2, np.abs(ref) ** 2)
-            tqdm.write(
-                f"references at N_ref={ref_n}: asm {res.ref_s['asm']:.1f} s, fresnel_transfer "
-                f"{res.ref_s['fresnel_transfer']:.1f} s (compile included); paraxial vs non-paraxial intensity "
-                f"rel. L2 {res.model_floor:.2e}"
-            )
-        elif kind == "problem 1":
-            problem1(n, ref, par, ref_n, repeats, budget_s, res)
-        else:
-            problem2(n, repeats, budget_s, res)
-    return res
+        report.flush(progress=f"{i} of {len(cases)} cases done, now {kind} N={n}", plot=i > 1)
+        with sampling_notes(report.note, f"{kind} N={n}"):
+            if kind == "references":
+                ref, par = references(res.ref_n, res)
+                res.model_floor = rel_l2(np.abs(par) ** 2, np.abs(ref) ** 2)
+                tqdm.write(
+                    f"references at N_ref={res.ref_n}: asm {res.ref_s['asm']:.1f} s, fresnel_transfer "
+                    f"{res.ref_s['fresnel_transfer']:.1f} s (compile included); paraxial vs non-paraxial intensity "
+                    f"rel. L2 {res.model_floor:.2e}"
+                )
+            elif kind == "problem 1":
+                problem1(n, ref, par, res.ref_n, repeats, budget_s, res)
+            else:
+                problem2(n, repeats, budget_s, res)
+    report.progress = f"all {len(cases)} cases"
 
 
 # --------------------------------------------------------------------------------------------------------------------
@@ -434,31 +415,11 @@ def fmt_e(x: float | None, signed: bool = False) -> str:
     return f"{x:+.1e}" if signed else f"{x:.2e}"
 
 
-def environment() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    import scipy
-
-    return (
-        f"{cpu}, {os.cpu_count()} logical CPUs; Python {platform.python_version()}, jax {jax.__version__} "
-        f"({jax.default_backend()}), numpy {np.__version__}, scipy {scipy.__version__}, wavemoire {wm.__version__}"
-    )
-
-
-def markdown(res: Results, repeats: int, wall_s: float) -> str:
+def markdown(res: Results, repeats: int) -> str:
+    """The body of eye.md (the header comes from the Report); problems not yet run have no rows."""
     dr = WINDOW1 / res.ref_n
     r_max = DARK_RINGS[RING - 1] * WAVELENGTH * EYE_LENGTH / (np.pi * PUPIL2)
     out = [
-        "# Eye (cascaded Fresnel transform) benchmark: error vs time",
-        "",
-        f"Generated by `benchmarks/eye.py` on {time.strftime('%Y-%m-%d %H:%M')} in {wall_s:.0f} s.",
-        "",
-        f"Machine: {environment()}.",
-        "",
         "Times are medians of up to "
         f"{repeats} calls of the `jax.jit`-compiled method (field traced, compile excluded, one warm-up, "
         "`block_until_ready`); all methods at one N are timed in alternation; x = calls timed; spread = "
@@ -469,8 +430,9 @@ def markdown(res: Results, repeats: int, wall_s: float) -> str:
         "Each row is one point of an accuracy-vs-time curve (`eye.png`): lower-left is better. Problem 1 compares "
         "`cdfr` with the library's same-grid route (`asm` x thin lens x pupil x `asm`) against that route run on a "
         "fine float64 grid. `I err` is the relative L2 error of the retinal intensity, `field err` that of the "
-        "complex field after removing the best global phase (`phase`, rad, is that phase: the absolute phase "
-        "exp(ik(L + d)), which float32 carries only to a few 1e-3 rad here since (L + d) / lam = 6e4 cycles). "
+        "complex field after removing the best global phase (`phase`, rad, is that phase; every kernel runs with its "
+        "default `carrier=False`, so cdfr and the asm route leave out the same exp(i2pi (L + d) / lam) and the "
+        "phase is their own disagreement, not the float32 rounding of 6e4 carrier cycles). "
         "`I err (paraxial ref)` is against the "
         "same route with `fresnel_transfer`, i.e. the same paraxial physics as cdfr: the non-paraxial reference "
         "differs from it by the Fresnel approximation itself (the *model floor*, given below), so against the "
@@ -523,8 +485,6 @@ def markdown(res: Results, repeats: int, wall_s: float) -> str:
             f"{'-' if t is None else f'{100 * t.spread:.0f}%'} | {'-' if t is None else t.repeats} | "
             f"{fmt_e(row.profile_err)} | {fmt_e(row.disc_err)} | {fmt_e(row.peak_err, True)} | {row.note} |"
         )
-    if res.notes:
-        out += ["", "## Notes", ""] + [f"- {x}" for x in res.notes]
     return "\n".join(out) + "\n"
 
 
@@ -536,10 +496,7 @@ def D_over(row: Row1) -> str:
 
 
 def plot(res: Results, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     import matplotlib.ticker
 
     fig, axes = plt.subplots(1, 3, figsize=(17, 5.4))
@@ -587,8 +544,7 @@ def plot(res: Results, path: Path) -> None:
     fig.suptitle(f"wm.cdfr error vs time (labels: N), JAX {jax.default_backend()} ({os.cpu_count()} CPUs); "
                  "solid float64, dashed float32")
     fig.tight_layout()
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
+    save_plot(fig, path, dpi=110)
 
 
 def main(argv=None) -> None:
@@ -599,19 +555,22 @@ def main(argv=None) -> None:
     ap.add_argument("--repeats", type=int, default=5, help="timed calls per case (median reported)")
     ap.add_argument("--budget", type=float, default=20.0, help="max seconds of timed calls per N (fewer repeats)")
     ap.add_argument("--quick", action="store_true", help="smoke test: N = 128 256 512, N_ref = 1024, 2 repeats")
-    ap.add_argument("--out", type=Path, default=RESULTS, help="results directory")
+    add_output_args(ap)
     args = ap.parse_args(argv)
     if args.quick:
         args.sizes, args.airy_sizes, args.ref_n, args.repeats = [128, 256, 512], [256, 512], 1024, 2
 
-    t0 = time.perf_counter()
-    res = run(args.sizes, args.airy_sizes, args.ref_n, args.repeats, args.budget)
-    wall = time.perf_counter() - t0
-    md = markdown(res, args.repeats, wall)
-    save_text(md, args.out / "eye.md")
-    plot(res, args.out / "eye.png")
-    print(md)
-    print(f"wrote {args.out / 'eye.md'} and {args.out / 'eye.png'}")
+    import scipy
+
+    res = Results(sizes=args.sizes, airy_sizes=args.airy_sizes, ref_n=args.ref_n)
+    report = Report(output_dir(args), "eye", "Eye (cascaded Fresnel transform) benchmark: error vs time",
+                    plot=lambda p: plot(res, p), machine=[f"scipy {scipy.__version__}"], argv=argv)
+    res.notes = report.notes  # one list: the notes are in every rewrite of the file
+    report.body(lambda: markdown(res, args.repeats))
+    with report:
+        run(res, args.repeats, args.budget, report)
+    print(report.render())
+    print(f"wrote {report.written()}")
 
 
 if __name__ == "__main__":

@@ -59,14 +59,15 @@ How to read: in part 1 lower-left is better (``facets.png``, left). Where ``err 
 In part 2, memory should grow linearly with the chunk and time per facet fall until the chunk amortises the
 per-step work.
 
-Results go to ``benchmarks/results/facets.md`` (tables) and ``benchmarks/results/facets.png`` (plots), both
-written atomically.
+Results go to ``facets.md`` (tables, rewritten atomically after every group and configuration, so an interrupted
+run keeps what it measured) and ``facets.png`` (plots) in ``benchmarks/results/local/`` (git-ignored), or in
+``benchmarks/results/`` (the committed files) with ``--write-results``.
 
 Usage::
 
     .venv/bin/python benchmarks/facets.py [--sizes 64 128 256] [--timing-grid 256] [--quad 160] [--repeats 5]
                                           [--mesh-grid 1024] [--mesh-faces 64] [--mesh-repeats 3]
-                                          [--omp-threads N] [--skip-mesh] [--quick]
+                                          [--omp-threads N] [--skip-mesh] [--quick] [--write-results]
 
 finufft (the nufft route) runs OpenMP threads, by default one per core; when another process shares the cores they
 wait for each other, and the nufft times jump by tens of ms per call. The markdown records the load average and a
@@ -79,7 +80,6 @@ import argparse
 import gc
 import math
 import os
-import platform
 import sys
 import time
 from dataclasses import dataclass, field
@@ -94,13 +94,12 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import wavemoire as wm  # noqa: E402
-from wavemoire._io import save_figure, save_text  # noqa: E402
 from wavemoire.facets.mesh_field import DEFAULT_MEMORY_BUDGET, _WORK_ARRAYS, _chunk_size  # noqa: E402
 
-from _timing import median_times  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+from _bench import (  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+    MIB, Report, Timing, add_output_args, output_dir, pyplot, sampling_notes, save_plot, time_jit, xla_memory,
+)
 
-RESULTS = Path(__file__).resolve().parent / "results"
-MIB = 2.0**20
 GB = 1e9
 
 # Part 1: one textured facet.
@@ -134,16 +133,6 @@ NAIVE_RUN_LIMIT_GB = 8.0  # never run a configuration planned above this
 # --------------------------------------------------------------------------------------------------------------------
 # Results
 # --------------------------------------------------------------------------------------------------------------------
-
-
-@dataclass
-class Timing:
-    """Median wall time of one jitted call (s), calls timed, (max - min) / median, XLA's planned peak (bytes)."""
-
-    median_s: float | None
-    repeats: int = 0
-    spread: float | None = None
-    peak_bytes: float | None = None
 
 
 @dataclass
@@ -204,25 +193,8 @@ class Results:
 # --------------------------------------------------------------------------------------------------------------------
 
 
-def peak_of(compiled) -> tuple[float | None, float | None]:
-    """(temp bytes, argument + output bytes) of XLA's buffer plan, or (None, None) if the backend gives none."""
-    try:
-        m = compiled.memory_analysis()
-        return float(m.temp_size_in_bytes), float(m.argument_size_in_bytes + m.output_size_in_bytes)
-    except Exception:  # some backends raise instead of returning None
-        return None, None
-
-
-def time_group(fns_args, repeats: int, budget_s: float) -> list[Timing]:
-    """Compile ``[(fn, args), ...]`` (``jax.jit``; compile excluded), warm up once each, then time in alternation."""
-    compiled = [(jax.jit(fn).lower(*args).compile(), args) for fn, args in fns_args]
-    calls = [(lambda c=c, args=args: jax.block_until_ready(c(*args))) for c, args in compiled]
-    stats = median_times(calls, repeats, budget_s)
-    out = []
-    for (c, _), (med, n, sp) in zip(compiled, stats):
-        temp, rest = peak_of(c)
-        out.append(Timing(med, n, sp, None if temp is None else temp + rest))
-    return out
+peak_of = xla_memory  # (temp bytes, argument + output bytes) of XLA's buffer plan
+time_group = time_jit  # compile (excluded), warm up once each, then time in alternation
 
 
 def rel_l2(a: np.ndarray, b: np.ndarray) -> float:
@@ -415,7 +387,7 @@ def threads_check(res: Results, repeats: int, budget_s: float) -> None:
     tqdm.write(res.notes[-1])
 
 
-def part1(res: Results, repeats: int, budget_s: float) -> None:
+def part1(res: Results, repeats: int, budget_s: float, report: Report) -> None:
     vertices, uv = tilted_facet()
     coef, freq, order = series()
     fe = np.linspace(-F_MAX, F_MAX, res.error_grid) / LAM
@@ -437,9 +409,10 @@ def part1(res: Results, repeats: int, budget_s: float) -> None:
     geo_e = (jnp.asarray(vertices), jnp.asarray(uv), jnp.asarray(ex), jnp.asarray(ey))
     groups = [("analytic", None)] + [("sampled", n) for n in res.sizes]
     bar = tqdm(groups, desc="part 1", unit="group", file=sys.stderr)
-    for kind, n in bar:
+    for i, (kind, n) in enumerate(bar):
         bar.set_postfix_str(kind if n is None else f"texture {n}")
         gc.collect()
+        report.flush(progress=f"part 1: {i} of {len(groups)} groups done, now {kind}" + (f" n={n}" if n else ""))
         cases = []  # (row, fn, timing args, error args)
         if kind == "analytic":
             for L in SERIES_ORDERS:
@@ -478,7 +451,7 @@ def part1(res: Results, repeats: int, budget_s: float) -> None:
 # --------------------------------------------------------------------------------------------------------------------
 
 
-def part2(res: Results, repeats: int, budget_s: float, max_run_gb: float) -> None:
+def part2(res: Results, repeats: int, budget_s: float, max_run_gb: float, report: Report) -> None:
     faces, _, dropped = wm.face_arrays(wm.curved_panel(**PANEL))
     res.n_faces = len(faces)
     if dropped:
@@ -500,9 +473,10 @@ def part2(res: Results, repeats: int, budget_s: float, max_run_gb: float) -> Non
     run_limit = min(max_run_gb, NAIVE_RUN_LIMIT_GB) * GB
     to_time: dict[int, Row2] = {}  # resolved chunk -> the row whose program is timed
     bar = tqdm(configs, desc="part 2 (compile)", unit="config", file=sys.stderr)
-    for name, chunk in bar:
+    for i, (name, chunk) in enumerate(bar):
         bar.set_postfix_str(name)
         gc.collect()
+        report.flush(progress=f"part 2: compiling {i + 1} of {len(configs)} configurations, {name}")
         k = chunk or res.default_chunk
         row = Row2(name, k, -(-res.n_faces // k))
         res.rows2.append(row)
@@ -524,6 +498,7 @@ def part2(res: Results, repeats: int, budget_s: float, max_run_gb: float) -> Non
     # The chunked programs on the subset, timed in alternation (same momentary load for all of them).
     rows = list(to_time.values())
     tqdm.write(f"part 2: timing {len(rows)} programs on {n_sub} faces in alternation ...")
+    report.flush(progress=f"part 2: timing {len(rows)} programs on {n_sub} faces")
     timings = time_group([(spectrum(r.chunk), (sub, fx, fy)) for r in rows], repeats, budget_s)
     base = None
     for r, tm in zip(rows, timings):
@@ -591,32 +566,18 @@ def fmt_mib(x: float | None) -> str:
     return f"{x:.1f}" if x < 100 else f"{x:,.0f}"
 
 
-def environment() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    import jax_finufft  # noqa: F401 - version only
+def finufft_version() -> str:
+    import jax_finufft  # noqa: F401 - version only (after --omp-threads has set OMP_NUM_THREADS)
 
-    ver = getattr(sys.modules["jax_finufft"], "__version__", "?")
-    return (
-        f"{cpu}, {os.cpu_count()} logical CPUs; Python {platform.python_version()}, jax {jax.__version__} "
-        f"({jax.default_backend()}), jax-finufft {ver}, numpy {np.__version__}, wavemoire {wm.__version__}"
-    )
+    return f"jax-finufft {getattr(sys.modules['jax_finufft'], '__version__', '?')}"
 
 
-def markdown(res: Results, repeats: int, mesh_repeats: int, wall_s: float) -> str:
+def markdown(res: Results, repeats: int, mesh_repeats: int) -> str:
+    """The body of facets.md (the header comes from the Report); groups not yet run have no rows."""
     coef, _, _ = series()
     out = [
-        "# Facets benchmark: textured-facet error vs time, mesh_spectrum memory vs chunk",
-        "",
-        f"Generated by `benchmarks/facets.py` on {time.strftime('%Y-%m-%d %H:%M')} in {wall_s:.0f} s.",
-        "",
-        f"Machine: {environment()}. OMP_NUM_THREADS {res.omp} (finufft's OpenMP threads; XLA has its own pool). "
-        "Load average (1/5/15 min) at start "
-        + " and at end ".join("/".join(f"{x:.2f}" for x in la) for la in res.load)
+        f"OMP_NUM_THREADS {res.omp} (finufft's OpenMP threads; XLA has its own pool). Load average (1/5/15 min) at "
+        "start " + " and at end ".join("/".join(f"{x:.2f}" for x in la) for la in res.load)
         + ": above ~1 another process shares the 2 cores, which inflates the times, most of all finufft's "
         "(its OpenMP threads wait for each other at every barrier; see the notes).",
         "",
@@ -644,7 +605,8 @@ def markdown(res: Results, repeats: int, mesh_repeats: int, wall_s: float) -> st
         f"{RHO:g}^(|j|+|k|). Sampled textures: n x n over {TEX_EXTENT * 1e6:g} um, supersample {SUPERSAMPLE}. "
         f"Errors over {res.error_grid} x {res.error_grid} frequencies, |f_x|, |f_y| <= {F_MAX:g}/lambda; timing on "
         f"{res.timing_grid} x {res.timing_grid} frequencies over the same band. Brute force: m = {res.quad} "
-        f"({6 * res.quad**2:,} points, {res.ref_s:.1f} s); **reference floor** (vs m = {math.ceil(1.5 * res.quad)}): "
+        f"({6 * res.quad**2:,} points, {res.ref_s or float('nan'):.1f} s); **reference floor** (vs m = "
+        f"{math.ceil(1.5 * res.quad)}): "
         f"{fmt_e(res.ref_floor)}.",
         "",
         "| method | texture n | setting | time (ms) | spread | x | peak (MiB) | err vs brute force | err vs raster | "
@@ -660,6 +622,8 @@ def markdown(res: Results, repeats: int, mesh_repeats: int, wall_s: float) -> st
         )
     n = res.mesh_grid
     grid_bytes = n * n * 16
+    if not res.rows2:
+        return "\n".join(out + ["", "## 2. `mesh_spectrum`", "", "Not run (yet, or `--skip-mesh`)."]) + "\n"
     out += [
         "",
         f"## 2. `mesh_spectrum`: {res.n_faces} facets onto {n} x {n} frequencies",
@@ -686,16 +650,11 @@ def markdown(res: Results, repeats: int, mesh_repeats: int, wall_s: float) -> st
         arrays = "-" if r.temp is None else f"{r.temp / (r.chunk * grid_bytes):.2f}"
         out.append(f"| {r.config} | {r.chunk} | {r.steps} | {fmt_mib(r.temp)} | {fmt_mib(r.args_out)} | "
                    f"{fmt_mib(r.peak)} | {arrays} | " + " | ".join(cols) + f" | {r.note} |")
-    if res.notes:
-        out += ["", "## Notes", ""] + [f"- {x}" for x in res.notes]
     return "\n".join(out) + "\n"
 
 
 def plot(res: Results, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(15, 5.6), gridspec_kw=dict(width_ratios=[1.5, 1]))
     colours = {n: f"C{i}" for i, n in enumerate(res.sizes)}
@@ -749,8 +708,7 @@ def plot(res: Results, path: Path) -> None:
     bx.set_title(f"2. mesh_spectrum: {res.n_faces} facets onto {res.mesh_grid}^2 (grey: not run)", fontsize=9)
     fig.suptitle(f"wavemoire facets, JAX {jax.default_backend()} ({os.cpu_count()} CPUs), complex128")
     fig.tight_layout()
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
+    save_plot(fig, path, dpi=110)
 
 
 def main(argv=None) -> None:
@@ -771,7 +729,7 @@ def main(argv=None) -> None:
     ap.add_argument("--skip-mesh", action="store_true", help="part 1 only")
     ap.add_argument("--quick", action="store_true",
                     help="smoke test: n = 64 128, 64^2 timing grid, 9^2 errors, m = 80, 64 facets on 256^2")
-    ap.add_argument("--out", type=Path, default=RESULTS, help="results directory")
+    add_output_args(ap)
     args = ap.parse_args(argv)
     if args.quick:
         args.sizes, args.timing_grid, args.error_grid, args.quad = [64, 128], 64, 9, 80
@@ -781,21 +739,26 @@ def main(argv=None) -> None:
             print("warning: jax_finufft already loaded, --omp-threads has no effect", file=sys.stderr)
         os.environ["OMP_NUM_THREADS"] = str(args.omp_threads)
 
-    t0 = time.perf_counter()
     res = Results(args.sizes, args.timing_grid, args.error_grid, args.quad, args.mesh_grid, args.mesh_faces)
     res.omp = os.environ.get("OMP_NUM_THREADS", "unset")
     res.load.append(os.getloadavg())
-    part1(res, args.repeats, args.budget)
-    threads_check(res, args.repeats, args.budget)
-    if not args.skip_mesh:
-        part2(res, args.mesh_repeats, args.mesh_budget, args.max_run_gb)
-    wall = time.perf_counter() - t0
-    res.load.append(os.getloadavg())
-    md = markdown(res, args.repeats, args.mesh_repeats, wall)
-    save_text(md, args.out / "facets.md")
-    plot(res, args.out / "facets.png")
-    print(md)
-    print(f"wrote {args.out / 'facets.md'} and {args.out / 'facets.png'}")
+    report = Report(output_dir(args), "facets",
+                    "Facets benchmark: textured-facet error vs time, mesh_spectrum memory vs chunk",
+                    plot=lambda p: plot(res, p), machine=[finufft_version()], argv=argv)
+    res.notes = report.notes  # one list: the notes are in every rewrite of the file
+    report.body(lambda: markdown(res, args.repeats, args.mesh_repeats))
+    with report:
+        with sampling_notes(report.note, "part 1"):
+            part1(res, args.repeats, args.budget, report)
+        threads_check(res, args.repeats, args.budget)
+        report.flush(progress="part 1 and the threads check done", plot=True)
+        if not args.skip_mesh:
+            with sampling_notes(report.note, "part 2"):
+                part2(res, args.mesh_repeats, args.mesh_budget, args.max_run_gb, report)
+        res.load.append(os.getloadavg())
+        report.progress = "all parts"
+    print(report.render())
+    print(f"wrote {report.written()}")
 
 
 if __name__ == "__main__":

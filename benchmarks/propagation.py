@@ -13,9 +13,10 @@ For each grid size N (complex64, x64 off; a circular aperture of diameter N dx /
   ``fresnel_transfer`` with ``periodic=True`` (no padding), the like-for-like match of the unpadded peers.
 * **the bare FFTs each kernel needs**, jitted and timed the same way, on inputs given as arguments:
 
-  - ``asm``, ``fresnel_transfer``: ``fft2`` then ``ifft2`` of the (2N x 2N) zero-padded field (textbook cost).
-    wavemoire prunes the transforms of known-zero input rows and of discarded output rows (3/4 of the work), so
-    a ratio below 1 is possible and expected;
+  - ``asm``, ``fresnel_transfer``: ``fft2(u, s=(2N, 2N))`` (zero padding inside the call), ``ifft2`` and the crop
+    back to N x N, from the same N x N field as the kernel: the textbook padded convolution without its transfer
+    function, which is exactly the transform pair the kernels run (``wavemoire/_fft.py``), so the ratio is the
+    cost of the transfer function, the checks and the multiply;
   - ``fresnel``: one ``fft2`` of N x N;
   - ``fresnel_zoom`` (chirp-z / Bluestein): ``fft`` + ``ifft`` along the last axis of an (N, L) array, then of an
     (M, L) array, with M = N and L the smallest 2,3,5,7-smooth integer >= N + M - 1;
@@ -46,12 +47,14 @@ For each grid size N (complex64, x64 off; a circular aperture of diameter N dx /
   L2 of the intensity, and of the complex field after removing the best global phase) so that the timings
   compare the same computation.
 
-Results go to ``benchmarks/results/propagation.md`` (tables) and ``benchmarks/results/propagation.png``
-(log-log time vs N), both written atomically.
+Results go to ``propagation.md`` (tables, rewritten atomically after every case, so an interrupted run keeps what
+it measured) and ``propagation.png`` (log-log time vs N) in ``benchmarks/results/local/`` (git-ignored), or in
+``benchmarks/results/`` (the committed files) with ``--write-results``. ``SamplingWarning`` s are recorded in the
+notes.
 
 Usage::
 
-    .venv/bin/python benchmarks/propagation.py [--sizes 1024 2048 4096] [--repeats 5] [--quick]
+    .venv/bin/python benchmarks/propagation.py [--sizes 1024 2048 4096] [--repeats 5] [--quick] [--write-results]
 """
 
 from __future__ import annotations
@@ -59,7 +62,6 @@ from __future__ import annotations
 import argparse
 import gc
 import os
-import platform
 import sys
 import time
 import tracemalloc
@@ -67,36 +69,41 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
+import numpy as np
+from tqdm import tqdm
 
-jax.config.update("jax_enable_x64", False)  # complex64 / float32 throughout, as documented above
+import wavemoire as wm
+from wavemoire._fft import fast_length
 
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
-from tqdm import tqdm  # noqa: E402
+# benchmarks/ is on sys.path when run as a script (and for speed.py, which imports this module: nothing here
+# configures jax or creates an array at import; main() turns x64 off)
+from _bench import (
+    Report, Timing, add_output_args, fmt_mib, median_times, output_dir, pyplot, sampling_notes, save_plot,
+    time_jit,
+)
 
-import wavemoire as wm  # noqa: E402
-from wavemoire._fft import fast_length  # noqa: E402
-from wavemoire._io import save_figure, save_text  # noqa: E402
+# Optional peers, imported by load_peers() (from main, so that speed.py can import this module cheaply); the
+# benchmark runs, and says so, without them.
+lp = ds = None
 
-from _timing import median_times  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 
-# Optional peers: the benchmark runs (and says so) without them.
-try:
-    import LightPipes as lp
-except Exception:  # pragma: no cover - depends on the environment
-    lp = None
-try:
-    import diffractsim as ds
-except Exception:  # pragma: no cover
-    ds = None
+def load_peers() -> None:
+    global lp, ds
+    try:
+        import LightPipes as lp
+    except Exception:  # pragma: no cover - depends on the environment
+        lp = None
+    try:
+        import diffractsim as ds
+    except Exception:  # pragma: no cover
+        ds = None
 
 DX = 4e-6  # input pitch (m)
 WAVELENGTH = 532e-9  # (m)
 Z_SAME_GRID = 5e-3  # asm / fresnel_transfer distance (m)
 AGREEMENT_N = 512  # grid of the one-off peer agreement check
 ANOMALY_RATIO = 1.3  # kernel / FFTs above this is reported as an anomaly
-RESULTS = Path(__file__).resolve().parent / "results"
-MIB = 2.0**20
 
 
 def z_fresnel(n: int) -> float:
@@ -115,17 +122,6 @@ def aperture(n: int) -> np.ndarray:
 
 
 @dataclass
-class Timing:
-    """Median wall time of one function at one size (seconds), how many calls it took, and its peak memory."""
-
-    median_s: float | None
-    repeats: int = 0
-    peak_bytes: float | None = None
-    note: str = ""
-    spread: float | None = None  # (max - min) / median of the timed calls
-
-
-@dataclass
 class Results:
     sizes: list[int]
     kernels: dict[str, dict[int, Timing]] = field(default_factory=dict)  # kernel -> N -> timing
@@ -136,39 +132,8 @@ class Results:
 
 
 # --------------------------------------------------------------------------------------------------------------------
-# Timing helpers
+# Timing helpers (the jitted timer is _bench.time_jit)
 # --------------------------------------------------------------------------------------------------------------------
-
-
-def _jax_peak(stats) -> float | None:
-    """temp + output + argument bytes of XLA's buffer plan; ``None`` when the backend gives no analysis."""
-    if stats is None:
-        return None
-    try:
-        return float(stats.temp_size_in_bytes + stats.output_size_in_bytes + stats.argument_size_in_bytes)
-    except AttributeError:
-        return None
-
-
-def compile_jax(fn, args):
-    """``jax.jit(fn)`` compiled for ``args`` (so compile time is excluded later) and its peak-memory estimate."""
-    compiled = jax.jit(fn).lower(*args).compile()
-    try:
-        peak = _jax_peak(compiled.memory_analysis())
-    except Exception:  # some backends raise instead of returning None
-        peak = None
-    return compiled, peak
-
-
-def time_jax(fns_args, repeats: int, budget_s: float) -> list[Timing]:
-    """Time jitted functions, given as ``[(fn, args), ...]``, in alternation; ``block_until_ready`` ends each call."""
-    compiled = [(compile_jax(fn, args), args) for fn, args in fns_args]
-
-    def caller(c, args):
-        return lambda: jax.block_until_ready(c(*args))
-
-    stats = median_times([caller(c, args) for (c, _), args in compiled], repeats, budget_s)
-    return [Timing(med, n, peak, spread=sp) for ((_, peak), _), (med, n, sp) in zip(compiled, stats)]
 
 
 def numpy_peak(call, extra_bytes: int) -> float:
@@ -189,6 +154,7 @@ def numpy_peak(call, extra_bytes: int) -> float:
 # --------------------------------------------------------------------------------------------------------------------
 
 # name -> (function of (u, z), distance for size n, baseline name). dx and the wavelength are static constants.
+# (benchmarks/speed.py times the same kernels with dx and the wavelength traced too, against these baselines.)
 KERNELS = {
     "asm": (lambda u, z: wm.asm(u, DX, WAVELENGTH, z), lambda n: Z_SAME_GRID, "fft2+ifft2 (2N)^2"),
     "fresnel_transfer": (
@@ -215,6 +181,12 @@ def _fft_pair(a):
     return jnp.fft.ifft2(jnp.fft.fft2(a))
 
 
+def _padded_fft_pair(a):
+    # The textbook linear convolution's transforms: zero-pad to (2N)^2 inside fft2, inverse, crop back to N^2.
+    n, m = a.shape[-2:]
+    return jnp.fft.ifft2(jnp.fft.fft2(a, s=(2 * n, 2 * m)))[..., :n, :m]
+
+
 def _bluestein_ffts(a, b):
     # What the separable chirp-z needs: fft + ifft along the last axis of (N, L), then of (M, L).
     return jnp.fft.ifft(jnp.fft.fft(a, axis=-1), axis=-1), jnp.fft.ifft(jnp.fft.fft(b, axis=-1), axis=-1)
@@ -228,9 +200,7 @@ def baseline_case(name: str, n: int):
         return (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)).astype(np.complex64)
 
     if name == "fft2+ifft2 (2N)^2":
-        padded = np.zeros((2 * n, 2 * n), np.complex64)
-        padded[:n, :n] = aperture(n)
-        return _fft_pair, (padded,)
+        return _padded_fft_pair, (aperture(n),)
     if name == "fft2 N^2":
         return jnp.fft.fft2, (aperture(n),)
     if name == "fft2+ifft2 N^2":
@@ -335,8 +305,7 @@ def agreement(results: Results) -> None:
 # --------------------------------------------------------------------------------------------------------------------
 
 
-def run(sizes: list[int], repeats: int, budget_s: float, peer_limit_s: float) -> Results:
-    res = Results(sizes=sizes)
+def run(sizes: list[int], repeats: int, budget_s: float, peer_limit_s: float, report: Report, res: Results) -> None:
     peers = available_peers()
     if lp is None:
         res.notes.append("LightPipes is not installed: its rows are missing.")
@@ -351,20 +320,25 @@ def run(sizes: list[int], repeats: int, budget_s: float, peer_limit_s: float) ->
 
     last_peer: dict[str, tuple[int, float]] = {}  # peer -> (N, median s) at the previous size, for the skip rule
     bar = tqdm(cases, desc="cases", unit="case", file=sys.stderr)
-    for kind, name, n in bar:
+    for i, (kind, name, n) in enumerate(bar):
         bar.set_postfix_str(f"{kind} {name or ''} N={n}")
         gc.collect()
+        report.flush(progress=f"{i} of {len(cases)} cases done, now {kind} {name or ''} N={n}".replace("  ", " "),
+                     plot=i > 0 and cases[i - 1][0] != "agreement" and cases[i - 1][2] != n)  # after each size
         if kind == "agreement":
-            agreement(res)
+            with sampling_notes(report.note, f"agreement N={n}"):
+                agreement(res)
             continue
         if kind == "kernel":
             fn, zf, base = KERNELS[name]
             bfn, bargs = baseline_case(base, n)
-            t, bt = time_jax(
-                [(fn, (jnp.asarray(aperture(n)), jnp.float32(zf(n)))), (bfn, tuple(jnp.asarray(a) for a in bargs))],
-                repeats,
-                budget_s,
-            )
+            with sampling_notes(report.note, f"`{name}` N={n}"):
+                t, bt = time_jit(
+                    [(fn, (jnp.asarray(aperture(n)), jnp.float32(zf(n)))),
+                     (bfn, tuple(jnp.asarray(a) for a in bargs))],
+                    repeats,
+                    budget_s,
+                )
             res.kernels.setdefault(name, {})[n] = t
             res.baselines.setdefault(name, {})[n] = bt
         else:  # peer
@@ -379,7 +353,7 @@ def run(sizes: list[int], repeats: int, budget_s: float, peer_limit_s: float) ->
                 f"N={n:5d}  {'FFTs':8s} {base:28s} {bt.median_s * 1e3:10.1f} ms  x{bt.repeats}  "
                 f"{fmt_mib(bt.peak_bytes)} MiB  kernel/FFTs = {t.median_s / bt.median_s:.2f}"
             )
-    return res
+    report.progress = f"all {len(cases)} cases"
 
 
 def time_peer(name, n, repeats, budget_s, limit_s, previous) -> Timing:
@@ -396,14 +370,14 @@ def time_peer(name, n, repeats, budget_s, limit_s, previous) -> Timing:
         call()  # warm-up, also the test of the time limit
         warm = time.perf_counter() - t0
         if warm > limit_s:
-            return Timing(warm, 1, None, note=f"one call only: {warm:.0f} s > {limit_s:.0f} s")
+            return Timing(warm, 1, note=f"one call only: {warm:.0f} s > {limit_s:.0f} s")
         ((median, k, spread),) = median_times([call], repeats, budget_s, warm=[warm])
         peak = numpy_peak(call, u0.astype(np.complex128).nbytes)
     except MemoryError:
         return Timing(None, note="skipped: out of memory")
     except Exception as e:  # a broken optional peer must not stop the benchmark
         return Timing(None, note=f"failed: {type(e).__name__}: {e}")
-    return Timing(median, k, peak, spread=spread)
+    return Timing(median, k, spread, peak)
 
 
 # --------------------------------------------------------------------------------------------------------------------
@@ -419,23 +393,13 @@ def fmt_spread(t: Timing | None) -> str:
     return "-" if t is None or t.spread is None else f"{100 * t.spread:.0f}%"
 
 
-def fmt_mib(b: float | None) -> str:
-    return "n/a" if b is None else f"{b / MIB:.0f}"
-
-
 def fmt_ratio(a: Timing | None, b: Timing | None) -> str:
     if a is None or b is None or a.median_s is None or b.median_s is None:
         return "-"
     return f"{a.median_s / b.median_s:.2f}"
 
 
-def environment() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
+def peer_versions() -> list[str]:
     peers = []
     if lp is not None:
         peers.append(f"LightPipes {getattr(lp, '__version__', '?')}")
@@ -446,21 +410,12 @@ def environment() -> str:
             peers.append(f"diffractsim {version('diffractsim')}")
         except Exception:
             peers.append("diffractsim")
-    return (
-        f"{cpu}, {os.cpu_count()} logical CPUs; Python {platform.python_version()}, jax {jax.__version__} "
-        f"({jax.default_backend()}), numpy {np.__version__}, wavemoire {wm.__version__}"
-        + (f"; peers: {', '.join(peers)}" if peers else "; peers: none installed")
-    )
+    return [f"peers: {', '.join(peers)}" if peers else "peers: none installed"]
 
 
-def markdown(res: Results, repeats: int, wall_s: float) -> str:
+def markdown(res: Results, repeats: int) -> str:
+    """The body of propagation.md (the header comes from the Report); cases not yet measured are left out."""
     out = [
-        "# Propagation benchmark",
-        "",
-        f"Generated by `benchmarks/propagation.py` on {time.strftime('%Y-%m-%d %H:%M')} in {wall_s:.0f} s.",
-        "",
-        f"Machine: {environment()}.",
-        "",
         f"Field: circular aperture of diameter N dx / 3, dx = {DX * 1e6:g} um, wavelength = {WAVELENGTH * 1e9:g} nm, "
         f"complex64 (x64 off). z = {Z_SAME_GRID * 1e3:g} mm for `asm` / `fresnel_transfer` (and the peers); "
         "z = 1.1 N dx^2 / wavelength for `fresnel` / `fresnel_zoom` (output N x N at pitch dx). Times are medians of "
@@ -471,10 +426,10 @@ def markdown(res: Results, repeats: int, wall_s: float) -> str:
         "## wavemoire kernels vs the bare FFTs they need",
         "",
         "`kernel/FFTs` is the kernel's time over its FFTs' time (both jitted). For `asm` and `fresnel_transfer` the "
-        "baseline is the textbook full `fft2` + `ifft2` of the (2N)^2 zero-padded array, while wavemoire prunes the "
-        "transforms of zero input rows and of discarded output rows (3/4 of the work), so a ratio below 1 is "
-        f"possible. Ratios above {ANOMALY_RATIO} are marked **bold**. Memory: XLA's buffer plan "
-        "(temp + output + argument), MiB.",
+        "baseline is the textbook padded convolution's transforms, `fft2(u, s=(2N, 2N))`, `ifft2` and the crop to "
+        "N x N, from the same N x N field (the transform pair the kernels run), so the ratio is the cost of the "
+        f"transfer function, the checks and the multiply. Ratios above {ANOMALY_RATIO} are marked **bold**. "
+        "Memory: XLA's buffer plan (temp + output + argument), MiB.",
         "",
         "| N | kernel | time (ms) | spread | x | FFT baseline | FFTs (ms) | kernel/FFTs | kernel MiB | FFTs MiB |",
         "|---:|---|---:|---:|---:|---|---:|---:|---:|---:|",
@@ -483,6 +438,8 @@ def markdown(res: Results, repeats: int, wall_s: float) -> str:
     for n in res.sizes:
         for k, (_, _, b) in KERNELS.items():
             kt, bt = res.kernels.get(k, {}).get(n), res.baselines.get(k, {}).get(n)
+            if kt is None and bt is None:
+                continue  # not measured (yet)
             ratio = fmt_ratio(kt, bt)
             if ratio != "-" and float(ratio) > ANOMALY_RATIO:
                 anomalies.append(f"- N={n} `{k}`: {ratio}x its FFTs ({fmt_ms(kt)} ms vs {fmt_ms(bt)} ms).")
@@ -513,6 +470,8 @@ def markdown(res: Results, repeats: int, wall_s: float) -> str:
         for n in res.sizes:
             for p, per_n in res.peers.items():
                 pt = per_n.get(n)
+                if pt is None:
+                    continue
                 kernel, what = PEERS[p]
                 kt = res.kernels.get(kernel, {}).get(n)
                 padded = kernel.replace("[periodic]", "")
@@ -533,16 +492,11 @@ def markdown(res: Results, repeats: int, wall_s: float) -> str:
         ]
         for peer, kernel, i_err, f_err, note in res.agreement:
             out.append(f"| {peer} | `{kernel}` | {i_err:.2e} | {f_err:.2e} | {note} |")
-    if res.notes:
-        out += ["", "## Notes", ""] + [f"- {x}" for x in res.notes]
     return "\n".join(out) + "\n"
 
 
 def plot(res: Results, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     import matplotlib.ticker
 
     def series(d: dict[int, Timing]):
@@ -578,30 +532,32 @@ def plot(res: Results, path: Path) -> None:
     ax1.set_ylabel("median time (s)")
     fig.suptitle(f"propagation, complex64 JAX CPU ({os.cpu_count()} CPUs) vs numpy peers")
     fig.tight_layout()
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
+    save_plot(fig, path, dpi=110)
 
 
 def main(argv=None) -> None:
+    jax.config.update("jax_enable_x64", False)  # complex64 / float32 throughout, as documented above
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[1024, 2048, 4096], help="grid sizes N")
     ap.add_argument("--repeats", type=int, default=5, help="timed calls per case (median reported)")
     ap.add_argument("--quick", action="store_true", help="smoke test: N = 256 512, 2 repeats")
     ap.add_argument("--budget", type=float, default=30.0, help="max seconds of timed calls per case (fewer repeats)")
     ap.add_argument("--peer-limit", type=float, default=60.0, help="skip a peer at a size it needs more s for")
-    ap.add_argument("--out", type=Path, default=RESULTS, help="results directory")
+    add_output_args(ap)
     args = ap.parse_args(argv)
     if args.quick:
         args.sizes, args.repeats = [256, 512], 2
 
-    t0 = time.perf_counter()
-    res = run(args.sizes, args.repeats, args.budget, args.peer_limit)
-    wall = time.perf_counter() - t0
-    md = markdown(res, args.repeats, wall)
-    save_text(md, args.out / "propagation.md")
-    plot(res, args.out / "propagation.png")
-    print(md)
-    print(f"wrote {args.out / 'propagation.md'} and {args.out / 'propagation.png'}")
+    load_peers()
+    res = Results(sizes=args.sizes)
+    report = Report(output_dir(args), "propagation", "Propagation benchmark", plot=lambda p: plot(res, p),
+                    machine=peer_versions(), argv=argv)
+    res.notes = report.notes  # one list: the notes are in every rewrite of the file
+    report.body(lambda: markdown(res, args.repeats))
+    with report:
+        run(args.sizes, args.repeats, args.budget, args.peer_limit, report, res)
+    print(report.render())
+    print(f"wrote {report.written()}")
 
 
 if __name__ == "__main__":

@@ -58,7 +58,7 @@ def transfer_case(kernel, z):
     return {"z": z, "wavelength": LAM, "dx": dx}, loss
 
 
-def sft_case(z, lam=LAM, zoom=False):
+def sft_case(z, lam=LAM, zoom=False, carrier=False):
     n = 64
     dx = math.sqrt(lam * z / n)  # the whole window at the chirp's Nyquist limit; output pitch = dx
     w0 = n * dx / 10
@@ -70,21 +70,22 @@ def sft_case(z, lam=LAM, zoom=False):
         u = beam(n, dx, w0, cd)
         if zoom:
             out = wm.fresnel_zoom(u, p["dx"], p["wavelength"], p["z"], dx_out=jnp.asarray(0.6 * dx, rd),
-                                  shape_out=shape)
+                                  shape_out=shape, carrier=carrier)
         else:
-            out = wm.fresnel(u, p["dx"], p["wavelength"], p["z"])[0]
+            out = wm.fresnel(u, p["dx"], p["wavelength"], p["z"], carrier=carrier)[0]
         return jnp.sum(jnp.asarray(w, rd) * jnp.abs(out) ** 2)
 
     return {"z": z, "wavelength": lam, "dx": dx}, loss
 
 
-def eye_case(L, inverse=False):
+def eye_case(L, inverse=False, kernel=None):
+    """``kernel`` replaces cdfr / icdfr (same signature), e.g. to record the output field."""
     n, pupil = 128, 3e-3
     dx = 24 * LAM * L / (pupil * n)  # 24 samples across the pupil
     f = float(wm.eye_focal_length(1.15 * L, DE))  # focused a little behind the object
     d = dx * DE / L if inverse else dx  # icdfr starts from a retinal spot on the retina grid
     w = weights((n, n))
-    kernel = wm.icdfr if inverse else wm.cdfr
+    kernel = kernel or (wm.icdfr if inverse else wm.cdfr)
 
     def loss(p, rd):
         cd = jnp.complex64 if rd == jnp.float32 else jnp.complex128
