@@ -82,8 +82,12 @@ def test_surfaces_face_the_viewer_and_carry_uvs():
     for mesh in (wm.flat_rectangle(1e-3, 2e-3, 3, 2), wm.cylindrical_cap(4e-3, 2e-3, 10e-3, 8, 2),
                  wm.spherical_cap(3e-3, 10e-3, 6), wm.curved_panel(0.33, 0.22, 2e-3, 16, 8)):
         faces, uv, _ = wm.face_arrays(mesh)
-        normals, _ = wm.facet_normal(jnp.asarray(faces))
+        normals, areas = wm.facet_normal(jnp.asarray(faces))
         assert np.all(np.asarray(mesh.face_normals)[:, 2] > 0)  # trimesh's winding gives normals towards +z
+        # The kernels' normal rule (n_z > 0) agrees with the outward normals of a surface facing +z, and the areas
+        # with trimesh's (both from independent cross products).
+        np.testing.assert_allclose(np.asarray(normals), np.asarray(mesh.face_normals), atol=1e-12)
+        np.testing.assert_allclose(np.asarray(areas), np.asarray(mesh.area_faces), rtol=1e-12)
         assert uv is not None and np.all(np.isfinite(uv))
     # The cylinder cap's area is its arc width times its height (to the chord error of 8 segments).
     cap = wm.cylindrical_cap(4e-3, 2e-3, 10e-3, 64, 2)
@@ -115,12 +119,24 @@ def test_degenerate_faces_are_refused_or_dropped(tmp_path):
         wm.mesh_spectrum(jnp.full((1, 3, 3), jnp.nan), np.zeros((2, 2)), np.zeros((2, 2)), LAM)
     with pytest.raises(ValueError, match=r"mesh_spectrum: wavelength must be finite and > 0"):
         wm.mesh_spectrum(jnp.asarray(kept), np.zeros((2, 2)), np.zeros((2, 2)), -1.0)
-    # OBJ round trip through trimesh keeps the faces.
-    path = tmp_path / "panel.obj"
+
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".ply", ".stl"])
+def test_load_mesh_round_trips_obj_ply_stl(tmp_path, suffix):
+    # A curved cap written by trimesh and read back: the same triangles, to the precision of the format (trimesh's
+    # OBJ text keeps 8 decimals, i.e. 5e-9 m; PLY and STL store float32, 2e-10 m here), in the same order.
+    mesh = wm.cylindrical_cap(4e-3, 2e-3, 10e-3, 6, 3)
+    path = tmp_path / f"cap{suffix}"
     mesh.export(path)
     again = wm.load_mesh(path)
-    np.testing.assert_allclose(np.sort(wm.face_arrays(again)[0].reshape(-1)),
-                               np.sort(wm.face_arrays(mesh)[0].reshape(-1)), atol=1e-15)
+    f0, uv0, _ = wm.face_arrays(mesh)
+    f1, uv1, _ = wm.face_arrays(again)
+    assert f1.shape == f0.shape
+    np.testing.assert_allclose(f1, f0, rtol=0, atol=5.1e-9)
+    if suffix == ".obj":
+        assert uv1 is not None
+        np.testing.assert_allclose(uv1, uv0, rtol=0, atol=5.1e-9)
 
 
 def test_textured_flat_mesh_has_no_line_defects():
