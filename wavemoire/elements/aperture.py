@@ -17,7 +17,7 @@ import jax.numpy as jnp
 from .. import _checks, _memory
 from .._grid import batch_params, coords, lift
 from .._numerics import real_dtype, safe_div, safe_sqrt
-from .._types import Array, Float, Param, PitchLike, PointLike, Real, ArrayLike, Shape2, Pair
+from .._types import Array, Float, Param, PitchLike, PointLike, Shape2, Pair
 
 __all__ = ["circular_aperture", "rect_aperture"]
 

@@ -117,7 +117,6 @@ def cdfr(
     u, d, lam, L, de, f, pd, dw = _prepare(fn, u, dx, wavelength, distance, eye_length, focal_length,
                                              pupil_diameter, defocus)
     ny, nx = u.shape[-2:]
-    nb = u.ndim - 2
     w = 1 / L + 1 / de - 1 / f + dw
     if check:
         L = check_eye_sampling(fn, u, d, lam, L, w, pd, object_chirp="none" if converging else "input")

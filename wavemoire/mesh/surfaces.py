@@ -70,7 +70,7 @@ def cylindrical_cap(width: Number, height: Number, radius: Number, nx: int, ny: 
     _check_counts("cylindrical_cap", nx, ny)
     _check_size("cylindrical_cap", width=width, height=height, radius=radius)
     if width / radius >= np.pi:
-        raise ValueError(f"cylindrical_cap: width must be < π radius (a cap, not more than half the cylinder)")
+        raise ValueError("cylindrical_cap: width must be < π radius (a cap, not more than half the cylinder)")
 
     def xyz(s, y):
         phi = s / radius
