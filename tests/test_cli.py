@@ -28,6 +28,20 @@ def test_demo_checks_match_closed_forms():
     assert talbot <= 1e-5  # float32
 
 
+def test_render_small_grids_that_used_to_crash(tmp_path):
+    # --n 64..140 crashed: the demo's lens chirp is aliased outside the pupil (where the field is zero) below 141,
+    # and its fixed 4 µm pitch put the 0.5 mm aperture outside a small window. At n = 64 the Airy radius is only 1.4
+    # focal-plane samples; the linearly interpolated zero crossing is still within half a sample of 1.2197 λf/D.
+    for n in (64, 100):
+        out = tmp_path / f"demo{n}.png"
+        assert main(["render", "--out", str(out), "--n", str(n)]) == 0 and out.exists()
+    res = run_demo(n=64)
+    zero, ref, _ = res.checks["Airy first zero"]
+    assert abs(zero - ref) <= 0.5 * 2.5 * 0.6e-3 / 64
+    energy, ref_energy, _ = res.checks["energy in window after 2 cm"]
+    assert abs(energy - ref_energy) <= 1e-3 * ref_energy
+
+
 def test_bad_grid_size_is_refused(capsys):
     with pytest.raises(SystemExit):
         main(["render", "--n", "12"])

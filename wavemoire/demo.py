@@ -68,7 +68,7 @@ def run_demo(n: int = 512, wavelength: float = 532e-9) -> DemoResult:
     lam = jnp.float32(wavelength)
 
     # 1. Square aperture: Fresnel diffraction at four distances in one vmapped call.
-    dx, a = 4e-6, 0.5e-3
+    dx, a = 2.048e-3 / n, 0.5e-3  # a 2 mm window at every n (4 µm at the default 512): the aperture always fits
     u = rect_aperture((n, n), dx, a).astype(jnp.complex64)
     zs = jnp.asarray([0.02, 0.05, 0.1, 0.2], jnp.float32)
     fields = _timed(res, "square aperture x4", jax.jit(jax.vmap(lambda z: asm(u, dx, lam, z))), zs)
@@ -127,7 +127,8 @@ def run_demo(n: int = 512, wavelength: float = 532e-9) -> DemoResult:
     ax.set_title("focus: Airy pattern")
     ax.legend()
     ax = axes[1, 1]
-    ax.imshow(np.log10(np.abs(np.asarray(focus)) ** 2 + 1e-12)[n // 2 - 64 : n // 2 + 64, n // 2 - 64 : n // 2 + 64],
+    h = min(64, n // 2)  # the central crop (the whole grid when it is smaller)
+    ax.imshow(np.log10(np.abs(np.asarray(focus)) ** 2 + 1e-12)[n // 2 - h : n // 2 + h, n // 2 - h : n // 2 + h],
               cmap="magma", vmin=float(np.log10(np.max(np.abs(np.asarray(focus)) ** 2))) - 5)
     ax.set_title("focus, log intensity")
     ax.axis("off")
