@@ -31,6 +31,8 @@ from .facets.texture import SampledTexture as SampledTexture
 from .facets.texture import sampled_facet_spectrum as sampled_facet_spectrum
 from .facets.texture import textured_facet as textured_facet
 from .facets.triangle import triangle_spectrum as triangle_spectrum
+from .color import RGB_WAVELENGTHS as RGB_WAVELENGTHS
+from .color import srgb as srgb
 from .field import Field as Field
 from .mesh.surfaces import curved_panel as curved_panel
 from .mesh.surfaces import cylindrical_cap as cylindrical_cap
@@ -43,6 +45,11 @@ from .propagation.fresnel import sft_pitch as sft_pitch
 from .propagation.transfer import asm as asm
 from .propagation.transfer import fresnel_transfer as fresnel_transfer
 from .propagation.zoom import fresnel_zoom as fresnel_zoom
+from .retina.defect import line_defect as line_defect
+from .retina.field import image_positions as image_positions
+from .retina.field import retina_field as retina_field
+from .retina.line_filter import LineFilter as LineFilter
+from .retina.surface import Surface as Surface
 
 try:
     __version__ = version("wavemoire")
@@ -87,4 +94,11 @@ __all__ = [
     "curved_panel",
     "load_mesh",
     "face_arrays",
+    "Surface",
+    "retina_field",
+    "image_positions",
+    "LineFilter",
+    "line_defect",
+    "srgb",
+    "RGB_WAVELENGTHS",
 ]

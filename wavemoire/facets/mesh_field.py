@@ -18,7 +18,7 @@ from ..propagation.fresnel import centred_dft2
 from .facet import check_frequencies, facet_spectrum_core, fourier_terms, illumination_direction
 from .texture import FourierTexture
 
-__all__ = ["mesh_spectrum", "mesh_field", "DEFAULT_MEMORY_BUDGET"]
+__all__ = ["mesh_spectrum", "mesh_field", "sum_over_faces", "DEFAULT_MEMORY_BUDGET"]
 
 
 def _amplitude(fn, amplitude, cd, n):
@@ -105,29 +105,45 @@ def mesh_spectrum(
     _memory.require_memory(fn, float(fx.size) * itemsize * (_WORK_ARRAYS * n_terms * min(k, n_faces) + 4),
                            f"{n_faces} faces x {n_terms} texture terms on a {fx.shape} frequency grid "
                            f"(chunk {min(k, n_faces)})")
-    n_steps = -(-n_faces // k)
-    pad = n_steps * k - n_faces
-    # Padding faces repeat face 0 with amplitude 0 (a valid triangle contributing nothing).
-    v = jnp.concatenate([v, jnp.broadcast_to(v[:1], (pad, 3, 3))]).reshape(n_steps, k, 3, 3)
-    amp = jnp.concatenate([amp, jnp.zeros((pad,), cd)]).reshape(n_steps, k)
-    s_uv = jnp.concatenate([s_uv, jnp.broadcast_to(s_uv[:1], (pad, 3, 2))]).reshape(n_steps, k, 3, 2)
     nb = fx.ndim
     fxb, fyb = fx[None], fy[None]  # (1, *grid)
     lamb = jnp.broadcast_to(lam, (1,) * (nb + 1))
     cb = c.reshape((1,) * (nb + 1) + (3,))
 
-    def step(total, block):
-        vb, ab, sb = block
-        vb = vb.reshape((k,) + (1,) * nb + (3, 3))
-        ab = ab.reshape((k,) + (1,) * nb)
+    def per_face(block):
+        vb = block["vertices"].reshape((-1,) + (1,) * nb + (3, 3))
+        ab = block["amplitude"].reshape((-1,) + (1,) * nb)
         if textured:
-            sb = sb.reshape((k,) + (1,) * nb + (3, 2))
-            h = facet_spectrum_core(vb, cb, fxb, fyb, lamb, ab, sb, gm, cm)
-        else:
-            h = facet_spectrum_core(vb, cb, fxb, fyb, lamb, ab)
-        return total + jnp.sum(h, axis=0), None
+            sb = block["uv"].reshape((-1,) + (1,) * nb + (3, 2))
+            return facet_spectrum_core(vb, cb, fxb, fyb, lamb, ab, sb, gm, cm)
+        return facet_spectrum_core(vb, cb, fxb, fyb, lamb, ab)
 
-    total, _ = jax.lax.scan(step, jnp.zeros(fx.shape, cd), (v, amp, s_uv))
+    return sum_over_faces(per_face, {"vertices": v, "amplitude": amp, "uv": s_uv}, fx.shape, cd, k)
+
+
+def sum_over_faces(per_face, faces: dict, shape: tuple[int, ...], dtype, chunk: int):
+    """``Σ_f per_face(faces[f])`` over faces in chunks of ``chunk`` (one ``lax.scan`` body, reused).
+
+    ``faces`` maps names to per-face arrays ``(F, ...)`` and must hold an ``"amplitude"``; ``per_face`` takes the
+    same dict with ``(chunk, ...)`` arrays and returns ``(chunk, *shape)`` spectra. The last chunk is padded by
+    repeating face 0 with amplitude 0 (a valid face contributing nothing), so the peak memory is that of one chunk.
+    """
+    n_faces = faces["amplitude"].shape[0]
+    k = int(min(chunk, n_faces))
+    n_steps = -(-n_faces // k)
+    pad = n_steps * k - n_faces
+
+    def padded(name, a):
+        fill = jnp.zeros_like(a[:1]) if name == "amplitude" else a[:1]
+        a = jnp.concatenate([a, jnp.broadcast_to(fill, (pad,) + a.shape[1:])]) if pad else a
+        return a.reshape((n_steps, k) + a.shape[1:])
+
+    blocks = {name: padded(name, a) for name, a in faces.items()}
+
+    def step(total, block):
+        return total + jnp.sum(per_face(block), axis=0), None
+
+    total, _ = jax.lax.scan(step, jnp.zeros(shape, dtype), blocks)
     return total
 
 

@@ -1,0 +1,1 @@
+"""Surfaces seen by the eye: the Surface pytree, the retinal field (two routes), the line-defect filter."""
