@@ -12,7 +12,8 @@ each point, take the two points ``δ`` to either side of the edge's image (``δ 
 the mean along the edge of the intensity on it against the mean of its two sides (a dark or bright line is a
 consistent sign along the edge and survives the mean; a smooth variation across the edge cancels in the side mean;
 ringing that oscillates along the edge averages out). The metric is the largest defect over the shared edges, 0 for
-a surface without any. Intensities are read by bilinear interpolation on the retina grid of
+a surface without any; an edge with no point left is NaN in ``per_edge`` (and a ``ValueError`` when none is left at
+all). Intensities are read by bilinear interpolation on the retina grid of
 :func:`~wavemoire.retina_field`.
 """
 
@@ -115,7 +116,7 @@ def line_defect(
                                                              (along[..., 0] / dr[0] + ny // 2,
                                                               along[..., 1] / dr[1] + nx // 2)],
                                           order=1, mode="constant")).reshape(on.shape)
-    value = np.zeros(len(edges))
+    value = np.full(len(edges), np.nan)
     for e in range(len(edges)):
         k = keep[e]
         if k.any():
@@ -123,5 +124,8 @@ def line_defect(
                 value[e] = abs(np.mean(on[e, k] - sides[e, k])) / np.mean(sides[e, k])
             else:
                 value[e] = np.sqrt(np.mean((on[e, k] - base[e, k]) ** 2)) / np.mean(base[e, k])
-    worst = float(np.max(value))
+    if np.all(np.isnan(value)):
+        raise ValueError(f"{fn}: no point of any shared edge's image lies {margin:g} Airy radii (+ the offset) from the "
+                         f"image of the surface's outer boundary; lower margin (or use a larger surface)")
+    worst = float(np.nanmax(value))
     return (worst, value) if per_edge else worst

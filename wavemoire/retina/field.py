@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -69,7 +70,8 @@ def _sampled_texture(fn, surface: Surface, uv, texels: int) -> SampledTexture:
     pitches and centres ``(F, 2)``."""
     if isinstance(surface.texture, SampledTexture):
         return surface.texture
-    s = _checks.concrete(uv)
+    s = _checks.concrete(surface.uv)  # a constant surface's UVs are concrete even when retina_field is jitted
+    s = None if s is None else s[surface.faces]
     if s is None:
         raise ValueError(f"{fn}: sampling the texture for method 'nufft'/'fft' needs concrete uv; pass a "
                          f"SampledTexture when the UVs are traced")
@@ -152,6 +154,7 @@ def retina_field(
     v_world = surface.face_vertices()
     rd = v_world.dtype
     cd = jnp.result_type(rd, jnp.complex64)
+    eye = jax.tree_util.tree_map(lambda a: jnp.asarray(a, rd), eye)  # precision follows the surface
     dr = _checks.pitch(fn, dx_retina, rd, name="dx_retina")
     lam = _checks.positive(fn, "wavelength", _checks.scalar(fn, "wavelength", wavelength, " (vmap over wavelengths)"),
                            rd)
