@@ -236,6 +236,23 @@ def add_output_args(ap: argparse.ArgumentParser) -> None:
                          "--write-results)")
 
 
+def script_args(doc: str, parts, quick_help: str, budget: tuple[float, float] | None = (20.0, 5.0),
+                repeats: bool = True) -> argparse.ArgumentParser:
+    """The scripts' common command line: ``--quick`` (``quick_help``), ``--repeats`` and ``--budget`` (timed calls
+    and seconds per group; ``budget = (normal, quick)`` defaults, ``None`` for scripts that time nothing),
+    ``--parts`` (the keys of ``parts``) and the results options of :func:`add_output_args`."""
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help=quick_help)
+    if repeats:
+        ap.add_argument("--repeats", type=int, default=None, help="timed calls per function (default 5, quick 3)")
+    if budget is not None:
+        ap.add_argument("--budget", type=float, default=None,
+                        help=f"max seconds of timed calls per group (default {budget[0]:g}, quick {budget[1]:g})")
+    ap.add_argument("--parts", nargs="+", choices=list(parts), default=list(parts), help="which parts to run")
+    add_output_args(ap)
+    return ap
+
+
 def output_dir(args: argparse.Namespace) -> Path:
     """Where this run writes: ``--out``, else the committed directory with ``--write-results``, else the local one.
 

@@ -71,7 +71,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import gc
 import sys
 import time
@@ -92,7 +91,7 @@ from wavemoire.retina.field import _sampled_texture  # noqa: E402  (the host-sid
 from wavemoire.retina.spectrum import surface_spectrum  # noqa: E402  (the retina route's spectrum)
 
 from _bench import (  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
-    Report, Timing, add_output_args, compile_jit, fmt_spread, fmt_time, md_table, median_times, output_dir, pyplot,
+    script_args, Report, Timing, compile_jit, fmt_spread, fmt_time, md_table, median_times, output_dir, pyplot,
     sampling_notes, save_plot, time_jit,
 )
 
@@ -609,15 +608,8 @@ PARTS = {"methods": part_methods, "throughput": part_throughput}
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true",
-                    help="fewer settings (texels 128, eps 1e-6, pads 2 4, two filters, converged M = 12), "
-                         "throughput at 128^2 complex128 only, 3 repeats")
-    ap.add_argument("--repeats", type=int, default=None, help="timed calls per function (default 5, quick 3)")
-    ap.add_argument("--budget", type=float, default=None,
-                    help="max seconds of timed calls per group (default 10, quick 3)")
-    ap.add_argument("--parts", nargs="+", choices=list(PARTS), default=list(PARTS), help="which parts to run")
-    add_output_args(ap)
+    ap = script_args(__doc__, PARTS, "fewer settings (texels 128, eps 1e-6, pads 2 4, two filters, converged M = 12), "
+                         "throughput at 128^2 complex128 only, 3 repeats", budget=(10.0, 3.0))
     args = ap.parse_args(argv)
     cfg = config(args.quick)
     repeats = args.repeats or (3 if args.quick else 5)

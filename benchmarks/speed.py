@@ -59,7 +59,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import gc
 import math
 import sys
@@ -78,7 +77,7 @@ from wavemoire.facets.mesh_field import DEFAULT_MEMORY_BUDGET, _chunk_size  # no
 
 import propagation  # noqa: E402  (its field, distances and FFT baselines; importing it configures nothing)
 from _bench import (  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
-    Report, add_output_args, fmt_e, fmt_spread, fmt_time, output_dir, pyplot, ratio, sampling_notes,
+    script_args, Report, fmt_e, fmt_spread, fmt_time, output_dir, pyplot, ratio, sampling_notes,
     save_plot, time_jit,
 )
 
@@ -459,15 +458,8 @@ PARTS = {"facets": part_facets, "propagation": part_propagation, "gradients": pa
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true",
-                    help="small sizes (64 triangles x 1024 samples, 16 facets x 48^2, 60 faces x 64^2, N = 256 512, "
-                         "gradients at N = 256) and 3 repeats")
-    ap.add_argument("--repeats", type=int, default=None, help="timed calls per function (default 5, quick 3)")
-    ap.add_argument("--budget", type=float, default=None,
-                    help="max seconds of timed calls per group (default 20, quick 5)")
-    ap.add_argument("--parts", nargs="+", choices=list(PARTS), default=list(PARTS), help="which parts to run")
-    add_output_args(ap)
+    ap = script_args(__doc__, PARTS, "small sizes (64 triangles x 1024 samples, 16 facets x 48^2, 60 faces x 64^2, N = 256 512, "
+                         "gradients at N = 256) and 3 repeats", budget=(20.0, 5.0))
     args = ap.parse_args(argv)
     sizes = QUICK if args.quick else NORMAL
     repeats = args.repeats or (3 if args.quick else 5)

@@ -78,7 +78,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import functools
 import math
 import sys
@@ -97,7 +96,7 @@ import wavemoire as wm  # noqa: E402
 from wavemoire._grid import fft_freqs  # noqa: E402  (2c: the frequencies exactly as the kernels form them)
 
 from _bench import (  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
-    Report, add_output_args, fmt_e, output_dir, pyplot, sampling_notes, save_plot,
+    script_args, Report, fmt_e, output_dir, pyplot, sampling_notes, save_plot,
 )
 
 TESTS = Path(__file__).resolve().parent.parent / "tests"
@@ -880,12 +879,8 @@ PARTS = {"table1": part_table1, "carrier": part_carrier, "grazing": part_grazing
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true",
-                    help="fewer cases: Table 1 on test_precision's default set, fewer tilts, offsets, distances, "
-                         "smaller grids")
-    ap.add_argument("--parts", nargs="+", choices=list(PARTS), default=list(PARTS), help="which parts to run")
-    add_output_args(ap)
+    ap = script_args(__doc__, PARTS, "fewer cases: Table 1 on test_precision's default set, fewer tilts, offsets, distances, "
+                         "smaller grids", budget=None, repeats=False)
     args = ap.parse_args(argv)
 
     import scipy

@@ -16,6 +16,7 @@ from .. import _checks
 from .._numerics import complex_dtype, real_dtype
 from .._types import AmplitudeLike, Array, ArrayLike, Float, Inexact, Real
 from ..facets.texture import FourierTexture, SampledTexture
+from ..mesh.surfaces import face_arrays
 
 __all__ = ["Surface", "Topology"]
 
@@ -131,8 +132,6 @@ class Surface(eqx.Module):
         fn = "Surface.from_mesh"
         if not isinstance(mesh, trimesh.Trimesh):
             raise ValueError(f"{fn}: mesh must be a trimesh.Trimesh; got {type(mesh).__name__}")
-        from ..mesh.surfaces import face_arrays
-
         face_arrays(mesh)  # refuses degenerate faces and bad indices
         uv = getattr(mesh.visual, "uv", None)
         if texture is not None and uv is None:
