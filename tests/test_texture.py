@@ -118,14 +118,40 @@ def test_fft_route_error_falls_with_padding():
     assert err[8] < err[2] and err[8] <= 5e-3  # linear interpolation of the padded FFT (measured 1.5e-3)
 
 
+def test_cubic_interpolation_of_the_fft_route():
+    # Keys' cubic convolution is exact for quadratics and third-order accurate: on samples of a smooth periodic
+    # function it beats linear interpolation by orders of magnitude.
+    from wavemoire.facets.texture import cubic_wrap
+
+    m = 64
+    j = np.arange(m)
+    grid = np.exp(2j * np.pi * (3 * j[:, None] + 2 * j[None, :]) / m) + 0.5 * np.cos(2 * np.pi * j[:, None] / m)
+    rng = np.random.default_rng(0)
+    iy, ix = rng.uniform(0, m, 200), rng.uniform(0, m, 200)
+    exact = np.exp(2j * np.pi * (3 * iy + 2 * ix) / m) + 0.5 * np.cos(2 * np.pi * iy / m)
+    cubic = np.asarray(cubic_wrap(jnp.asarray(grid), jnp.asarray(iy), jnp.asarray(ix)))
+    assert np.max(np.abs(cubic - exact)) <= 2e-3
+    # On a facet: against the exact DTFT of the same rasterised texture (the NUFFT route), cubic at pad 4 is closer
+    # than linear at pad 4.
+    vertices, local = tilted_textured_facet()
+    f = np.linspace(-0.6, 0.6, 9) / LAM
+    fx, fy = np.meshgrid(f, f)
+    tex, d = sampled_texture(128)
+    args = (jnp.asarray(vertices), jnp.asarray(local), fx, fy, LAM, tex, d, (0.5e-6, 0.5e-6))
+    exact = np.asarray(wm.sampled_facet_spectrum(*args, method="nufft", eps=1e-12))
+    err = {order: np.linalg.norm(np.asarray(wm.sampled_facet_spectrum(*args, method="fft", pad=4, order=order))
+                                 - exact) / np.linalg.norm(exact) for order in (1, 3)}
+    assert err[3] <= 0.2 * err[1]
+
+
 def test_sampled_texture_bad_input():
     vertices, local = tilted_textured_facet()
     tex, d = sampled_texture(16)
     with pytest.raises(ValueError, match=r"sampled_facet_spectrum: method must be one of"):
         wm.sampled_facet_spectrum(jnp.asarray(vertices), jnp.asarray(local), 0.0, 0.0, LAM, tex, d, method="spline")
-    with pytest.raises(ValueError, match=r"sampled_facet_spectrum: order must be 0 or 1"):
+    with pytest.raises(ValueError, match=r"sampled_facet_spectrum: order must be 0, 1 or 3"):
         wm.sampled_facet_spectrum(jnp.asarray(vertices), jnp.asarray(local), 0.0, 0.0, LAM, tex, d, method="fft",
-                                  order=3)
+                                  order=2)
     with pytest.raises(ValueError, match=r"sampled_facet_spectrum: texture_pitch must be finite and > 0"):
         wm.sampled_facet_spectrum(jnp.asarray(vertices), jnp.asarray(local), 0.0, 0.0, LAM, tex, -d)
 

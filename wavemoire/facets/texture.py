@@ -10,7 +10,8 @@ with ``q = k - ĉ/λ`` and the UV frequency ``f = Aᵀ q`` (the rotational trans
 The sum is the DTFT of the rasterised texture at ``f``:
 
 * ``"nufft"``: evaluated exactly at each ``f`` by a type-2 NUFFT (jax-finufft) to tolerance ``eps``;
-* ``"fft"``: an FFT of the texture zero-padded ``pad`` times, interpolated at ``f`` (``order`` 0 or 1), the
+* ``"fft"``: an FFT of the texture zero-padded ``pad`` times, interpolated at ``f`` (``order`` 0, 1 or 3: nearest,
+  linear or Keys' cubic convolution), the
   paper's conventional route, whose interpolation error is what the benchmark measures.
 
 Rasterisation is piecewise constant in the vertices, so gradients flow through the texture values and the
@@ -94,7 +95,8 @@ def sampled_facet_spectrum(
         texture: ``(ty, tx)`` complex samples, row index along v, column along u.
         texture_pitch: ``(Δv, Δu)`` or a scalar (m); texture_center: ``(v_c, u_c)`` of sample ``(ty//2, tx//2)`` (m).
         method: ``"nufft"`` or ``"fft"`` (static).
-        eps: NUFFT tolerance. pad, order: FFT zero-padding factor and interpolation order (0 or 1).
+        eps: NUFFT tolerance. pad, order: FFT zero-padding factor and interpolation order (0 nearest, 1 linear,
+            3 Keys' cubic convolution, a = -1/2).
         supersample: rasterisation sub-points per texel side. A sub-point exactly on an edge counts as inside
             (ties can round differently under jit; avoid texture grids that put sub-points on the facet's edges).
         nufft_opts: ``jax_finufft.options.Opts`` passed to the NUFFT (e.g. thread count under load).
@@ -118,8 +120,8 @@ def sampled_facet_spectrum(
     sc = _checks.pair(fn, "texture_center", texture_center, rd)
     pad = _checks.positive_int(fn, "pad", pad)
     supersample = _checks.positive_int(fn, "supersample", supersample)
-    if isinstance(order, bool) or order not in (0, 1):
-        raise ValueError(f"{fn}: order must be 0 or 1 (nearest or linear interpolation); got {order!r}")
+    if isinstance(order, bool) or order not in (0, 1, 3):
+        raise ValueError(f"{fn}: order must be 0, 1 or 3 (nearest, linear or cubic interpolation); got {order!r}")
     if not (isinstance(eps, float | int) and 1e-15 <= eps < 1):
         raise ValueError(f"{fn}: eps (the NUFFT tolerance) must be a number in [1e-15, 1); got {eps!r}")
     c = illumination_direction(fn, illumination, rd)
@@ -154,11 +156,34 @@ def sampled_facet_spectrum(
         spec = jnp.fft.fft2(g_shift)
         iy = f_uv[..., 1] * d[0] * my
         ix = f_uv[..., 0] * d[1] * mx
-        re = map_coordinates(spec.real, [iy, ix], order=order, mode="wrap")
-        im = map_coordinates(spec.imag, [iy, ix], order=order, mode="wrap")
-        dtft = (re + 1j * im).astype(cd)
+        if order == 3:
+            dtft = cubic_wrap(spec, iy, ix).astype(cd)
+        else:
+            re = map_coordinates(spec.real, [iy, ix], order=order, mode="wrap")
+            im = map_coordinates(spec.imag, [iy, ix], order=order, mode="wrap")
+            dtft = (re + 1j * im).astype(cd)
     jac, ok = jacobian(n, fx, fy, w, propagating)
     return jnp.where(ok, amp * jac * scale * d[0] * d[1] * phase * dtft, 0)
+
+
+def _keys(t):
+    """Keys' cubic convolution weights (a = -1/2) of the four samples at offsets -1, 0, 1, 2 from ``floor(x)``."""
+    return ((-0.5 * t + 1.0) * t - 0.5) * t, (1.5 * t - 2.5) * t * t + 1.0, ((-1.5 * t + 2.0) * t + 0.5) * t, \
+        (0.5 * t - 0.5) * t * t
+
+
+def cubic_wrap(grid, iy, ix):
+    """``grid (my, mx)`` interpolated at fractional indices ``(iy, ix)`` by separable cubic convolution, periodic."""
+    my, mx = grid.shape
+    y0, x0 = jnp.floor(iy), jnp.floor(ix)
+    wy, wx = _keys(iy - y0), _keys(ix - x0)
+    y0, x0 = y0.astype(jnp.int32), x0.astype(jnp.int32)
+    out = 0
+    for a in range(4):
+        rows = jnp.mod(y0 + a - 1, my)
+        for b in range(4):
+            out = out + (wy[a] * wx[b]) * grid[rows, jnp.mod(x0 + b - 1, mx)]
+    return out
 
 
 class FourierTexture(NamedTuple):
