@@ -1,0 +1,1 @@
+"""Layered semi-transparent display stacks: patterns, materials, layers, scenes and the retinal render."""

@@ -1,0 +1,324 @@
+"""Periodic patterns of display layers as analytic unit cells on lattices: line gratings, PenTile OLED subpixels,
+ITO electrode meshes.
+
+A pattern is a fill fraction ``p(x) ∈ [0, 1]`` (where the material is, or where light comes from) that repeats on a
+lattice ``x + m a1 + n a2``. Its Fourier series ``p(x) = Σ_G c_G exp(i2π G·x)`` runs over the reciprocal lattice
+``G = m b1 + n b2`` (``b_i · a_j = δ_ij``) with exact coefficients ``c_G = (1/|cell|) Σ_polygons ∫ exp(-i2π G·r) dr``
+(each polygon split into triangles, :func:`~wavemoire.triangle_spectrum`); rotation by ``angle`` (radians,
+counter-clockwise from +x) rotates the lattice and the shapes; ``offset`` (m) translates the pattern
+(``c_G exp(-i2π G·offset)``). Pitch, angle and offset are traced leaves: the coefficients and harmonic frequencies
+are smooth functions of them (they are differentiated and optimised).
+
+Two uses:
+
+* :meth:`Pattern.fourier` gives the series as a :class:`~wavemoire.FourierTexture` (to lie on a ``Surface`` through
+  its UVs), every harmonic up to a frequency;
+* :meth:`Pattern.rasterize` synthesises ``p`` on a centred grid from its harmonics below a band limit (smoothly
+  tapered at it), so that no harmonic above the grid's Nyquist is folded back: point sampling and area coverage of
+  sharp shapes alias (``~5e-3`` and ``~1e-4`` of DC in false low-frequency content on an OLED lattice), the
+  band-limited synthesis does not (to rounding). It is a matrix product ``E_y diag(c) E_x`` of 1D exponentials: smooth,
+  jittable and differentiable in the pattern's parameters.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from .. import _checks, _memory
+from .._grid import coords
+from .._numerics import expi, sinc
+from .._types import Array, Complex, Float, Param, PitchLike, PointLike, Shape2
+from ..facets.texture import FourierTexture
+from ..facets.triangle import triangle_spectrum
+
+__all__ = ["Pattern", "Lines", "PenTile", "ITOMesh", "COLOURS", "taper"]
+
+COLOURS = ("red", "green", "blue")
+
+
+def taper(f, band):
+    """Smooth band-limit weight: 1 below ``0.8 band``, 0 above ``band``, a raised cosine between (C¹)."""
+    t = jnp.clip((f / band - 0.8) / 0.2, 0.0, 1.0)
+    return 0.5 * (1 + jnp.cos(jnp.pi * t))
+
+
+def _rotation(angle):
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    return jnp.stack([jnp.stack([c, -s]), jnp.stack([s, c])])
+
+
+def _polygon_triangles(polygon):
+    """A convex polygon ``(k, 2)`` as ``k - 2`` fan triangles ``(k - 2, 3, 2)`` (static vertex count)."""
+    k = polygon.shape[0]
+    return jnp.stack([jnp.stack([polygon[0], polygon[i], polygon[i + 1]]) for i in range(1, k - 1)])
+
+
+def _box(centre, size):
+    """An axis-aligned rectangle ``size = (sx, sy)`` around ``centre`` as a polygon (4, 2) in (x, y)."""
+    hx, hy = size[0] / 2, size[1] / 2
+    cx, cy = centre[0], centre[1]
+    return jnp.stack([jnp.stack([cx - hx, cy - hy]), jnp.stack([cx + hx, cy - hy]), jnp.stack([cx + hx, cy + hy]),
+                      jnp.stack([cx - hx, cy + hy])])
+
+
+class Pattern(eqx.Module):
+    """A periodic fill fraction on a lattice (see the module docstring). Subclasses define the lattice and the cell."""
+
+    def lattice(self) -> Float[Array, "2 2"]:
+        """Lattice vectors as columns ``[a1 a2]`` (m), rotated."""
+        raise NotImplementedError
+
+    def polygons(self, channel: str | None = None) -> list:
+        """The unit cell's filled polygons (each ``(k, 2)`` in (x, y) metres, before rotation and offset)."""
+        raise NotImplementedError
+
+    def _orders(self, max_frequency: float) -> np.ndarray:
+        """Static ``(K, 2)`` integer orders ``(m, n)`` of every harmonic possibly below ``max_frequency``, from the
+        lattice the pattern had when it was made (``nominal``: under jit or grad the parameters are traced, and the
+        set of harmonics must not depend on them; the taper keeps the result smooth near the band edge)."""
+        a = np.asarray(self.nominal, float).reshape(2, 2)
+        b = np.linalg.inv(a).T  # reciprocal vectors as columns
+        # |G| <= F holds only if |m| <= F |a1| and |n| <= F |a2| (since m = G·a1).
+        mmax = [int(math.ceil(max_frequency * np.linalg.norm(a[:, i]) * 1.05)) + 1 for i in range(2)]
+        m, n = np.meshgrid(np.arange(-mmax[0], mmax[0] + 1), np.arange(-mmax[1], mmax[1] + 1), indexing="ij")
+        orders = np.stack([m.ravel(), n.ravel()], axis=-1)
+        g = orders @ b.T
+        return orders[np.linalg.norm(g, axis=-1) <= max_frequency * 1.05]
+
+    def _nominal(self) -> tuple:
+        """The concrete lattice (flattened) at construction, for ``nominal``."""
+        a = _checks.concrete(self.lattice())
+        if a is None:
+            raise ValueError(f"{type(self).__name__}: build patterns from concrete values (outside jit), then "
+                             f"trace them: the harmonics kept are fixed by the pattern's lattice when it is made")
+        return tuple(float(x) for x in np.asarray(a).ravel())
+
+    def harmonics(self, max_frequency: float, channel: str | None = None):
+        """``(frequencies (K, 2) (fx, fy) cycles/m, coefficients (K,) complex)`` of every harmonic with
+        ``|G| <= max_frequency`` (up to 5 % more; taper them with :func:`taper` where a hard cut matters)."""
+        fn = type(self).__name__
+        if not (isinstance(max_frequency, int | float) and 0 < max_frequency < math.inf):
+            raise ValueError(f"{fn}: max_frequency must be a finite number > 0 (cycles/m); got {max_frequency!r}")
+        orders = jnp.asarray(self._orders(max_frequency), self.offset_vector().dtype)
+        a = self.lattice()
+        b = jnp.linalg.inv(a).T
+        g = orders @ b.T  # (K, 2) rotated reciprocal lattice
+        rot = _rotation(self.rotation_angle())
+        area = jnp.abs(jnp.linalg.det(a))
+        # ∫_polygon exp(-i2π G·R r) dr = ∫ exp(-i2π (Rᵀ G)·r) dr: evaluate the unrotated shapes at Rᵀ G.
+        g_local = g @ rot
+        total = 0
+        for polygon in self.polygons(channel):
+            tri = _polygon_triangles(polygon)[:, None]  # (t, 1, 3, 2)
+            spec = triangle_spectrum(tri, g_local[None, :, 0], g_local[None, :, 1])  # (t, K)
+            total = total + jnp.sum(spec, axis=0)
+        phase = expi(-2 * jnp.pi * (g @ self.offset_vector()), total.dtype)
+        return g, total * phase / area
+
+    def rotation_angle(self) -> Float[Array, ""]:
+        return self.angle
+
+    def offset_vector(self) -> Float[Array, "2"]:
+        return jnp.asarray(self.offset)
+
+    def fourier(self, max_frequency: float, channel: str | None = None) -> FourierTexture:
+        """The Fourier series up to ``max_frequency`` (cycles/m) as a texture over UV metres ``(u, v) = (x, y)``."""
+        g, c = self.harmonics(max_frequency, channel)
+        return FourierTexture(c, g)
+
+    def rasterize(
+        self,
+        shape: Shape2,
+        dx: PitchLike,
+        *,
+        band: float | None = None,
+        scale: Param = 1.0,
+        channel: str | None = None,
+    ) -> Float[Array, "ny nx"]:
+        """The fill fraction on a centred ``shape`` grid of pitch ``dx`` (m), band-limited.
+
+        Args:
+            band: highest harmonic frequency kept (cycles/m); default the grid's Nyquist ``1/(2 dx)``. Harmonics are
+                tapered smoothly from ``0.8 band`` to ``band``.
+            scale: the pattern seen magnified by ``scale`` (``p(x / scale)``): how a rear layer appears, projected
+                towards the eye, on a front plane (traced).
+            channel: for multi-colour patterns, one colour's subpixels only.
+        """
+        fn = f"{type(self).__name__}.rasterize"
+        ny, nx = _checks.shape2(fn, shape)
+        rd = self.offset_vector().dtype
+        d = _checks.pitch(fn, dx, rd)
+        nyquist = float(np.min(0.5 / np.asarray(_checks.concrete(d))))
+        band = nyquist if band is None else band
+        if not (isinstance(band, int | float) and 0 < band <= nyquist * (1 + 1e-12)):
+            raise ValueError(f"{fn}: band must be a number in (0, {nyquist:.4g}] cycles/m (the grid's Nyquist); "
+                             f"got {band!r}")
+        s = _checks.positive(fn, "scale", scale, rd, unit="1")
+        # Harmonics of p(x/s) are G/s: keep those with |G|/s below the band (orders from the concrete scale).
+        s_value = _checks.concrete(s)
+        orders_band = band * (float(np.max(s_value)) if s_value is not None else 1.0)
+        g, c = self.harmonics(orders_band, channel)
+        g = g / s
+        c = c * taper(jnp.sqrt(jnp.sum(g**2, axis=-1)), band)
+        k = g.shape[0]
+        _memory.require_memory(fn, float(k) * (ny + nx) * 16 + float(ny) * nx * 16, f"{k} harmonics on a {ny}x{nx} "
+                               f"grid")
+        y, x = coords(ny, d[0]), coords(nx, d[1])
+        ey = expi(2 * jnp.pi * g[:, 1][:, None] * y[None, :], c.dtype)  # (K, ny)
+        ex = expi(2 * jnp.pi * g[:, 0][:, None] * x[None, :], c.dtype)  # (K, nx)
+        return jnp.real((ey * c[:, None]).T @ ex)
+
+
+def _real_param(fn, name, value, rd, positive=True, unit="m"):
+    return (_checks.positive if positive else _checks.finite)(fn, name, value, rd, unit)
+
+
+class Lines(Pattern):
+    """A line grating: stripes of width ``duty · pitch``; at ``angle = 0`` they run along y (grating vector along x).
+
+    Attributes: pitch (m), angle (rad), offset (m, along the grating vector), duty (fraction of the period filled).
+    """
+
+    pitch: Float[Array, ""]
+    angle: Float[Array, ""]
+    offset: Float[Array, ""]
+    duty: Float[Array, ""]
+    nominal: tuple = eqx.field(static=True)
+
+    def __init__(self, pitch: Param, angle: Param = 0.0, offset: Param = 0.0, duty: Param = 0.5):
+        fn = "Lines"
+        rd = jnp.result_type(float)
+        self.pitch = _checks.scalar(fn, "pitch", _real_param(fn, "pitch", pitch, rd))
+        self.angle = _checks.scalar(fn, "angle", _real_param(fn, "angle", angle, rd, positive=False, unit="rad"))
+        self.offset = _checks.scalar(fn, "offset", _real_param(fn, "offset", offset, rd, positive=False))
+        d = _checks.scalar(fn, "duty", _real_param(fn, "duty", duty, rd, unit="1"))
+        self.duty = _checks.require(d, lambda: d <= 1, f"{fn}: duty must lie in (0, 1]; got {_checks.describe(d)}")
+        p = _checks.concrete(self.pitch)
+        if p is None:
+            raise ValueError(f"{fn}: build patterns from concrete values (outside jit), then trace them")
+        self.nominal = (float(p),)
+
+    def lattice(self):
+        direction = jnp.stack([jnp.cos(self.angle), jnp.sin(self.angle)])
+        normal = jnp.stack([-jnp.sin(self.angle), jnp.cos(self.angle)])
+        return jnp.stack([direction * self.pitch, normal * self.pitch]).T
+
+    def _orders(self, max_frequency: float) -> np.ndarray:
+        p = self.nominal[0]
+        m = np.arange(-int(math.ceil(max_frequency * p * 1.05)), int(math.ceil(max_frequency * p * 1.05)) + 1)
+        return np.stack([m, np.zeros_like(m)], axis=-1)
+
+    def harmonics(self, max_frequency: float, channel: str | None = None):
+        if not (isinstance(max_frequency, int | float) and 0 < max_frequency < math.inf):
+            raise ValueError(f"Lines: max_frequency must be a finite number > 0 (cycles/m); got {max_frequency!r}")
+        m = jnp.asarray(self._orders(max_frequency)[:, 0], self.pitch.dtype)
+        direction = jnp.stack([jnp.cos(self.angle), jnp.sin(self.angle)])
+        g = (m / self.pitch)[:, None] * direction[None, :]
+        c = (self.duty * sinc(m * self.duty)).astype(jnp.result_type(self.pitch.dtype, jnp.complex64))
+        return g, c * expi(-2 * jnp.pi * m * self.offset / self.pitch, c.dtype)
+
+    def offset_vector(self):
+        return jnp.stack([jnp.cos(self.angle), jnp.sin(self.angle)]) * self.offset
+
+
+class PenTile(Pattern):
+    """An RGBG PenTile OLED: green subpixels on the rectangular lattice of the logical pitch ``(px, py)``, red and
+    blue alternating on the checkerboard sub-lattice (vectors ``(2 px, 0)`` and ``(px, py)``).
+
+    Attributes: pitch ``(px, py)`` (m), angle (rad), offset ``(x, y)`` (m), channels (static: which colours emit),
+    green, red, blue: subpixel box sizes ``(sx, sy)`` (m).
+    """
+
+    pitch: Float[Array, "2"]
+    angle: Float[Array, ""]
+    offset: Float[Array, "2"]
+    green: Float[Array, "2"]
+    red: Float[Array, "2"]
+    blue: Float[Array, "2"]
+    channels: tuple[str, ...] = eqx.field(static=True)
+    nominal: tuple = eqx.field(static=True)
+
+    def __init__(self, pitch: PitchLike = (162e-6, 174e-6), angle: Param = 0.0, offset: PointLike = (0.0, 0.0),
+                 channels: tuple[str, ...] = ("green",), *, green: PitchLike = (40e-6, 40e-6),
+                 red: PitchLike = (50e-6, 50e-6), blue: PitchLike = (60e-6, 60e-6)):
+        fn = "PenTile"
+        rd = jnp.result_type(float)
+        self.pitch = _checks.pitch(fn, pitch, rd, name="pitch")
+        self.angle = _real_param(fn, "angle", angle, rd, positive=False, unit="rad")
+        self.offset = _checks.pair(fn, "offset", offset, rd)
+        self.green = _checks.pitch(fn, green, rd, name="green")
+        self.red = _checks.pitch(fn, red, rd, name="red")
+        self.blue = _checks.pitch(fn, blue, rd, name="blue")
+        channels = tuple(channels) if not isinstance(channels, str) else (channels,)
+        if not channels or any(c not in COLOURS for c in channels) or len(set(channels)) != len(channels):
+            raise ValueError(f"{fn}: channels must be distinct names among {list(COLOURS)}; got {channels!r}")
+        self.channels = channels
+        self.nominal = self._nominal()
+
+    def lattice(self):
+        # One period holds 2 x 2 logical pixels: 4 greens, 2 reds, 2 blues; rotated by the angle.
+        z = 0 * self.pitch[0]
+        a = jnp.stack([jnp.stack([2 * self.pitch[0], z]), jnp.stack([z, 2 * self.pitch[1]])]).T
+        return _rotation(self.angle) @ a
+
+    def polygons(self, channel=None):
+        # In the period [0, 2 px) x [0, 2 py): greens at the logical lattice (px, py), reds at (px/2, py/2) on the
+        # checkerboard lattice (2 px, 0), (px, py), blues on the same lattice shifted by (px, 0).
+        px, py = self.pitch[0], self.pitch[1]
+        at = {"green": [(0, 0), (1, 0), (0, 1), (1, 1)], "red": [(0.5, 0.5), (1.5, 1.5)],
+              "blue": [(1.5, 0.5), (0.5, 1.5)]}
+        size = {"green": self.green, "red": self.red, "blue": self.blue}
+        return [_box(jnp.stack([i * px, j * py]), size[colour])
+                for colour in (self.channels if channel is None else (channel,)) for i, j in at[colour]]
+
+
+class ITOMesh(Pattern):
+    """Transparent ITO electrodes of a touch panel: a film with gaps of width ``gap`` around each cell.
+
+    ``kind="rect"``: rectangles ``(px - gap) x (py - gap)`` on the rectangular lattice ``(px, py)``. ``kind="diamond"``:
+    rhombi with diagonals ``px`` and ``py`` on the centred lattice ``(px/2, ±py/2)`` (the usual diamond pattern),
+    each shrunk so its edges sit ``gap/2`` inside. Attributes: pitch ``(px, py)`` (m), angle (rad), offset (m), gap
+    (m), kind (static).
+    """
+
+    pitch: Float[Array, "2"]
+    angle: Float[Array, ""]
+    offset: Float[Array, "2"]
+    gap: Float[Array, ""]
+    kind: str = eqx.field(static=True)
+    nominal: tuple = eqx.field(static=True)
+
+    def __init__(self, pitch: PitchLike = (138e-6, 70e-6), angle: Param = 0.0, offset: PointLike = (0.0, 0.0),
+                 kind: str = "rect", *, gap: Param = 20e-6):
+        fn = "ITOMesh"
+        rd = jnp.result_type(float)
+        self.pitch = _checks.pitch(fn, pitch, rd, name="pitch")
+        self.angle = _real_param(fn, "angle", angle, rd, positive=False, unit="rad")
+        self.offset = _checks.pair(fn, "offset", offset, rd)
+        self.kind = _checks.method(fn, "kind", kind, ("rect", "diamond"))
+        g = _real_param(fn, "gap", gap, rd)
+        self.gap = _checks.require(g, lambda: g < jnp.min(self.pitch),
+                                   f"{fn}: gap must be smaller than the pitch; got {_checks.describe(g)}")
+        self.nominal = self._nominal()
+
+    def lattice(self):
+        px, py = self.pitch[0], self.pitch[1]
+        if self.kind == "rect":
+            a = jnp.stack([jnp.stack([px, 0 * px]), jnp.stack([0 * py, py])]).T
+        else:
+            a = jnp.stack([jnp.stack([px / 2, py / 2]), jnp.stack([px / 2, -py / 2])]).T
+        return _rotation(self.angle) @ a
+
+    def polygons(self, channel=None):
+        px, py, g = self.pitch[0], self.pitch[1], self.gap
+        z = 0 * px
+        if self.kind == "rect":
+            return [_box(jnp.stack([z, z]), jnp.stack([px - g, py - g]))]
+        # Rhombus |x|/(px/2) + |y|/(py/2) <= 1 moved inwards by g/2 along each edge's normal.
+        shrink = 1 - (g / 2) * jnp.sqrt((2 / px) ** 2 + (2 / py) ** 2)
+        hx, hy = px / 2 * shrink, py / 2 * shrink
+        return [jnp.stack([jnp.stack([hx, z]), jnp.stack([z, hy]), jnp.stack([-hx, z]), jnp.stack([z, -hy])])]

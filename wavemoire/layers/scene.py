@@ -1,0 +1,111 @@
+"""``Scene``: a stack of layers in front of an eye, with its wavelengths, coherence and window."""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from .. import _checks
+from .._types import Param, PitchLike, PointLike
+from ..eye.model import Eye
+from .layer import Layer
+
+__all__ = ["Scene", "Window", "COHERENCE"]
+
+COHERENCE = ("coherent", "partial", "incoherent")
+
+
+class Window(eqx.Module):
+    """The front-plane window: ``size = (height, width)`` (m) sampled at ``pitch`` (m), centred on the eye's axis."""
+
+    size: tuple[float, float] = eqx.field(static=True)
+    pitch: float = eqx.field(static=True)
+
+    def __init__(self, size: PointLike, pitch: float):
+        fn = "Window"
+        s = np.asarray(_checks.concrete(_checks.pair(fn, "size", size, np.float64)), float)
+        if np.any(s <= 0):
+            raise ValueError(f"{fn}: size must be > 0 (m); got {s.tolist()}")
+        p = _checks.concrete(_checks.positive(fn, "pitch", pitch, np.float64))
+        if p is None or np.ndim(p) != 0:
+            raise ValueError(f"{fn}: pitch must be one concrete number (m); got {pitch!r}")
+        self.size = (float(s[0]), float(s[1]))
+        self.pitch = float(p)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Samples ``(ny, nx)``: the size over the pitch, rounded to an even number."""
+        return tuple(int(2 * max(1, round(s / self.pitch / 2))) for s in self.size)
+
+
+class Scene(eqx.Module):
+    """Layers front (nearest the eye) to back, the gaps between neighbours, the eye and its distance.
+
+    Attributes:
+        layers: the :class:`~wavemoire.Layer` s, front to back (at least one emitter).
+        gaps: ``(N - 1)`` distances (m) between neighbouring layers (traced).
+        eye: the :class:`~wavemoire.Eye` (its focus, pupil, chromatic aberration).
+        distance: from the eye lens to the front layer (m, traced).
+        wavelengths: the channels (m); 632 / 532 / 473 nm are red / green / blue (static).
+        coherence: ``"coherent"`` (the paper's), ``"partial"`` (random-phase emitter fields averaged over
+            ``realizations``) or ``"incoherent"`` (the geometric intensity path; see docs/layers.md). Static.
+        realizations: emitter realizations averaged for ``"partial"`` (static).
+        window: a :class:`Window`, or ``None`` for the planner to choose it.
+        band: the highest pattern harmonic kept on the front plane (cycles/m), or ``None`` for the planner's choice
+            (4x the eye's object-side cutoff ``D/(2λL)``).
+    """
+
+    layers: tuple[Layer, ...]
+    gaps: jnp.ndarray
+    eye: Eye
+    distance: jnp.ndarray
+    wavelengths: tuple[float, ...] = eqx.field(static=True)
+    coherence: str = eqx.field(static=True)
+    realizations: int = eqx.field(static=True)
+    window: Window | None = eqx.field(static=True)
+    band: float | None = eqx.field(static=True)
+
+    def __init__(self, layers, gaps: Param, eye: Eye, distance: Param, wavelengths=(532e-9,),
+                 coherence: str = "coherent", realizations: int = 16, window: Window | None = None,
+                 band: float | None = None):
+        fn = "Scene"
+        layers = tuple(layers) if not isinstance(layers, Layer) else (layers,)
+        if not layers or any(not isinstance(layer, Layer) for layer in layers):
+            raise ValueError(f"{fn}: layers must be a non-empty sequence of wavemoire.Layer, front to back")
+        if not any(layer.emitter for layer in layers):
+            raise ValueError(f"{fn}: layers: at least one layer must emit (Layer(..., emitter=True)): nothing lights "
+                             f"the stack")
+        rd = jnp.result_type(float)
+        g = _checks.real(fn, "gaps", gaps, rd)
+        g = jnp.atleast_1d(g) if g.ndim == 0 and len(layers) == 2 else g
+        if g.shape != (len(layers) - 1,):
+            raise ValueError(f"{fn}: gaps must hold one distance per pair of neighbouring layers ({len(layers) - 1} "
+                             f"for {len(layers)} layers, m); got shape {g.shape}")
+        g = _checks.require(g, lambda: jnp.all(jnp.isfinite(g)) & jnp.all(g >= 0),
+                            f"{fn}: gaps must be finite and >= 0 (m); got {_checks.describe(g)}")
+        if not isinstance(eye, Eye):
+            raise ValueError(f"{fn}: eye must be a wavemoire.Eye; got {type(eye).__name__}")
+        lam = np.atleast_1d(np.asarray(_checks.concrete(_checks.positive(fn, "wavelengths", wavelengths, rd)), float))
+        if lam.ndim != 1 or not np.all((lam >= 300e-9) & (lam <= 1100e-9)):
+            raise ValueError(f"{fn}: wavelengths must be a sequence of wavelengths in [300 nm, 1100 nm] (m); got "
+                             f"{np.asarray(wavelengths).tolist()}")
+        _checks.method(fn, "coherence", coherence, COHERENCE)
+        _checks.positive_int(fn, "realizations", realizations)
+        if window is not None and not isinstance(window, Window):
+            raise ValueError(f"{fn}: window must be a wavemoire.Window or None; got {type(window).__name__}")
+        if band is not None and not (isinstance(band, int | float) and 0 < band < float("inf")):
+            raise ValueError(f"{fn}: band must be None or a finite number > 0 (cycles/m); got {band!r}")
+        self.layers = layers
+        self.gaps = g
+        self.eye = eye
+        self.distance = _checks.scalar(fn, "distance", _checks.positive(fn, "distance", distance, rd))
+        self.wavelengths = tuple(float(x) for x in lam)
+        self.coherence = coherence
+        self.realizations = int(realizations)
+        self.window = window
+        self.band = None if band is None else float(band)
+
+    def radii(self) -> jnp.ndarray:
+        """Distance (m) from the eye lens to each layer, front to back."""
+        return self.distance + jnp.concatenate([jnp.zeros(1, self.gaps.dtype), jnp.cumsum(self.gaps)])
