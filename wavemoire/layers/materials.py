@@ -3,7 +3,8 @@
 * :class:`Amplitude`: a given transmission (real or complex, wavelength-independent).
 * :class:`Phase`: a transparent film of ``thickness`` and ``index`` in a medium of index ``surround``:
   ``t = exp(i2π (n - n_s) thickness / λ)`` (50 nm of n = 1.9 in air: 0.447 / 0.532 / 0.598 rad at 632 / 532 /
-  473 nm, checked in tests).
+  473 nm, checked in tests); a layer of it has the transmittance ``exp(i φ p(x))`` (its thickness follows the fill
+  fraction ``p``), so it stays a pure phase object.
 * :class:`ThinFilm`: the same film between a cover and a substrate, with its multiple reflections, by the
   characteristic (Abelès) matrix ``[[cos δ, -i sin δ / n], [-i n sin δ, cos δ]]``, ``δ = 2π n d / λ`` (the sign that
   goes with this library's ``exp(+i k z)`` propagation): ``t = 2 n_c / (n_c m11 + n_c n_s m12 + m21 + n_s m22)``,
@@ -23,7 +24,7 @@ import jax.numpy as jnp
 
 from .. import _checks
 from .._numerics import expi
-from .._types import AmplitudeLike, Array, Inexact, Param
+from .._types import AmplitudeLike, Array, Float, Inexact, Param
 
 __all__ = ["Material", "Amplitude", "Phase", "ThinFilm"]
 
@@ -38,6 +39,12 @@ class Material(eqx.Module):
         """Transmission of the unpatterned region: 1 (the reference)."""
         t = self.transmission(wavelength)
         return jnp.ones_like(t)
+
+    def transmittance(self, fill: Float[Array, "ny nx"], wavelength: Param) -> Inexact[Array, "ny nx"]:
+        """The layer's transmittance where the material fills a fraction ``fill`` of each point:
+        ``t_bare + (t - t_bare) fill`` (area mixing)."""
+        t, tb = self.transmission(wavelength), self.bare(wavelength)
+        return tb + (t - tb) * fill
 
 
 class Amplitude(Material):
@@ -69,10 +76,20 @@ class Phase(Material):
         self.index = _checks.positive(fn, "index", index, rd, unit="1")
         self.surround = _checks.positive(fn, "surround", surround, rd, unit="1")
 
+    def phase(self, wavelength: Param) -> Float[Array, "..."]:
+        """``2π (n - n_s) thickness / λ`` (rad)."""
+        lam = jnp.asarray(wavelength, self.thickness.dtype)
+        return 2 * jnp.pi * (self.index - self.surround) * self.thickness / lam
+
     def transmission(self, wavelength: Param) -> Inexact[Array, "..."]:
         lam = jnp.asarray(wavelength, self.thickness.dtype)
-        return expi(2 * jnp.pi * (self.index - self.surround) * self.thickness / lam,
-                    jnp.result_type(lam, jnp.complex64))
+        return expi(self.phase(lam), jnp.result_type(lam, jnp.complex64))
+
+    def transmittance(self, fill: Float[Array, "ny nx"], wavelength: Param) -> Inexact[Array, "ny nx"]:
+        """``exp(i φ fill)``: the film's optical path follows its local fill, so a pure phase layer stays one
+        (``|t| = 1`` at every point, also across the band-limited edges where area mixing would dim it)."""
+        phi = self.phase(wavelength)
+        return expi(phi * fill, jnp.result_type(fill.dtype, phi.dtype, jnp.complex64))
 
 
 class ThinFilm(Material):

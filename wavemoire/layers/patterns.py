@@ -30,7 +30,7 @@ import numpy as np
 
 from .. import _checks, _memory
 from .._grid import coords
-from .._numerics import expi, sinc
+from .._numerics import expi, safe_sqrt, sinc
 from .._types import Array, Complex, Float, Param, PitchLike, PointLike, Shape2
 from ..facets.texture import FourierTexture
 from ..facets.triangle import triangle_spectrum
@@ -163,7 +163,7 @@ class Pattern(eqx.Module):
         orders_band = band * (float(np.max(s_value)) if s_value is not None else 1.0)
         g, c = self.harmonics(orders_band, channel)
         g = g / s
-        c = c * taper(jnp.sqrt(jnp.sum(g**2, axis=-1)), band)
+        c = c * taper(safe_sqrt(jnp.sum(g**2, axis=-1)), band)  # |G| = 0 at DC: a safe gradient
         k = g.shape[0]
         _memory.require_memory(fn, float(k) * (ny + nx) * 16 + float(ny) * nx * 16, f"{k} harmonics on a {ny}x{nx} "
                                f"grid")
@@ -227,7 +227,8 @@ class Lines(Pattern):
 
 class PenTile(Pattern):
     """An RGBG PenTile OLED: green subpixels on the rectangular lattice of the logical pitch ``(px, py)``, red and
-    blue alternating on the checkerboard sub-lattice (vectors ``(2 px, 0)`` and ``(px, py)``).
+    blue alternating on the checkerboard sub-lattice (vectors ``(2 px, 0)`` and ``(px, py)``). The period is
+    ``2 px x 2 py`` (4 greens, 2 reds, 2 blues), or ``px x py`` when only green is on.
 
     Attributes: pitch ``(px, py)`` (m), angle (rad), offset ``(x, y)`` (m), channels (static: which colours emit),
     green, red, blue: subpixel box sizes ``(sx, sy)`` (m).
@@ -259,18 +260,25 @@ class PenTile(Pattern):
         self.channels = channels
         self.nominal = self._nominal()
 
+    @property
+    def _cells(self) -> int:
+        """Logical pixels per period and axis: 1 when only green is on (greens alone repeat at the logical pitch),
+        else 2 (the RGBG period)."""
+        return 1 if self.channels == ("green",) else 2
+
     def lattice(self):
-        # One period holds 2 x 2 logical pixels: 4 greens, 2 reds, 2 blues; rotated by the angle.
+        # One RGBG period holds 2 x 2 logical pixels: 4 greens, 2 reds, 2 blues; rotated by the angle.
         z = 0 * self.pitch[0]
-        a = jnp.stack([jnp.stack([2 * self.pitch[0], z]), jnp.stack([z, 2 * self.pitch[1]])]).T
+        m = self._cells
+        a = jnp.stack([jnp.stack([m * self.pitch[0], z]), jnp.stack([z, m * self.pitch[1]])]).T
         return _rotation(self.angle) @ a
 
     def polygons(self, channel=None):
         # In the period [0, 2 px) x [0, 2 py): greens at the logical lattice (px, py), reds at (px/2, py/2) on the
         # checkerboard lattice (2 px, 0), (px, py), blues on the same lattice shifted by (px, 0).
         px, py = self.pitch[0], self.pitch[1]
-        at = {"green": [(0, 0), (1, 0), (0, 1), (1, 1)], "red": [(0.5, 0.5), (1.5, 1.5)],
-              "blue": [(1.5, 0.5), (0.5, 1.5)]}
+        greens = [(0, 0), (1, 0), (0, 1), (1, 1)] if self._cells == 2 else [(0, 0)]
+        at = {"green": greens, "red": [(0.5, 0.5), (1.5, 1.5)], "blue": [(1.5, 0.5), (0.5, 1.5)]}
         size = {"green": self.green, "red": self.red, "blue": self.blue}
         return [_box(jnp.stack([i * px, j * py]), size[colour])
                 for colour in (self.channels if channel is None else (channel,)) for i, j in at[colour]]

@@ -16,13 +16,27 @@ __all__ = ["Scene", "Window", "COHERENCE"]
 COHERENCE = ("coherent", "partial", "incoherent")
 
 
+class _Frozen(dict):
+    """A dict that hashes (static pytree metadata must)."""
+
+    def __hash__(self):
+        return hash(tuple(sorted(self.items())))
+
+
 class Window(eqx.Module):
-    """The front-plane window: ``size = (height, width)`` (m) sampled at ``pitch`` (m), centred on the eye's axis."""
+    """The front-plane window: ``size = (height, width)`` (m) sampled at ``pitch`` (m), centred on the eye's axis.
+
+    ``periodic=True`` says the scene repeats with the window (every layer, as projected on the front plane, holds
+    whole periods of it; the planner warns where one does not): the gaps are then propagated circularly, so the
+    image is exactly periodic. By default the window is a piece of a larger panel and the gaps are propagated with
+    zero padding (linear), the edges darkening over the light's spread across the gap.
+    """
 
     size: tuple[float, float] = eqx.field(static=True)
     pitch: float = eqx.field(static=True)
+    periodic: bool = eqx.field(static=True)
 
-    def __init__(self, size: PointLike, pitch: float):
+    def __init__(self, size: PointLike, pitch: float, *, periodic: bool = False):
         fn = "Window"
         s = np.asarray(_checks.concrete(_checks.pair(fn, "size", size, np.float64)), float)
         if np.any(s <= 0):
@@ -30,13 +44,16 @@ class Window(eqx.Module):
         p = _checks.concrete(_checks.positive(fn, "pitch", pitch, np.float64))
         if p is None or np.ndim(p) != 0:
             raise ValueError(f"{fn}: pitch must be one concrete number (m); got {pitch!r}")
+        if not isinstance(periodic, bool):
+            raise ValueError(f"{fn}: periodic must be True or False; got {periodic!r}")
         self.size = (float(s[0]), float(s[1]))
         self.pitch = float(p)
+        self.periodic = periodic
 
     @property
     def shape(self) -> tuple[int, int]:
-        """Samples ``(ny, nx)``: the size over the pitch, rounded to an even number."""
-        return tuple(int(2 * max(1, round(s / self.pitch / 2))) for s in self.size)
+        """Samples ``(ny, nx)``: the size over the pitch, rounded (at least 2)."""
+        return tuple(int(max(2, round(s / self.pitch))) for s in self.size)
 
 
 class Scene(eqx.Module):
@@ -54,6 +71,9 @@ class Scene(eqx.Module):
         window: a :class:`Window`, or ``None`` for the planner to choose it.
         band: the highest pattern harmonic kept on the front plane (cycles/m), or ``None`` for the planner's choice
             (4x the eye's object-side cutoff ``D/(2λL)``).
+        plan: the :class:`~wavemoire.Plan` of its render, made when the scene is built (from the values it is
+            built with: a scene changed later by ``eqx.tree_at`` keeps its grid and band, so that it jits, vmaps and
+            differentiates with one plan). Sampling that would be wrong is refused here, before any work.
     """
 
     layers: tuple[Layer, ...]
@@ -65,8 +85,10 @@ class Scene(eqx.Module):
     realizations: int = eqx.field(static=True)
     window: Window | None = eqx.field(static=True)
     band: float | None = eqx.field(static=True)
+    nominal: dict = eqx.field(static=True)
+    plan: object = eqx.field(static=True)
 
-    def __init__(self, layers, gaps: Param, eye: Eye, distance: Param, wavelengths=(532e-9,),
+    def __init__(self, layers, gaps: Param | tuple | list, eye: Eye, distance: Param, wavelengths=(532e-9,),
                  coherence: str = "coherent", realizations: int = 16, window: Window | None = None,
                  band: float | None = None):
         fn = "Scene"
@@ -105,6 +127,31 @@ class Scene(eqx.Module):
         self.realizations = int(realizations)
         self.window = window
         self.band = None if band is None else float(band)
+        self.nominal = self._nominal(fn)
+        from .plan import plan_render
+
+        self.plan = plan_render(self)
+
+    def _nominal(self, fn) -> dict:
+        """The geometry the scene was built with (concrete), from which the render is planned: the plan (grid,
+        band, window) must not depend on traced values, so that a scene jits, vmaps and differentiates with one
+        plan."""
+        values = {"distance": self.distance, "gaps": self.gaps, "eye_length": self.eye.eye_length,
+                  "focus_distance": self.eye.focus_distance}
+        if self.eye.pupil_diameter is not None:
+            values["pupil_diameter"] = self.eye.pupil_diameter
+        out = {}
+        for name, value in values.items():
+            v = _checks.concrete(value)
+            if v is None:
+                raise ValueError(f"{fn}: {name}: build scenes from concrete values (outside jit), then trace them: "
+                                 f"the render is planned from the values the scene is built with")
+            if name != "gaps" and np.ndim(v) != 0:
+                raise ValueError(f"{fn}: eye.{name} must be one number for a scene (vmap over scenes instead); got "
+                                 f"shape {np.shape(v)}")
+            out[name] = tuple(float(x) for x in np.ravel(v)) if name == "gaps" else float(v)
+        out.setdefault("pupil_diameter", None)
+        return _Frozen(out)
 
     def radii(self) -> jnp.ndarray:
         """Distance (m) from the eye lens to each layer, front to back."""

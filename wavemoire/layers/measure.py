@@ -1,0 +1,101 @@
+"""Moiré measured on a rendered retina: the contrast of one frequency (traced, smooth in the scene's parameters) and
+the spectral peaks (host-side). Frequencies are front-plane cycles/m: the retina's sample ``j`` sees the front-plane
+point ``-x_j`` (the eye inverts and scales by ``d/L``), and a real intensity's contrast is the same at ``±f``.
+
+Contrast at ``f``: ``C(f) = 2 |Σ w I exp(-i2π f·x)| / Σ w I`` with a window ``w``: ``"hann"`` (separable, smooth
+leakage, the peak within one bin of the true frequency) or ``None`` (rectangular: exact at whole-period bins of a
+periodic image).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax.numpy as jnp
+import numpy as np
+
+from .._grid import coords
+from .._numerics import expi
+from .._types import Array, Float
+from .render import Retina
+
+__all__ = ["moire_contrast", "spectrum_peaks", "Peak"]
+
+WINDOWS = ("hann", None)
+
+
+def _window(n, kind, dtype):
+    if kind is None:
+        return jnp.ones(n, dtype)
+    return 0.5 - 0.5 * jnp.cos(2 * jnp.pi * jnp.arange(n, dtype=dtype) / n)  # periodic Hann, zero at sample 0
+
+
+def _channels(fn, retina, channel):
+    if not isinstance(retina, Retina):
+        raise ValueError(f"{fn}: retina must be a wavemoire.Retina (from render); got {type(retina).__name__}")
+    c = retina.intensity.shape[0]
+    if channel is None:
+        return jnp.sum(retina.intensity, axis=0)
+    if not (isinstance(channel, int) and -c <= channel < c):
+        raise ValueError(f"{fn}: channel must be None (all channels summed) or an index in [-{c}, {c}); got "
+                         f"{channel!r}")
+    return retina.intensity[channel]
+
+
+def moire_contrast(retina: Retina, frequency, *, channel: int | None = None, window: str | None = "hann"
+                   ) -> Float[Array, ""]:
+    """``C(f)`` (module docstring) at front-plane ``frequency = (fx, fy)`` cycles/m; jittable and differentiable."""
+    fn = "moire_contrast"
+    if window not in WINDOWS:
+        raise ValueError(f"{fn}: window must be one of {list(WINDOWS)}; got {window!r}")
+    image = _channels(fn, retina, channel)
+    f = jnp.asarray(frequency, image.dtype)
+    if f.shape != (2,):
+        raise ValueError(f"{fn}: frequency must be (fx, fy) cycles/m; got shape {f.shape}")
+    ny, nx = image.shape
+    pitch = jnp.asarray(retina.plan.pitch, image.dtype)
+    wy, wx = _window(ny, window, image.dtype), _window(nx, window, image.dtype)
+    cd = jnp.result_type(image.dtype, jnp.complex64)
+    ey = wy * expi(2 * jnp.pi * f[1] * coords(ny, pitch), cd)
+    ex = wx * expi(2 * jnp.pi * f[0] * coords(nx, pitch), cd)
+    weighted = ey @ image.astype(cd) @ ex
+    return 2 * jnp.abs(weighted) / (wy @ image @ wx)
+
+
+@dataclass(frozen=True)
+class Peak:
+    """A spectral peak of a retinal intensity: front-plane frequency ``(fx, fy)`` (cycles/m, on the FFT grid), its
+    period (m) and orientation (rad, of the wave vector, in [0, π)), and its Hann-windowed contrast."""
+
+    frequency: tuple[float, float]
+    period: float
+    orientation: float
+    contrast: float
+
+
+def spectrum_peaks(retina: Retina, *, max_frequency: float | None = None, channel: int | None = None,
+                   count: int = 8) -> list[Peak]:
+    """The strongest local maxima of the Hann-windowed intensity spectrum below ``max_frequency`` (cycles/m; default
+    the plan's low-frequency limit), excluding DC and its leakage (``|k| <= 2`` bins on both axes); host-side."""
+    fn = "spectrum_peaks"
+    image = np.asarray(_channels(fn, retina, channel), float)
+    ny, nx = image.shape
+    pitch = retina.plan.pitch
+    fmax = retina.plan.low_frequency if max_frequency is None else float(max_frequency)
+    w = np.outer(np.asarray(_window(ny, "hann", jnp.float64)), np.asarray(_window(nx, "hann", jnp.float64)))
+    spec = np.abs(np.fft.fftshift(np.fft.fft2(image * w)))
+    dc = spec[ny // 2, nx // 2]
+    ky, kx = np.meshgrid(np.arange(ny) - ny // 2, np.arange(nx) - nx // 2, indexing="ij")
+    fy, fx = ky / (ny * pitch), kx / (nx * pitch)
+    padded = np.pad(spec, 1, mode="wrap")
+    neighbours = np.max([padded[1 + a:1 + a + ny, 1 + b:1 + b + nx] for a in (-1, 0, 1) for b in (-1, 0, 1)
+                         if (a, b) != (0, 0)], axis=0)
+    half = (ky > 0) | ((ky == 0) & (kx > 0))  # one of each ±f pair
+    ok = (spec > neighbours) & half & (np.hypot(fx, fy) <= fmax) & ~((np.abs(ky) <= 2) & (np.abs(kx) <= 2))
+    idx = np.argsort(-spec[ok])[:count]
+    out = []
+    for j in idx:
+        f = (float(fx[ok][j]), float(fy[ok][j]))
+        out.append(Peak(f, float(1 / np.hypot(*f)), float(np.mod(np.arctan2(f[1], f[0]), np.pi)),
+                        float(2 * spec[ok][j] / dc)))
+    return out

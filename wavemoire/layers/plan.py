@@ -1,0 +1,295 @@
+"""The render plan: the front-plane grid, the band of pattern harmonics kept, the window, and what a scene does not
+need (channels no emitter lights, layers no light crosses, zero gaps), decided from the scene's concrete geometry
+before any work.
+
+The rules (docs/layers.md):
+
+* The eye passes object-side spatial frequencies up to the coherent cutoff ``f_c = D / (2 λ L)``. A layer's harmonic
+  ``G`` reaches the pupil band only through a product with other layers' harmonics (the moiré beats ``G_a + G_b``),
+  so harmonics are kept up to a band ``B`` (``Scene.band``, by default ``4 f_c`` at the shortest wavelength).
+* The pitch makes the product of ``n`` layers (band ``n B``) fold nothing into the pupil band:
+  ``1/dx >= n B + f_c``; on a given window the band is lowered to what its pitch carries. A band below ``f_c`` is
+  refused (harmonics the pupil passes would be missing: wrong), below ``2 f_c`` warned about (beats of higher
+  harmonics dropped: coarse).
+* The window, when the planner chooses it, holds ``4`` periods of the strongest predicted beat (at least 32
+  widths of the eye's object-side point spread ``λ L / D``), rounded to a fast FFT length.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .. import _memory
+from .._fft import fast_length
+from .._sampling import warn
+from ..color import RGB_WAVELENGTHS
+from ..eye.sampling import _report
+from .beats import Beat, predicted_beats
+from .patterns import COLOURS, PenTile
+
+__all__ = ["Plan", "plan_render", "colour_of", "BAND_FACTOR", "WINDOW_PERIODS"]
+
+BAND_FACTOR = 4.0
+"""Harmonics kept up to this multiple of the eye's coherent cutoff, by default."""
+WINDOW_PERIODS = 4
+"""Periods of the strongest predicted beat in a window the planner chooses."""
+MIN_WINDOW_PSF = 32
+MAX_SAMPLES = 4096
+WORK_BUDGET = 1.0e9  # bytes of work arrays per batch of partial-coherence realizations
+
+
+def colour_of(wavelength: float) -> str:
+    """The display colour (``"red"``, ``"green"``, ``"blue"``) nearest a wavelength (m)."""
+    return COLOURS[int(np.argmin(np.abs(np.asarray(RGB_WAVELENGTHS) - wavelength)))]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What :func:`~wavemoire.render` computes for a scene, and what it leaves out (all SI; frequencies cycles/m on
+    the front plane).
+
+    Attributes:
+        shape: front-plane (and retina) samples ``(ny, nx)``.
+        pitch: front-plane sample pitch (m).
+        retina_pitch: retina sample pitch ``pitch d / L`` (m).
+        band: highest pattern harmonic kept (cycles/m, front plane).
+        cutoff: the eye's coherent cutoff ``D/(2λL)`` per wavelength (``None`` without a pupil).
+        window: ``(height, width)`` of the front-plane window (m); ``window_chosen``: by the planner.
+        layers: indices of the layers rendered (front to back).
+        emitters: per wavelength, the ``(layer, channel)`` pairs that emit (``channel`` a colour for a PenTile,
+            else ``None``); a wavelength without any is skipped.
+        propagate: per gap between rendered layers, whether the field is propagated across it (not for zero gaps).
+        periodic: gaps propagated circularly (a periodic window) rather than with zero padding.
+        beats: the strongest predicted moiré beats (front plane), strongest first.
+        low_frequency: beats below this (half the smallest layer fundamental) are moiré, not the layers' own
+            structure.
+        realizations, batch: partial-coherence realizations and how many run at once.
+        computed, skipped: what is computed, and what is left out and why (one line each).
+    """
+
+    shape: tuple[int, int]
+    pitch: float
+    retina_pitch: float
+    band: float
+    cutoff: tuple[float | None, ...]
+    window: tuple[float, float]
+    window_chosen: bool
+    layers: tuple[int, ...]
+    emitters: tuple[tuple[tuple[int, str | None], ...], ...]
+    propagate: tuple[bool, ...]
+    periodic: bool
+    beats: tuple[Beat, ...]
+    low_frequency: float
+    coherence: str
+    realizations: int
+    batch: int
+    computed: tuple[str, ...]
+    skipped: tuple[str, ...]
+
+    def as_dict(self) -> dict:
+        """JSON-ready."""
+        out = asdict(self)
+        out["beats"] = [asdict(b) for b in self.beats]
+        return out
+
+    def __str__(self) -> str:
+        lines = [f"front-plane grid {self.shape[0]} x {self.shape[1]} at {self.pitch * 1e6:.3f} um "
+                 f"({self.window[0] * 1e3:.3f} x {self.window[1] * 1e3:.3f} mm, "
+                 f"{'chosen by the planner' if self.window_chosen else 'given'}), retina pitch "
+                 f"{self.retina_pitch * 1e6:.4f} um, harmonics to {self.band * 1e-3:.3f} cycles/mm"]
+        lines += [f"computed: {c}" for c in self.computed] + [f"skipped: {s}" for s in self.skipped]
+        return "\n".join(lines)
+
+
+def _layer_harmonics(scene, k, band, wavelength, channel, radius, distance):
+    """Concrete front-plane harmonics ``(G (K, 2), coefficients (K,))`` of layer ``k``'s transmittance (or emitted
+    field) at ``wavelength``: a pattern at distance ``R`` appears on the front plane scaled by ``L/R``."""
+    layer = scene.layers[k]
+    scale = distance / radius
+    g, c = layer.pattern.harmonics(band * scale, channel if layer.emitter else None)
+    g, c = np.asarray(g) / scale, np.asarray(c)
+    if not layer.emitter:
+        t = complex(np.asarray(layer.material.transmission(wavelength)))
+        tb = complex(np.asarray(layer.material.bare(wavelength)))
+        c = (t - tb) * c
+        c[np.argmin(np.linalg.norm(g, axis=1))] += tb
+    return g, c
+
+
+def _fundamental(g):
+    norm = np.linalg.norm(g, axis=1)
+    norm = norm[norm > 0]
+    return float(norm.min()) if norm.size else math.inf
+
+
+def plan_render(scene) -> Plan:
+    """Plan the render of a scene (host-side, from the values the scene was built with); see the module docstring.
+
+    Raises ``ValueError`` for a plan that would give a wrong result (or not fit in memory) and warns
+    (:class:`~wavemoire.SamplingWarning`) about a coarse one.
+    """
+    fn = "render"
+    nom = scene.nominal
+    L = nom["distance"]
+    radii = L + np.concatenate([[0.0], np.cumsum(nom["gaps"])])
+    D = nom["pupil_diameter"]
+    lam = np.asarray(scene.wavelengths)
+    computed, skipped = [], []
+
+    # Layers: nothing behind an opaque emitter is seen; nothing behind the last emitter is lit.
+    used = []
+    for k, layer in enumerate(scene.layers):
+        used.append(k)
+        if not layer.transmits:
+            hidden = list(range(k + 1, len(scene.layers)))
+            if hidden:
+                skipped.append(f"layers {hidden}: behind layer {k}, an opaque emitter")
+            break
+    last = max(k for k in used if scene.layers[k].emitter)
+    if last < used[-1]:
+        skipped.append(f"layers {used[last + 1:]}: behind every emitter (no light crosses them)")
+    used = used[: last + 1]
+
+    # Channels: which emitters light each wavelength.
+    emitters = []
+    for wl in lam:
+        on = []
+        for k in used:
+            layer = scene.layers[k]
+            if not layer.emitter:
+                continue
+            if isinstance(layer.pattern, PenTile):
+                colour = colour_of(wl)
+                if colour in layer.pattern.channels:
+                    on.append((k, colour))
+            else:
+                on.append((k, None))
+        emitters.append(tuple(on))
+        if not on:
+            skipped.append(f"channel {wl * 1e9:.1f} nm: no emitter emits {colour_of(wl)} (left as zeros, not "
+                           f"computed)")
+    if not any(emitters):
+        raise ValueError(f"{fn}: no emitter emits at any of the scene's wavelengths "
+                         f"{[round(w * 1e9, 1) for w in lam]} nm (PenTile channels vs wavelengths)")
+    lit = [i for i, e in enumerate(emitters) if e]
+
+    n = len(used)
+    cut = [None if D is None else D / (2 * wl * L) for wl in lam]
+    fc = None if D is None else max(cut[i] for i in lit)
+    nf = max(n, 2)
+    if scene.window is None:
+        if D is None:
+            raise ValueError(f"{fn}: window: a scene without a pupil (eye.pupil_diameter=None) passes every "
+                             f"frequency, so the planner cannot choose the sampling; give Scene(window=Window(...))")
+        band = scene.band if scene.band is not None else BAND_FACTOR * fc
+        pitch = 1.0 / (nf * band + fc)
+    else:
+        pitch = scene.window.pitch
+        nyquist = 0.5 / pitch
+        bmax = nyquist / nf if D is None else min(nyquist, (1.0 / pitch - fc) / nf)
+        if scene.band is not None and scene.band > bmax * (1 + 1e-9):
+            raise ValueError(f"{fn}: band {scene.band:.4g} cycles/m is more than the window pitch {pitch:.4g} m "
+                             f"carries for {n} layers without folding their products into the pupil band "
+                             f"(<= {bmax:.4g}); lower band or the pitch")
+        band = scene.band if scene.band is not None else (bmax if D is None else min(BAND_FACTOR * fc, bmax))
+        if D is not None and band < fc:
+            need = 1.0 / ((nf + 1) * fc)
+            raise ValueError(f"{fn}: window.pitch {pitch:.4g} m is too coarse for {n} layers: the harmonics kept "
+                             f"({band:.4g} cycles/m) stop below the eye's cutoff {fc:.4g} cycles/m, so light the "
+                             f"pupil passes would be missing; use a pitch <= {need:.4g} m")
+        if D is not None and band < 2 * fc:
+            warn(f"{fn}: window.pitch {pitch:.4g} m keeps pattern harmonics only to {band / fc:.2f}x the eye's "
+                 f"cutoff (beats of higher harmonics are dropped); a pitch <= {1 / (nf * 2 * fc + fc):.4g} m keeps "
+                 f"2x", stacklevel=3)
+
+    # Harmonics on the front plane (first lit wavelength), the beats they make, and the window.
+    wl0 = float(lam[lit[0]])
+    colour0 = dict(emitters[lit[0]])
+    harmonics = [_layer_harmonics(scene, k, band, wl0, colour0.get(k), radii[k], L) for k in used]
+    low = 0.5 * min(_fundamental(g) for g, _ in harmonics)
+    beat_cut = low if fc is None else min(low, fc)
+    beats = tuple(predicted_beats(harmonics, beat_cut, limit=16)) if n > 1 and math.isfinite(beat_cut) else ()
+    if scene.window is None:
+        psf = wl0 * L / D
+        size = max(WINDOW_PERIODS * beats[0].period if beats else 0.0, MIN_WINDOW_PSF * psf)
+        samples = fast_length(int(math.ceil(size / pitch)))
+        samples += samples % 2
+        if samples > MAX_SAMPLES:
+            samples = MAX_SAMPLES
+            warn(f"{fn}: the window the planner wants ({size * 1e3:.3g} mm) needs more than {MAX_SAMPLES} samples "
+                 f"per axis; it is capped at {MAX_SAMPLES * pitch * 1e3:.3g} mm (give a Window to choose)",
+                 stacklevel=3)
+        shape = (samples, samples)
+        why = (f"{WINDOW_PERIODS} periods of the strongest predicted beat ({beats[0].period * 1e3:.4g} mm)"
+               if beats and size > MIN_WINDOW_PSF * psf else f"{MIN_WINDOW_PSF} widths of the eye's object-side PSF")
+        computed.append(f"window chosen by the planner: {shape[0] * pitch * 1e3:.4g} mm square, holding {why}")
+    else:
+        shape = scene.window.shape
+    window = (shape[0] * pitch, shape[1] * pitch)
+    periodic = scene.window is not None and scene.window.periodic
+    if periodic:
+        for k in used:
+            a = np.asarray(scene.layers[k].pattern.nominal, float).reshape(2, 2) * (L / radii[k])
+            periods = np.linalg.solve(a, np.array([[window[1], 0.0], [0.0, window[0]]]))
+            if np.max(np.abs(periods - np.round(periods))) > 1e-6:
+                warn(f"{fn}: window.periodic: layer {k}'s lattice, projected on the front plane, does not tile the "
+                     f"{window[0] * 1e3:.4g} x {window[1] * 1e3:.4g} mm window ({np.round(periods, 3).tolist()} "
+                     f"periods): it wraps with a seam at the window's edges", stacklevel=3)
+        computed.append("periodic window: gaps propagated circularly")
+
+    # The eye's sampling on this grid (in its own frame: no object-side chirp is formed).
+    for i in lit:
+        wl = float(lam[i])
+        f = 1.0 / (1.0 / nom["focus_distance"] + 1.0 / nom["eye_length"])
+        dw = float(np.asarray(scene.eye.defocus(wl)))
+        rep = _report(shape, np.array([pitch, pitch]), wl, L, 1 / L + 1 / nom["eye_length"] - 1 / f + dw, D,
+                      None, "none")
+        if not rep.ok:
+            raise ValueError(f"{fn}: the eye at {wl * 1e9:.1f} nm on this window: " + "; ".join(rep.problems))
+        for message in rep.warnings:
+            warn(f"{fn}: the eye at {wl * 1e9:.1f} nm: {message}", stacklevel=3)
+
+    # What is computed, what is not.
+    propagate = tuple(nom["gaps"][k] > 0 for k in used[:-1])
+    for k, p in zip(used[:-1], propagate):
+        if p:
+            computed.append(f"gap {k} ({nom['gaps'][k] * 1e3:.4g} mm): angular-spectrum propagation in the eye's "
+                            f"frame (perspective scale {radii[k] / radii[k + 1]:.6f})")
+        elif scene.coherence != "incoherent":
+            skipped.append(f"gap {k}: zero, no propagation")
+    if scene.coherence == "incoherent":
+        computed.append("incoherent: geometric intensity through the layers' |t|^2, blurred by each emitter "
+                        "plane's intensity PSF (no field propagation across gaps)")
+        skipped.append("field propagation across gaps and random-phase realizations (incoherent path)")
+    elif scene.coherence == "partial":
+        computed.append(f"partial coherence: {scene.realizations} random-phase emitter realizations averaged")
+    else:
+        skipped.append("random-phase realizations (coherent: one field)")
+    if D is None:
+        skipped.append("pupil: none (every frequency on the grid passes)")
+    if not scene.eye.chromatic:
+        skipped.append("chromatic defocus: eye.chromatic is False")
+    skipped.append("line-defect filter: flat layers have no facet edges")
+    for k in used:
+        layer = scene.layers[k]
+        role = "emits" if layer.emitter else "transmits"
+        computed.append(f"layer {k}: {type(layer.pattern).__name__} {role}, harmonics to {band * 1e-3:.4g} "
+                        f"cycles/mm (band-limited synthesis)")
+
+    # Memory: the work arrays of one channel (complex, (6 + 3 layers) grids, asm's 4x padded pair) per realization.
+    itemsize = 16 if np.asarray(scene.distance).dtype == np.float64 else 8
+    per = _memory.grid_bytes(shape, 1, itemsize, 14 + 3 * n)
+    batch = 1
+    if scene.coherence == "partial":
+        batch = int(max(1, min(scene.realizations, WORK_BUDGET // per)))
+    _memory.require_memory(fn, per * batch, f"a {shape[0]}x{shape[1]} render of {n} layers"
+                           + (f" ({batch} realizations at once)" if batch > 1 else ""))
+    return Plan(shape=tuple(int(s) for s in shape), pitch=float(pitch), retina_pitch=float(pitch * nom["eye_length"]
+                / L), band=float(band), cutoff=tuple(cut), window=window, window_chosen=scene.window is None,
+                layers=tuple(used), emitters=tuple(emitters), propagate=propagate, periodic=periodic, beats=beats,
+                low_frequency=float(low), coherence=scene.coherence, realizations=scene.realizations
+                if scene.coherence == "partial" else 1, batch=batch, computed=tuple(computed),
+                skipped=tuple(skipped))

@@ -1,0 +1,185 @@
+"""``render``: the retinal image of a flat layered stack (paper Eq. 12-16 for N layers).
+
+All fields live on the front plane's window (the layer nearest the eye, at distance ``L``) in the eye's frame: the
+converging phase ``exp(-iπ|x|²/(λR))`` of light heading for the eye lens centre is left out, so no object-side chirp
+is ever formed (docs/eye.md). A layer at distance ``R_k`` from the lens is drawn at its perspective projection
+``x = X L / R_k`` (its pattern rasterized with ``scale = L / R_k``), and the field is carried from layer ``k + 1`` to
+layer ``k`` across the gap ``g_k`` by Fresnel scaling: multiply by ``R_{k+1}/R_k`` and propagate (angular spectrum)
+by ``g_k L² / (R_k R_{k+1})`` in front-plane coordinates. Back to front, ``M = u_1 + T_1 (u_2 + T_2 (u_3 + ...))``:
+each emitter adds its field ``p`` (amplitude, heading for the lens centre) after the light from behind has crossed
+its own material; each transmittance is ``t_bare + (t - t_bare) p`` (``exp(iφp)`` for a pure phase). The eye is then :func:`~wavemoire.cdfr` in its
+frame (``converging=True``), at any focus and pupil. Coherence:
+
+* ``"coherent"`` (the paper's): ``|CdFr M|²``;
+* ``"partial"``: each emitter sample carries an independent random phase; the mean of ``|CdFr M|²`` over
+  ``realizations`` (a vmapped axis, batched to bound memory; ``key`` seeds it) tends to the incoherent image as
+  ``1/sqrt(K)``;
+* ``"incoherent"``: each emitter's geometric intensity ``(R_e/L)² p_e² Π_{k<e} |T_k|²`` convolved with the intensity
+  PSF of its own plane (defocus ``1/R_e - 1/L`` added): exact for incoherent light where a layer varies little over
+  the light cone a point sends to the pupil (``D g / R`` wide, 5 µm for a 3 mm pupil 0.5 mm behind at 0.3 m).
+
+The window is periodic for the eye (CdFr is a circular convolution in its frame); the gaps are propagated with zero
+padding (linear), or circularly for a periodic window (``Window(periodic=True)``: a scene that repeats with it).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._types import Array, Float
+from ..eye.cdfr import cdfr
+from ..propagation.transfer import asm
+from .plan import Plan
+
+__all__ = ["Retina", "render"]
+
+
+class Retina(eqx.Module):
+    """A rendered retinal image.
+
+    Attributes:
+        intensity: ``(channels, ny, nx)`` retinal intensity (the image is inverted: the retina's sample ``j`` sees
+            the front-plane point ``-x_j``); a channel no emitter lights is zero.
+        dx: retina pitch (m).
+        wavelengths: the channels (m).
+        plan: the :class:`~wavemoire.Plan`: what was computed and what was left out, and why.
+    """
+
+    intensity: Float[Array, "c ny nx"]
+    dx: Float[Array, ""]
+    wavelengths: tuple[float, ...] = eqx.field(static=True)
+    plan: Plan = eqx.field(static=True)
+
+
+def _pattern(scene, plan, k, channel=None):
+    radius = scene.radii()[k]
+    return scene.layers[k].pattern.rasterize(plan.shape, plan.pitch, band=plan.band, scale=scene.distance / radius,
+                                             channel=channel)
+
+
+def _transmittance(scene, plan, k, lam):
+    return scene.layers[k].material.transmittance(_pattern(scene, plan, k), lam)
+
+
+def _emitted(scene, plan, lam_index):
+    """``{layer: amplitude}`` of the emitters lit at this wavelength."""
+    return {k: _pattern(scene, plan, k, channel) for k, channel in plan.emitters[lam_index]}
+
+
+def _front_field(scene, plan, lam, sources, phases):
+    """The field ``M`` on the front plane (eye's frame), back to front."""
+    L, R = scene.distance, scene.radii()
+    acc = None
+    layers = plan.layers
+    for i in range(len(layers) - 1, -1, -1):
+        k = layers[i]
+        if acc is not None and i < len(layers) - 1:
+            acc = acc * (R[k + 1] / R[k])
+            if plan.propagate[i]:
+                acc = asm(acc, plan.pitch, lam, scene.gaps[k] * L**2 / (R[k] * R[k + 1]), periodic=plan.periodic,
+                          check=False)
+        if acc is not None and scene.layers[k].transmits:
+            acc = acc * _transmittance(scene, plan, k, lam)
+        if k in sources:
+            u = sources[k].astype(jnp.result_type(sources[k], jnp.complex64))
+            if phases is not None:
+                u = u * phases[k]
+            acc = u if acc is None else acc + u
+    return acc
+
+
+def _eye(scene, plan, field, lam, extra_defocus=0.0):
+    eye = scene.eye
+    return cdfr(field, plan.pitch, lam, scene.distance, eye.eye_length, eye.focal_length, eye.pupil_diameter,
+                defocus=eye.defocus(lam) + extra_defocus, check=False, converging=True)
+
+
+def _coherent(scene, plan, lam, sources, phases=None):
+    return jnp.abs(_eye(scene, plan, _front_field(scene, plan, lam, sources, phases), lam)[0]) ** 2
+
+
+def _random_phases(key, sources, shape, dtype):
+    keys = jax.random.split(key, len(sources))
+    cd = jnp.result_type(dtype, jnp.complex64)
+    return {k: jnp.exp(2j * jnp.pi * jax.random.uniform(kk, shape, dtype)).astype(cd)
+            for k, kk in zip(sorted(sources), keys)}
+
+
+def _partial(scene, plan, lam, sources, key):
+    dtype = jnp.result_type(scene.distance)
+    keys = jax.random.split(key, plan.realizations)
+
+    def one(k):
+        return _coherent(scene, plan, lam, sources, _random_phases(k, sources, plan.shape, dtype))
+
+    return jnp.mean(jax.lax.map(one, keys, batch_size=plan.batch), axis=0)
+
+
+def _flip(a):
+    """``a(-x)`` on a centred grid (sample ``n//2`` at zero): the eye inverts the image."""
+    ny, nx = a.shape[-2:]
+    return jnp.roll(a[..., ::-1, ::-1], (1 - ny % 2, 1 - nx % 2), axis=(-2, -1))
+
+
+def _incoherent(scene, plan, lam, sources):
+    L, R = scene.distance, scene.radii()
+    ny, nx = plan.shape
+    total = 0.0
+    cd = jnp.result_type(scene.distance, jnp.complex64)
+    delta = jnp.zeros(plan.shape, cd).at[ny // 2, nx // 2].set(1.0)
+    for e, amplitude in sources.items():
+        intensity = (R[e] / L) ** 2 * amplitude**2
+        for k in plan.layers:
+            if k >= e:
+                break
+            if scene.layers[k].transmits:
+                intensity = intensity * jnp.abs(_transmittance(scene, plan, k, lam)) ** 2
+        psf = jnp.abs(_eye(scene, plan, delta, lam, 1 / R[e] - 1 / L)[0]) ** 2
+        spectrum = jnp.fft.fft2(jnp.fft.ifftshift(_flip(intensity))) * jnp.fft.fft2(jnp.fft.ifftshift(psf))
+        total = total + jnp.real(jnp.fft.fftshift(jnp.fft.ifft2(spectrum)))
+    return total
+
+
+@eqx.filter_jit
+def _channel(scene, plan, lam_index, key):
+    lam = jnp.asarray(scene.wavelengths[lam_index], jnp.result_type(scene.distance))
+    sources = _emitted(scene, plan, lam_index)
+    if plan.coherence == "incoherent":
+        return _incoherent(scene, plan, lam, sources)
+    if plan.coherence == "partial":
+        return _partial(scene, plan, lam, sources, key)
+    return _coherent(scene, plan, lam, sources)
+
+
+def render(scene, *, key: jax.Array | None = None, progress=None) -> Retina:
+    """The retinal image of a scene (see the module docstring).
+
+    Args:
+        scene: a :class:`~wavemoire.Scene` (flat layers).
+        key: a ``jax.random`` key for the partial-coherence realizations (default ``PRNGKey(0)``); unused otherwise.
+        progress: optional callable ``progress(channel_index)`` called after each channel (for progress bars; do
+            not pass it under ``jit``).
+
+    Returns:
+        a :class:`Retina`; differentiable in every traced leaf of the scene, jittable with ``eqx.filter_jit``.
+    """
+    plan = scene.plan
+    key = jax.random.PRNGKey(0) if key is None else key
+    channels = []
+    for i in range(len(scene.wavelengths)):
+        channels.append(_channel(scene, plan, i, jax.random.fold_in(key, i)) if plan.emitters[i] else None)
+        if progress is not None:
+            progress(i)
+    zero = jnp.zeros(plan.shape, next(c for c in channels if c is not None).dtype)
+    intensity = jnp.stack([zero if c is None else c for c in channels])
+    d_retina = plan.pitch * jnp.reshape(scene.eye.eye_length, ()) / scene.distance
+    return Retina(intensity, d_retina, tuple(scene.wavelengths), plan)
+
+
+def retina_coordinates(retina: Retina) -> tuple[np.ndarray, np.ndarray]:
+    """Front-plane coordinates ``(y, x)`` (m) of the points the retina's samples see (host-side)."""
+    ny, nx = retina.plan.shape
+    return (-(np.arange(ny) - ny // 2) * retina.plan.pitch, -(np.arange(nx) - nx // 2) * retina.plan.pitch)
