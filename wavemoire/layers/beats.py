@@ -1,10 +1,19 @@
-"""Moiré beats predicted from the layers' reciprocal lattices (Amidror): the low frequencies that two layers make
-together and neither makes alone.
+"""Moiré beats predicted from the layers' reciprocal lattices (Amidror), with the optics of the stack to first order:
+the low frequencies that two layers make together and neither makes alone, and the retinal contrast of each.
 
-A transmittance layer of harmonics ``(G_a, c_a)`` over an emitter of harmonics ``(G_b, e_b)`` gives the front-plane
-field ``Σ c_a e_b exp(i2π (G_a + G_b)·x)``; its intensity beats at ``G_a + G_b`` against the mean field ``c_0 e_0``
-with amplitude ``2 |c_0 e_0 c_a e_b|`` (first order in the beat). Each layer's harmonics are taken as they appear on
-the front plane (a layer at distance ``R`` from the eye lens projected towards it: ``G R / L``).
+Each layer's harmonics ``(G, h)`` are taken as they appear on the front plane (a layer at distance ``R`` from the
+eye lens, projected towards it: ``G R / L``); ``h`` are the transmittance's coefficients (``t_bare + (t - t_bare)
+c``) or the emitted field's. A pair of layers ``a`` (in front) and ``b`` makes field components at ``F = G_a + G_b``:
+
+``A(F) = h_a h_b H(G_b; z_ab) H(F; z_a) P(F) × (the other layers' and the source's mean)``
+
+with ``H(f; z) = exp(i2π z (sqrt(1/λ² - f²) - 1/λ))`` the propagation across the gaps between (front-plane
+distances ``z``) and ``P`` the eye's coherent transfer (the pupil ``|F| <= D/(2λL)`` and the residual defocus phase
+``exp(iπ W λ L² |F|²)``). Beating against the mean field ``M_0`` it gives the retinal intensity component
+``I(F) = A(F) conj(M_0) + M_0 conj(A(-F))`` and the contrast ``2 |I(F)| / |M_0|²``: first order in the layers'
+modulation, and it keeps what makes a phase layer visible (the propagation and defocus phases turn phase into
+intensity) and what makes it invisible in focus (the two terms cancel). The render is exact; this ranks and
+explains its peaks.
 """
 
 from __future__ import annotations
@@ -13,14 +22,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Beat", "predicted_beats"]
+__all__ = ["Beat", "LayerSpectrum", "predicted_beats"]
 
 
 @dataclass(frozen=True)
 class Beat:
-    """A predicted moiré beat: frequency ``(fx, fy)`` (cycles/m, front plane), its period (m) and orientation (rad,
-    of the beat's wave vector, in [0, π)), its first-order intensity amplitude relative to the mean intensity, and
-    the two layers and harmonic orders that make it."""
+    """A predicted moiré beat: front-plane frequency ``(fx, fy)`` (cycles/m), its period (m) and orientation (rad,
+    of the wave vector, in [0, π)), its predicted retinal contrast (first order; ``amplitude``), and the two layers
+    that make it."""
 
     frequency: tuple[float, float]
     period: float
@@ -29,41 +38,102 @@ class Beat:
     layers: tuple[int, int]
 
 
-def predicted_beats(harmonics, cutoff: float, *, limit: int = 8) -> list[Beat]:
-    """The strongest beats below ``cutoff`` (cycles/m) between every pair of layers.
+@dataclass(frozen=True)
+class LayerSpectrum:
+    """One layer's front-plane harmonics (``g`` (K, 2) cycles/m, ``h`` (K,) complex), whether it emits, its
+    front-plane propagation distance to the front layer ``z`` (m) and its amplitude scale ``R/L``."""
 
-    ``harmonics``: per layer, ``(frequencies (K, 2) front-plane cycles/m, coefficients (K,))`` (numpy, concrete).
-    Frequencies that a single layer has (its own harmonics) are left out; so are beats of the zero order.
+    g: np.ndarray
+    h: np.ndarray
+    emitter: bool
+    z: float
+    scale: float
+
+    @property
+    def dc(self) -> complex:
+        return complex(self.h[np.argmin(np.linalg.norm(self.g, axis=1))])
+
+
+def _propagator(f, z, wavelength):
+    f2 = np.sum(np.asarray(f) ** 2, axis=-1)
+    return np.exp(2j * np.pi * z * (np.sqrt(np.maximum(1 / wavelength**2 - f2, 0)) - 1 / wavelength))
+
+
+def predicted_beats(layers: list[LayerSpectrum], wavelength: float, cutoff: float, *, pupil_cutoff=None,
+                    defocus_phase: float = 0.0, limit: int = 16) -> list[Beat]:
+    """The strongest beats below ``cutoff`` (cycles/m) between every pair of layers (module docstring).
+
+    ``pupil_cutoff``: the eye's coherent cutoff (cycles/m, ``None``: no pupil); ``defocus_phase``: ``π W λ L²``
+    (rad m², the eye's residual defocus phase per squared frequency). Frequencies a single layer has are left out.
     """
-    singles = np.concatenate([np.asarray(g) for g, _ in harmonics])
-    out = []
-    for a in range(len(harmonics)):
-        ga, ca = (np.asarray(x) for x in harmonics[a])
-        c0a = ca[np.argmin(np.linalg.norm(ga, axis=1))]
-        for b in range(a + 1, len(harmonics)):
-            gb, cb = (np.asarray(x) for x in harmonics[b])
-            c0b = cb[np.argmin(np.linalg.norm(gb, axis=1))]
-            keep_a = np.linalg.norm(ga, axis=1) > 0
-            keep_b = np.linalg.norm(gb, axis=1) > 0
-            f = ga[keep_a][:, None, :] + gb[keep_b][None, :, :]
-            amp = 2 * np.abs(c0a * c0b * ca[keep_a][:, None] * cb[keep_b][None, :]) / max(abs(c0a * c0b) ** 2, 1e-300)
-            f, amp = f.reshape(-1, 2), amp.ravel()
+    n = len(layers)
+    # The mean field on the front plane (back to front), and the mean each layer's light passes.
+    m0, source = 0j, [None] * n
+    for k in range(n - 1, -1, -1):
+        lay = layers[k]
+        m0 = lay.scale * lay.dc if lay.emitter else m0 * lay.dc
+        source[k] = m0
+    if abs(m0) == 0:
+        return []
+
+    def eye(f):
+        p = np.exp(1j * defocus_phase * np.sum(f**2, axis=-1))
+        if pupil_cutoff is not None:
+            p = p * (np.linalg.norm(f, axis=-1) <= pupil_cutoff)
+        return p
+
+    singles = np.concatenate([lay.g for lay in layers])
+    found = {}
+    for a in range(n):
+        if layers[a].emitter:
+            continue  # two emitters beat in the intensity (G_a - G_b), not through a product: not modelled here
+        for b in range(a + 1, n):
+            la, lb = layers[a], layers[b]
+            ka, kb = np.linalg.norm(la.g, axis=1) > 0, np.linalg.norm(lb.g, axis=1) > 0
+            ga, ha, gb, hb = la.g[ka], la.h[ka], lb.g[kb], lb.h[kb]
+            f = (ga[:, None, :] + gb[None, :, :]).reshape(-1, 2)
             norm = np.linalg.norm(f, axis=1)
             ok = (norm > 0) & (norm < cutoff)
-            # Not a harmonic of either layer alone (to within a relative 1e-9).
-            if singles.size:
-                d = np.min(np.linalg.norm(f[ok][:, None, :] - singles[None], axis=-1), axis=1)
-                ok_idx = np.nonzero(ok)[0][d > 1e-9 * np.maximum(norm[ok], 1.0)]
-            else:
-                ok_idx = np.nonzero(ok)[0]
-            for i in ok_idx:
-                fx, fy = f[i]
-                angle = float(np.mod(np.arctan2(fy, fx), np.pi))
-                out.append(Beat((float(fx), float(fy)), float(1 / norm[i]), angle, float(amp[i]), (a, b)))
-    # Merge ±f (the same real beat) and sort by amplitude.
-    merged = {}
-    for beat in out:
-        key = (round(beat.period, 12), round(beat.orientation, 9))
-        if key not in merged or merged[key].amplitude < beat.amplitude:
-            merged[key] = beat
-    return sorted(merged.values(), key=lambda b: -b.amplitude)[:limit]
+            if not np.any(ok):
+                continue
+            ia, ib = np.nonzero(ok.reshape(len(ga), len(gb)))
+            f = f[ok]
+            # b's harmonic carries b's own light (an emitter) or the mean light from behind (a transmittance);
+            # the transmittances between and in front multiply their means.
+            rest = lb.scale if lb.emitter else (source[b + 1] if b + 1 < n else 0.0)
+            for k in [*range(a), *range(a + 1, b)]:
+                if not layers[k].emitter:
+                    rest *= layers[k].dc
+            amp = (ha[ia] * hb[ib] * _propagator(gb[ib], lb.z - la.z, wavelength)
+                   * _propagator(f, la.z, wavelength) * eye(f) * rest)
+            for fi, ai in zip(f, amp):
+                key = tuple(np.round(fi, 6))
+                found[key] = found.get(key, 0) + ai
+    out = []
+    for key, a_plus in found.items():
+        a_minus = found.get(tuple(np.round(-np.asarray(key), 6)), 0)
+        f = np.asarray(key)
+        if np.min(np.linalg.norm(singles - f, axis=1)) <= 1e-9 * np.linalg.norm(f):
+            continue  # a harmonic of one layer alone
+        if f[1] < 0 or (f[1] == 0 and f[0] < 0):
+            continue  # one of each ±F
+        contrast = 2 * abs(a_plus * np.conj(m0) + m0 * np.conj(a_minus)) / abs(m0) ** 2
+        norm = float(np.linalg.norm(f))
+        angle = float(np.mod(np.arctan2(f[1], f[0]), np.pi))
+        pair = _pair_of(layers, f)
+        out.append(Beat((float(f[0]), float(f[1])), 1 / norm, angle, float(contrast), pair))
+    return sorted(out, key=lambda b: -b.amplitude)[:limit]
+
+
+def _pair_of(layers, f) -> tuple[int, int]:
+    """The pair of layers whose harmonics sum to ``f`` most strongly (for the record)."""
+    best, pair = -1.0, (0, 1)
+    for a in range(len(layers)):
+        for b in range(a + 1, len(layers)):
+            d = layers[a].g[:, None, :] + layers[b].g[None, :, :] - f
+            hit = np.linalg.norm(d, axis=-1) <= 1e-6 * np.linalg.norm(f)
+            if np.any(hit):
+                w = float(np.max(np.abs(layers[a].h[:, None] * layers[b].h[None, :])[hit]))
+                if w > best:
+                    best, pair = w, (a, b)
+    return pair

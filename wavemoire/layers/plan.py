@@ -11,8 +11,9 @@ The rules (docs/layers.md):
   ``1/dx >= n B + f_c``; on a given window the band is lowered to what its pitch carries. A band below ``f_c`` is
   refused (harmonics the pupil passes would be missing: wrong), below ``2 f_c`` warned about (beats of higher
   harmonics dropped: coarse).
-* The window, when the planner chooses it, holds ``4`` periods of the strongest predicted beat (at least 32
-  widths of the eye's object-side point spread ``λ L / D``), rounded to a fast FFT length.
+* The window, when the planner chooses it, holds ``4`` periods of the slowest strong predicted beat (predicted
+  contrast within 4x of the strongest; at least 32 widths of the eye's object-side point spread ``λ L / D``),
+  rounded to a fast FFT length.
 """
 
 from __future__ import annotations
@@ -27,8 +28,8 @@ from .._fft import fast_length
 from .._sampling import warn
 from ..color import RGB_WAVELENGTHS
 from ..eye.sampling import _report
-from .beats import Beat, predicted_beats
-from .patterns import COLOURS, PenTile
+from .beats import Beat, LayerSpectrum, predicted_beats
+from .patterns import COLOURS, PenTile, taper
 
 __all__ = ["Plan", "plan_render", "colour_of", "BAND_FACTOR", "WINDOW_PERIODS"]
 
@@ -111,6 +112,7 @@ def _layer_harmonics(scene, k, band, wavelength, channel, radius, distance):
     scale = distance / radius
     g, c = layer.pattern.harmonics(band * scale, channel if layer.emitter else None)
     g, c = np.asarray(g) / scale, np.asarray(c)
+    c = c * np.asarray(taper(np.linalg.norm(g, axis=1), band))  # as rendered: the band-limited synthesis
     if not layer.emitter:
         t = complex(np.asarray(layer.material.transmission(wavelength)))
         tb = complex(np.asarray(layer.material.bare(wavelength)))
@@ -211,10 +213,21 @@ def plan_render(scene) -> Plan:
     harmonics = [_layer_harmonics(scene, k, band, wl0, colour0.get(k), radii[k], L) for k in used]
     low = 0.5 * min(_fundamental(g) for g, _ in harmonics)
     beat_cut = low if fc is None else min(low, fc)
-    beats = tuple(predicted_beats(harmonics, beat_cut, limit=16)) if n > 1 and math.isfinite(beat_cut) else ()
+    z_front = np.concatenate([[0.0], np.cumsum([nom["gaps"][k] * L**2 / (radii[k] * radii[k + 1])
+                                                  for k in used[:-1]])])
+    spectra = [LayerSpectrum(g, c, scene.layers[k].emitter, float(z), float(radii[k] / L))
+               for (g, c), k, z in zip(harmonics, used, z_front)]
+    focal = 1.0 / (1.0 / nom["focus_distance"] + 1.0 / nom["eye_length"])
+    w0 = 1 / L + 1 / nom["eye_length"] - 1 / focal + float(np.asarray(scene.eye.defocus(wl0)))
+    beats = (tuple(predicted_beats(spectra, wl0, beat_cut, pupil_cutoff=cut[lit[0]],
+                                   defocus_phase=np.pi * w0 * wl0 * L**2, limit=16))
+             if n > 1 and math.isfinite(beat_cut) else ())
     if scene.window is None:
         psf = wl0 * L / D
-        size = max(WINDOW_PERIODS * beats[0].period if beats else 0.0, MIN_WINDOW_PSF * psf)
+        # The slowest of the strong beats (predicted contrast within 4x of the strongest's).
+        slow = max((b for b in beats if b.amplitude >= 0.25 * beats[0].amplitude), key=lambda b: b.period,
+                   default=None)
+        size = max(WINDOW_PERIODS * slow.period if slow else 0.0, MIN_WINDOW_PSF * psf)
         samples = fast_length(int(math.ceil(size / pitch)))
         samples += samples % 2
         if samples > MAX_SAMPLES:
@@ -223,8 +236,8 @@ def plan_render(scene) -> Plan:
                  f"per axis; it is capped at {MAX_SAMPLES * pitch * 1e3:.3g} mm (give a Window to choose)",
                  stacklevel=3)
         shape = (samples, samples)
-        why = (f"{WINDOW_PERIODS} periods of the strongest predicted beat ({beats[0].period * 1e3:.4g} mm)"
-               if beats and size > MIN_WINDOW_PSF * psf else f"{MIN_WINDOW_PSF} widths of the eye's object-side PSF")
+        why = (f"{WINDOW_PERIODS} periods of the slowest strong beat ({slow.period * 1e3:.4g} mm)"
+               if slow and size > MIN_WINDOW_PSF * psf else f"{MIN_WINDOW_PSF} widths of the eye's object-side PSF")
         computed.append(f"window chosen by the planner: {shape[0] * pitch * 1e3:.4g} mm square, holding {why}")
     else:
         shape = scene.window.shape

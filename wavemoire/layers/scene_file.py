@@ -1,0 +1,323 @@
+"""Scenes from TOML files: ``load_scene(path)``, ``default_scene()`` and ``scene_dict(scene)`` (the scene as loaded,
+in SI units, JSON-ready).
+
+The file mirrors the constructors (README, "Scene files"): ``[viewer]`` (the eye's distance to the front layer),
+``[eye]``, ``[light]``, an optional ``[window]``, and one ``[[layer]]`` per layer, front to back, each with a
+``pattern`` table (``type`` = ``"Lines"``, ``"PenTile"`` or ``"ITOMesh"`` and that constructor's parameters), an
+optional ``material`` table (``type`` = ``"Amplitude"``, ``"Phase"`` or ``"ThinFilm"``) and the ``gap`` to the next
+layer behind. Values are SI; a key may carry a unit suffix that the loader converts: lengths ``_m``, ``_mm``, ``_um``,
+``_nm``; angles ``_rad``, ``_deg``; the band ``_per_mm``. Every key is checked (unknown keys, types, required keys,
+finite values and ranges) and each error is one line naming the key and what is allowed. TOML is parsed by
+``tomllib``: nothing is evaluated, nothing is unpickled.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from importlib import resources
+from pathlib import Path
+
+import equinox as eqx
+import numpy as np
+
+from ..eye.model import DEFAULT_EYE_LENGTH, Eye
+from .layer import Layer
+from .materials import Amplitude, Phase, ThinFilm
+from .patterns import COLOURS, ITOMesh, Lines, PenTile
+from .scene import COHERENCE, Scene, Window
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+__all__ = ["load_scene", "default_scene", "scene_dict", "SceneFileError", "DEFAULT_SCENE"]
+
+DEFAULT_SCENE = "default.toml"
+
+UNITS = {
+    "length": {"m": 1.0, "mm": 1e-3, "um": 1e-6, "nm": 1e-9},
+    "angle": {"rad": 1.0, "deg": math.pi / 180},
+    "frequency": {"per_m": 1.0, "per_mm": 1e3},
+    None: {},
+}
+
+
+class SceneFileError(ValueError):
+    """A scene file that cannot be loaded (one line: the file, the key, what is allowed)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Key:
+    """One key of a table: its kind (``number``, ``pair``, ``numbers``, ``bool``, ``int``, ``choice``,
+    ``choices``, ``string``, ``number_or_pair``), its dimension (for unit suffixes), its range and its default
+    (``REQUIRED`` if it has none)."""
+
+    kind: str
+    dimension: str | None = None
+    range: str = "any"  # "positive", "nonnegative", "unit" (0, 1], "closed_unit" [0, 1], "any"
+    default: object = None
+    choices: tuple = ()
+    param: str | None = None  # the constructor's parameter name, if not the key
+
+
+REQUIRED = object()
+RANGES = {"positive": ("> 0", lambda v: v > 0), "nonnegative": (">= 0", lambda v: v >= 0),
+          "unit": ("in (0, 1]", lambda v: 0 < v <= 1), "closed_unit": ("in [0, 1]", lambda v: 0 <= v <= 1),
+          "any": ("finite", lambda v: True)}
+
+LENGTH, ANGLE = "length", "angle"
+SECTIONS = {
+    "viewer": {"distance": Key("number", LENGTH, "positive", REQUIRED)},
+    "eye": {"pupil": Key("number", LENGTH, "positive", REQUIRED, param="pupil_diameter"),
+            "focus": Key("number", LENGTH, "positive", None, param="focus_distance"),
+            "eye_length": Key("number", LENGTH, "positive", DEFAULT_EYE_LENGTH),
+            "chromatic": Key("bool", default=False)},
+    "light": {"wavelengths": Key("numbers", LENGTH, "positive", (532e-9,)),
+              "coherence": Key("choice", default="coherent", choices=COHERENCE),
+              "realizations": Key("int", range="positive", default=16)},
+    "window": {"size": Key("pair", LENGTH, "positive", None), "pitch": Key("number", LENGTH, "positive", None),
+               "periodic": Key("bool", default=False), "band": Key("number", "frequency", "positive", None)},
+}
+LAYER = {"name": Key("string", default=""), "emitter": Key("bool", default=False),
+         "gap": Key("number", LENGTH, "nonnegative", None), "pattern": Key("table", default=REQUIRED),
+         "material": Key("table", default=None)}
+PATTERNS = {
+    "Lines": (Lines, {"pitch": Key("number", LENGTH, "positive", REQUIRED), "angle": Key("number", ANGLE, "any", 0.0),
+                      "offset": Key("number", LENGTH, "any", 0.0), "duty": Key("number", None, "unit", 0.5)}),
+    "PenTile": (PenTile, {"pitch": Key("pair", LENGTH, "positive", (162e-6, 174e-6)),
+                          "angle": Key("number", ANGLE, "any", 0.0), "offset": Key("pair", LENGTH, "any", (0.0, 0.0)),
+                          "channels": Key("choices", default=("green",), choices=COLOURS),
+                          "green": Key("pair", LENGTH, "positive", (40e-6, 40e-6)),
+                          "red": Key("pair", LENGTH, "positive", (50e-6, 50e-6)),
+                          "blue": Key("pair", LENGTH, "positive", (60e-6, 60e-6))}),
+    "ITOMesh": (ITOMesh, {"pitch": Key("pair", LENGTH, "positive", (138e-6, 70e-6)),
+                          "angle": Key("number", ANGLE, "any", 0.0), "offset": Key("pair", LENGTH, "any", (0.0, 0.0)),
+                          "kind": Key("choice", default="rect", choices=("rect", "diamond")),
+                          "gap": Key("number", LENGTH, "positive", 20e-6)}),
+}
+MATERIALS = {
+    "Amplitude": (Amplitude, {"transmission": Key("number_or_pair", None, "any", REQUIRED)}),
+    "Phase": (Phase, {"thickness": Key("number", LENGTH, "positive", REQUIRED),
+                      "index": Key("number", None, "positive", REQUIRED),
+                      "surround": Key("number", None, "positive", 1.0)}),
+    "ThinFilm": (ThinFilm, {"thickness": Key("number", LENGTH, "positive", REQUIRED),
+                            "index": Key("number", None, "positive", REQUIRED),
+                            "substrate": Key("number", None, "positive", 1.5),
+                            "cover": Key("number", None, "positive", 1.5)}),
+}
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _describe(v) -> str:
+    kind = {bool: "a boolean", str: "a string", dict: "a table", list: "an array"}.get(type(v))
+    return f"{kind} {v!r}" if kind and not isinstance(v, dict) else (kind or repr(v))
+
+
+class _Reader:
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, where: str, message: str):
+        raise SceneFileError(f"{self.source}: {where}: {message}")
+
+    def table(self, where: str, data, keys: dict[str, Key], skip=()) -> dict:
+        """The table's values in SI, by constructor parameter name; defaults filled in."""
+        if not isinstance(data, dict):
+            self.fail(where, f"must be a table; got {_describe(data)}")
+        given = {}
+        for raw, value in data.items():
+            if raw in skip:
+                continue
+            base, unit = self._split(where, raw, keys)
+            if base in given:
+                self.fail(where, f"{raw!r}: {base!r} is given twice (with different unit suffixes)")
+            given[base] = (raw, value, unit)
+        out = {}
+        for base, key in keys.items():
+            if base in given:
+                raw, value, unit = given[base]
+                out[key.param or base] = self.value(where, raw, value, key, unit)
+            elif key.default is REQUIRED:
+                suffixes = "/".join(f"{base}_{u}" for u in UNITS[key.dimension])
+                self.fail(where, f"missing required key {base!r}" + (f" (or {suffixes})" if suffixes else ""))
+            else:
+                out[key.param or base] = key.default
+        return out
+
+    def _split(self, where, raw: str, keys: dict[str, Key]):
+        if raw in keys:
+            return raw, 1.0
+        for base, key in keys.items():
+            for suffix, factor in UNITS[key.dimension].items():
+                if raw == f"{base}_{suffix}":
+                    return base, factor
+        allowed = ", ".join(keys)
+        self.fail(where, f"unknown key {raw!r}; allowed: {allowed} (lengths may end in _m/_mm/_um/_nm, angles in "
+                         f"_rad/_deg, band in _per_mm)")
+
+    def value(self, where, raw, v, key: Key, factor: float):
+        name = f"{raw!r}"
+        rng, ok = RANGES[key.range]
+
+        def number(x, what=name):
+            if not _is_number(x):
+                self.fail(where, f"{what} must be a number; got {_describe(x)}")
+            x = float(x) * factor
+            if not math.isfinite(x):
+                self.fail(where, f"{what} must be finite; got {x}")
+            if not ok(x):
+                self.fail(where, f"{what} must be {rng}; got {x:g}")
+            return x
+
+        if key.kind == "number":
+            return number(v)
+        if key.kind in ("pair", "numbers", "number_or_pair"):
+            if key.kind == "number_or_pair" and _is_number(v):
+                return number(v)
+            if not isinstance(v, list) or (key.kind != "numbers" and len(v) != 2) or not v:
+                shape = "a non-empty array of numbers" if key.kind == "numbers" else "an array of two numbers"
+                self.fail(where, f"{name} must be {shape}; got {_describe(v)}")
+            values = tuple(number(x, f"{name}[{i}]") for i, x in enumerate(v))
+            return complex(*values) if key.kind == "number_or_pair" else values
+        if key.kind == "bool":
+            if not isinstance(v, bool):
+                self.fail(where, f"{name} must be true or false; got {_describe(v)}")
+            return v
+        if key.kind == "int":
+            if not isinstance(v, int) or isinstance(v, bool) or (key.range == "positive" and v < 1):
+                self.fail(where, f"{name} must be an integer >= 1; got {_describe(v)}")
+            return v
+        if key.kind == "string":
+            if not isinstance(v, str):
+                self.fail(where, f"{name} must be a string; got {_describe(v)}")
+            return v
+        if key.kind == "choice":
+            if v not in key.choices:
+                self.fail(where, f"{name} must be one of {list(key.choices)}; got {_describe(v)}")
+            return v
+        if key.kind == "choices":
+            if not isinstance(v, list) or not v or any(x not in key.choices for x in v) or len(set(v)) != len(v):
+                self.fail(where, f"{name} must be an array of distinct names among {list(key.choices)}; got "
+                                 f"{_describe(v)}")
+            return tuple(v)
+        if key.kind == "table":
+            return v
+        raise AssertionError(key.kind)
+
+    def typed(self, where, data, kinds: dict):
+        if not isinstance(data, dict):
+            self.fail(where, f"must be a table with a 'type' key; got {_describe(data)}")
+        kind = data.get("type")
+        if kind not in kinds:
+            self.fail(where, f"'type' must be one of {list(kinds)}; got {_describe(kind) if 'type' in data else 'none'}")
+        cls, keys = kinds[kind]
+        params = self.table(where, data, keys, skip=("type",))
+        try:
+            return cls(**params)
+        except ValueError as err:
+            self.fail(where, str(err))
+
+
+def _scene_from(data: dict, source: str) -> Scene:
+    r = _Reader(source)
+    allowed = set(SECTIONS) | {"layer"}
+    for name in data:
+        if name not in allowed:
+            r.fail(f"[{name}]", f"unknown section; allowed: {', '.join(f'[{s}]' for s in SECTIONS)}, [[layer]]")
+    for name in ("viewer", "eye"):
+        if name not in data:
+            r.fail(f"[{name}]", "missing required section")
+    viewer = r.table("[viewer]", data["viewer"], SECTIONS["viewer"])
+    eye_args = r.table("[eye]", data["eye"], SECTIONS["eye"])
+    if eye_args["focus_distance"] is None:
+        eye_args["focus_distance"] = viewer["distance"]  # focused on the front layer
+    light = r.table("[light]", data.get("light", {}), SECTIONS["light"])
+    window = r.table("[window]", data.get("window", {}), SECTIONS["window"])
+    layers = data.get("layer")
+    if not isinstance(layers, list) or not layers:
+        r.fail("[[layer]]", "missing: a scene needs at least one [[layer]] (front to back), one of them emitting")
+    built, gaps = [], []
+    for i, raw in enumerate(layers):
+        where = f"[[layer]] {i + 1}"
+        spec = r.table(where, raw, LAYER)
+        if spec["gap"] is None and i < len(layers) - 1:
+            r.fail(where, "missing required key 'gap' (the distance to the next layer behind; or gap_mm, gap_um)")
+        if spec["gap"] is not None and i == len(layers) - 1:
+            r.fail(where, "'gap': the last layer has nothing behind it; remove the key")
+        if spec["gap"] is not None:
+            gaps.append(spec["gap"])
+        pattern = r.typed(f"{where} pattern", spec["pattern"], PATTERNS)
+        material = None if spec["material"] is None else r.typed(f"{where} material", spec["material"], MATERIALS)
+        try:
+            built.append(Layer(pattern, material, emitter=spec["emitter"]))
+        except ValueError as err:
+            r.fail(where, str(err))
+    if (window["size"] is None) != (window["pitch"] is None):
+        r.fail("[window]", "give both 'size' and 'pitch' (or neither, for the planner to choose)")
+    win = None if window["size"] is None else Window(window["size"], window["pitch"], periodic=window["periodic"])
+    try:
+        eye = Eye(**eye_args)
+        return Scene(built, gaps, eye, viewer["distance"], wavelengths=light["wavelengths"],
+                     coherence=light["coherence"], realizations=light["realizations"], window=win,
+                     band=window["band"])
+    except ValueError as err:
+        r.fail("scene", str(err))
+
+
+def load_scene(path) -> Scene:
+    """A :class:`~wavemoire.Scene` from a TOML file (module docstring); ``SceneFileError`` (a ``ValueError``) names
+    the key of any problem, before any work."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise SceneFileError(f"{path}: cannot be read: {err}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise SceneFileError(f"{path}: not valid TOML: {err}") from None
+    return _scene_from(data, str(path))
+
+
+def default_scene_text() -> str:
+    """The default scene file (shipped with the package)."""
+    return resources.files("wavemoire.scenes").joinpath(DEFAULT_SCENE).read_text(encoding="utf-8")
+
+
+def default_scene() -> Scene:
+    """The paper's OLED (162 x 174 µm PenTile, green) under ITO (138 x 70 µm, 50 nm film, n = 1.9), 0.5 mm apart,
+    seen from 0.3 m through a 3 mm pupil (``wavemoire/scenes/default.toml``)."""
+    return _scene_from(tomllib.loads(default_scene_text()), "default scene")
+
+
+def _plain(value):
+    if isinstance(value, eqx.Module):
+        return _module_dict(value)
+    if isinstance(value, tuple | list):
+        return [_plain(v) for v in value]
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    a = np.asarray(value)
+    if np.iscomplexobj(a):
+        return [_plain(a.real), _plain(a.imag)] if a.ndim == 0 else {"real": a.real.tolist(), "imag": a.imag.tolist()}
+    return a.tolist()
+
+
+def _module_dict(module) -> dict:
+    out = {"type": type(module).__name__}
+    for f in dataclasses.fields(module):
+        if f.name in ("nominal", "plan"):
+            continue
+        out[f.name] = _plain(getattr(module, f.name))
+    return out
+
+
+def scene_dict(scene: Scene) -> dict:
+    """The scene in SI units as plain JSON-ready values (every constructor parameter, defaults included)."""
+    return _module_dict(scene)
