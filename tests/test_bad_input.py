@@ -231,11 +231,15 @@ def test_annotation_violations_are_value_errors_unchecked(tmp_path):
 
 def test_cli_bad_input_is_one_line_and_exits_nonzero(tmp_path):
     for args, match in (
-        (["render", "--n", "abc"], "grid size must be an int in [64, 8192]"),
-        (["render", "--n", "12"], "grid size must be an int in [64, 8192]"),
-        (["render", "--out", str(tmp_path / "x.jpg")], "--out must end in .png"),
-        (["render", "--out", "/proc/wavemoire/x.png"], "--out cannot be written under '/proc'"),
-        (["render", "--out", str(tmp_path)], "--out must end in .png"),
+        (["demo", "--n", "abc"], "grid size must be an int in [64, 8192]"),
+        (["demo", "--n", "12"], "grid size must be an int in [64, 8192]"),
+        (["demo", "--out", str(tmp_path / "x.jpg")], "--out must end in .png"),
+        (["demo", "--out", "/proc/wavemoire/x.png"], "--out cannot be written under '/proc'"),
+        (["demo", "--out", str(tmp_path)], "--out must end in .png"),
+        (["render", "--out", "/proc/wavemoire/out"], "--out cannot be written under '/proc'"),
+        (["render", str(tmp_path / "absent.toml"), "--out", str(tmp_path / "o")], "cannot be read"),
+        (["render", "--seed", "-1", "--out", str(tmp_path / "o")], "seed must be an integer >= 0"),
+        (["render", "--bogus"], "unrecognized arguments: --bogus"),
     ):
         out = subprocess.run([sys.executable, "-m", "wavemoire", *args], capture_output=True, text=True, timeout=120)
         assert out.returncode == 2, (args, out.stderr)

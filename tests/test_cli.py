@@ -1,4 +1,5 @@
-"""The main job: `wavemoire render` writes its PNG atomically and its checks agree with the closed forms."""
+"""`wavemoire demo` (the propagation demo) writes its PNG atomically and its checks agree with the closed forms;
+the main job, `wavemoire render`, is tested in test_scene_file.py."""
 
 import os
 
@@ -11,9 +12,9 @@ from wavemoire.cli import main
 from wavemoire.demo import run_demo
 
 
-def test_render_writes_a_png(tmp_path, capsys):
+def test_demo_writes_a_png(tmp_path, capsys):
     out = tmp_path / "sub" / "demo.png"
-    assert main(["render", "--out", str(out), "--n", "256"]) == 0
+    assert main(["demo", "--out", str(out), "--n", "256"]) == 0
     img = io.imread(out)
     assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
     assert sorted(os.listdir(out.parent)) == ["demo.png"]  # no temporary file left behind
@@ -28,13 +29,13 @@ def test_demo_checks_match_closed_forms():
     assert talbot <= 1e-5  # float32
 
 
-def test_render_small_grids_that_used_to_crash(tmp_path):
+def test_demo_small_grids_that_used_to_crash(tmp_path):
     # --n 64..140 crashed: the demo's lens chirp is aliased outside the pupil (where the field is zero) below 141,
     # and its fixed 4 µm pitch put the 0.5 mm aperture outside a small window. At n = 64 the Airy radius is only 1.4
     # focal-plane samples; the linearly interpolated zero crossing is still within half a sample of 1.2197 λf/D.
     for n in (64, 100):
         out = tmp_path / f"demo{n}.png"
-        assert main(["render", "--out", str(out), "--n", str(n)]) == 0 and out.exists()
+        assert main(["demo", "--out", str(out), "--n", str(n)]) == 0 and out.exists()
     res = run_demo(n=64)
     zero, ref, _ = res.checks["Airy first zero"]
     assert abs(zero - ref) <= 0.5 * 2.5 * 0.6e-3 / 64
@@ -44,7 +45,7 @@ def test_render_small_grids_that_used_to_crash(tmp_path):
 
 def test_bad_grid_size_is_refused(capsys):
     with pytest.raises(SystemExit):
-        main(["render", "--n", "12"])
+        main(["demo", "--n", "12"])
     assert "grid size must be an int in [64, 8192]" in capsys.readouterr().err
 
 

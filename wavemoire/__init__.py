@@ -47,6 +47,9 @@ from .layers.plan import Plan as Plan
 from .layers.render import Retina as Retina
 from .layers.render import render as render
 from .layers.scene import Scene as Scene
+from .layers.scene_file import default_scene as default_scene
+from .layers.scene_file import load_scene as load_scene
+from .layers.scene_file import scene_dict as scene_dict
 from .layers.scene import Window as Window
 from .mesh.surfaces import curved_panel as curved_panel
 from .mesh.surfaces import cylindrical_cap as cylindrical_cap
@@ -115,4 +118,21 @@ __all__ = [
     "line_defect",
     "srgb",
     "RGB_WAVELENGTHS",
+    "Lines",
+    "PenTile",
+    "ITOMesh",
+    "Amplitude",
+    "Phase",
+    "ThinFilm",
+    "Layer",
+    "Window",
+    "Scene",
+    "Plan",
+    "render",
+    "Retina",
+    "moire_contrast",
+    "spectrum_peaks",
+    "load_scene",
+    "default_scene",
+    "scene_dict",
 ]

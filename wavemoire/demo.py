@@ -1,4 +1,4 @@
-"""The built-in default job (for now a propagation demo; the OLED + touch-panel moiré scene replaces it later).
+"""The propagation demo behind `wavemoire demo` (the main job, `wavemoire render`, renders scenes: layers/job.py).
 
 Three small computations, each checked against a closed form and timed:
 

@@ -4,7 +4,6 @@ folder appears whole, by one rename; files in an existing folder are each replac
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import shutil
@@ -14,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_path
 from ..color import srgb
 from .measure import spectrum_peaks
 from .render import Retina, render
@@ -96,37 +94,33 @@ def run_render(scene, *, key=None, progress: bool = True):
 
 
 def write_outputs(out, retina: Retina, info: dict) -> list[Path]:
-    """Write the three outputs into the folder ``out``: a new folder is assembled beside it and renamed into place;
-    in an existing folder each file is written to a temporary name and renamed."""
+    """Write the three outputs into the folder ``out``. They are assembled in a staging folder first (nothing in
+    ``out`` changes until all three are written); a new folder is then renamed into place whole, and in an existing
+    folder each file is renamed over its old version."""
     from skimage import io
 
     out = Path(out)
     png = image(retina)
-
-    def write(folder: Path, atomic: bool):
-        targets = {name: folder / name for name in OUTPUTS}
-        for name, target in targets.items():
-            with atomic_path(target) if atomic else contextlib.nullcontext(target) as tmp:
-                if name.endswith(".npz"):
-                    with open(tmp, "wb") as fh:
-                        np.savez(fh, intensity=np.asarray(retina.intensity), dx=float(retina.dx),
-                                 wavelengths=np.asarray(retina.wavelengths))
-                elif name.endswith(".png"):
-                    io.imsave(tmp, png, check_contrast=False)
-                else:
-                    Path(tmp).write_text(json.dumps(info, indent=2, allow_nan=True) + "\n")
-        return list(targets.values())
-
-    if out.exists():
-        return write(out, atomic=True)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    fresh = not out.exists()
+    parent = out.parent if fresh else out
+    parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=parent))
     try:
-        write(staging, atomic=False)
+        with open(staging / "retina.npz", "wb") as fh:
+            np.savez(fh, intensity=np.asarray(retina.intensity), dx=float(retina.dx),
+                     wavelengths=np.asarray(retina.wavelengths))
+        io.imsave(staging / "retina.png", png, check_contrast=False)
+        (staging / "summary.json").write_text(json.dumps(info, indent=2, allow_nan=True) + "\n")
         umask = os.umask(0)
         os.umask(umask)
-        os.chmod(staging, 0o777 & ~umask)  # mkdtemp makes it 0700; give the folder the usual permissions
-        os.rename(staging, out)
+        for name in OUTPUTS:
+            os.chmod(staging / name, 0o666 & ~umask)
+        if fresh:
+            os.chmod(staging, 0o777 & ~umask)  # mkdtemp makes it 0700; give the folder the usual permissions
+            os.rename(staging, out)
+        else:
+            for name in OUTPUTS:
+                os.replace(staging / name, out / name)
     finally:
         if staging.exists():
             shutil.rmtree(staging)
