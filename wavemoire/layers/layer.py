@@ -34,7 +34,7 @@ class Layer(eqx.Module):
     emitter: bool = eqx.field(static=True)
     surface: object = eqx.field(static=True)
 
-    def __init__(self, pattern: Pattern, material: Material | None = None, *, emitter: bool = False,
+    def __init__(self, pattern: object, material: object = None, *, emitter: bool = False,
                  surface: object = None):
         fn = "Layer"
         if not isinstance(pattern, Pattern):

@@ -197,10 +197,7 @@ class Lines(Pattern):
         self.offset = _checks.scalar(fn, "offset", _real_param(fn, "offset", offset, rd, positive=False))
         d = _checks.scalar(fn, "duty", _real_param(fn, "duty", duty, rd, unit="1"))
         self.duty = _checks.require(d, lambda: d <= 1, f"{fn}: duty must lie in (0, 1]; got {_checks.describe(d)}")
-        p = _checks.concrete(self.pitch)
-        if p is None:
-            raise ValueError(f"{fn}: build patterns from concrete values (outside jit), then trace them")
-        self.nominal = (float(p),)
+        self.nominal = self._nominal()
 
     def lattice(self):
         direction = jnp.stack([jnp.cos(self.angle), jnp.sin(self.angle)])
@@ -208,7 +205,7 @@ class Lines(Pattern):
         return jnp.stack([direction * self.pitch, normal * self.pitch]).T
 
     def _orders(self, max_frequency: float) -> np.ndarray:
-        p = self.nominal[0]
+        p = float(np.hypot(self.nominal[0], self.nominal[2]))  # |a1|, the pitch the pattern was made with
         m = np.arange(-int(math.ceil(max_frequency * p * 1.05)), int(math.ceil(max_frequency * p * 1.05)) + 1)
         return np.stack([m, np.zeros_like(m)], axis=-1)
 

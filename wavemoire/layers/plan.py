@@ -197,12 +197,15 @@ def plan_render(scene) -> Plan:
                              f"carries for {n} layers without folding their products into the pupil band "
                              f"(<= {bmax:.4g}); lower band or the pitch")
         band = scene.band if scene.band is not None else (bmax if D is None else min(BAND_FACTOR * fc, bmax))
-        if D is not None and band < fc:
+        if D is not None and band < fc and scene.band is None:
             need = 1.0 / ((nf + 1) * fc)
             raise ValueError(f"{fn}: window.pitch {pitch:.4g} m is too coarse for {n} layers: the harmonics kept "
                              f"({band:.4g} cycles/m) stop below the eye's cutoff {fc:.4g} cycles/m, so light the "
                              f"pupil passes would be missing; use a pitch <= {need:.4g} m")
-        if D is not None and band < 2 * fc:
+        if D is not None and scene.band is not None and band < fc:
+            warn(f"{fn}: band {band:.4g} cycles/m is below the eye's cutoff {fc:.4g} cycles/m: pattern harmonics the "
+                 f"pupil passes are left out, as asked", stacklevel=3)
+        elif D is not None and scene.band is None and band < 2 * fc:
             warn(f"{fn}: window.pitch {pitch:.4g} m keeps pattern harmonics only to {band / fc:.2f}x the eye's "
                  f"cutoff (beats of higher harmonics are dropped); a pitch <= {1 / (nf * 2 * fc + fc):.4g} m keeps "
                  f"2x", stacklevel=3)
