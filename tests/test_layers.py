@@ -338,3 +338,69 @@ def test_render_jits_once_and_vmaps_over_focus():
     batched = jax.vmap(lambda fd: _contrast(eqx.tree_at(lambda s: s.eye.focus_distance, scene, fd)))(focus)
     loop = [float(_contrast(eqx.tree_at(lambda s: s.eye.focus_distance, scene, fd))) for fd in focus]
     np.testing.assert_allclose(np.asarray(batched), loop, rtol=1e-10)
+
+
+# --- The surface route (the paper's composition: each layer's retinal image back on the front plane) ------------
+
+
+def test_surface_route_on_flat_layers_agrees_with_the_plane_route():
+    window = wm.Window((1.5e-3, 1.5e-3), 8e-6)
+    layers = [wm.Layer(wm.ITOMesh(angle=0.05), wm.ThinFilm(50e-9, 1.9)), wm.Layer(wm.PenTile(), emitter=True)]
+    plane = wm.render(wm.Scene(layers, 0.5e-3, eye(), L, window=window))
+    surface = wm.render(wm.Scene(layers, 0.5e-3, eye(), L, window=window, route="surface"))
+    assert surface.plan.route == "surface" and plane.plan.route == "plane"
+    n = window.shape[0]
+    inner = slice(n // 4, 3 * n // 4)
+    err = rel_l2(surface.intensity[0, inner, inner], plane.intensity[0, inner, inner])
+    print(f"surface route (retina_field + icdfr per layer) vs plane route (asm across the gap): rel. L2 {err:.1e}")
+    assert err <= 2e-3
+
+
+def refined_peak(retina, guess, span, count=41):
+    """The frequency (along x) maximising the Hann-windowed contrast near a guess (a fine scan, then a parabola)."""
+    fx = guess + np.linspace(-span, span, count)
+    c = np.array([float(wm.moire_contrast(retina, (f, 0.0))) for f in fx])
+    i = int(np.clip(np.argmax(c), 1, count - 2))
+    a, b, cc = c[i - 1], c[i], c[i + 1]
+    return fx[i] + 0.5 * (a - cc) / (a - 2 * b + cc) * (fx[1] - fx[0])
+
+
+def test_tilted_stack_foreshortens_the_moire():
+    p1, p2, gap, theta = 100e-6, 110e-6, 0.5e-3, np.deg2rad(30.0)
+    layers = [wm.Layer(wm.Lines(p1), wm.Amplitude(0.0)), wm.Layer(wm.Lines(p2), emitter=True)]
+    window = wm.Window((1.2e-3, 6e-3), 10e-6)
+    retina = wm.render(wm.Scene(layers, gap, eye(), L, window=window, view_angle=(theta, 0.0)))
+    assert retina.plan.route == "surface"
+    # Closed form at the window's centre: both gratings foreshortened (pitch p cos θ as seen), the rear one also
+    # shrunk by its perspective (its centre L + g cos θ from the eye).
+    f1 = 1 / (p1 * np.cos(theta))
+    f2 = 1 / (p2 * np.cos(theta)) * (L + gap * np.cos(theta)) / L
+    expected = f1 - f2
+    untilted = 1 / p1 - 1 / p2 * (L + gap) / L
+    measured = refined_peak(retina, expected, 0.25 * expected)
+    print(f"tilted 30°: moiré {measured * 1e-3:.4f} cycles/mm, closed form {expected * 1e-3:.4f} "
+          f"(untilted {untilted * 1e-3:.4f})")
+    assert abs(measured - expected) <= 0.01 * expected
+    assert abs(untilted - expected) >= 0.1 * expected  # the test tells the two apart
+
+
+def test_surface_route_gradients_and_refusals():
+    window = wm.Window((0.96e-3, 0.96e-3), 8e-6)
+    layers = [wm.Layer(wm.ITOMesh(), wm.ThinFilm(50e-9, 1.9)),
+              wm.Layer(wm.PenTile(), emitter=True, surface=wm.cylindrical_cap(0.7e-3, 0.7e-3, 5e-3, 6, 1))]
+    scene = wm.Scene(layers, 0.5e-3, eye(), L, window=window, view_angle=(0.1, 0.3))
+
+    def contrast(s):
+        return wm.moire_contrast(wm.render(s), jnp.asarray(FREQ))
+
+    g = eqx.filter_grad(contrast)(scene)
+    fd = central_difference(lambda t: float(contrast(eqx.tree_at(lambda s: s.view_angle, scene,
+                                                                jnp.asarray([t, 0.3])))), 0.1, 1e-5)
+    print(f"d contrast / d view angle θ: {float(g.view_angle[0]):.6e} (FD {fd:.6e})")
+    assert abs(float(g.view_angle[0]) - fd) <= 1e-4 * abs(fd)
+    with pytest.raises(ValueError, match="route: the plane route renders flat layers"):
+        wm.Scene(layers, 0.5e-3, eye(), L, window=window, route="plane")
+    with pytest.raises(ValueError, match="the surface route .* renders coherently"):
+        wm.Scene(layers, 0.5e-3, eye(), L, window=window, coherence="partial")
+    with pytest.raises(ValueError, match="does not fit in the window"):
+        wm.Scene(layers, 0.5e-3, eye(), L, window=wm.Window((0.5e-3, 0.5e-3), 4e-6))

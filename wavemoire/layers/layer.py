@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import equinox as eqx
+import trimesh
 
+from ..retina.surface import Surface
 from .materials import Amplitude, Material
 from .patterns import Pattern
 
@@ -25,14 +27,16 @@ class Layer(eqx.Module):
             :class:`~wavemoire.ThinFilm`; ``None``: opaque where the pattern is (``Amplitude(0)``), or, for an
             emitter, nothing transmitted.
         emitter: whether the layer emits (static).
-        surface: ``None`` (a flat layer); curved layers are rendered by the curved-surface pipeline (not yet part of
-            ``render``).
+        surface: ``None`` (a flat layer, perpendicular to the eye's axis at zero viewing angle), or the layer's
+            :class:`~wavemoire.Surface` (or a ``trimesh.Trimesh`` with UVs in metres), near ``z = 0`` and facing
+            ``+z`` as :func:`~wavemoire.retina_field` takes it; the scene places it at its distance. The pattern lies
+            on it through its UVs (the surface's own texture is not used). Traced: its vertices can be optimised.
     """
 
     pattern: Pattern
     material: Material | None
     emitter: bool = eqx.field(static=True)
-    surface: object = eqx.field(static=True)
+    surface: Surface | None
 
     def __init__(self, pattern: object, material: object = None, *, emitter: bool = False,
                  surface: object = None):
@@ -44,9 +48,14 @@ class Layer(eqx.Module):
             raise ValueError(f"{fn}: material must be Amplitude, Phase, ThinFilm or None; got {type(material).__name__}")
         if not isinstance(emitter, bool):
             raise ValueError(f"{fn}: emitter must be True or False; got {emitter!r}")
-        if surface is not None:
-            raise ValueError(f"{fn}: surface: curved layers are not part of render yet (the flat stack is); pass "
-                             f"surface=None, and use retina_field for a curved textured surface")
+        if isinstance(surface, trimesh.Trimesh):
+            surface = Surface.from_mesh(surface)
+        if surface is not None and not isinstance(surface, Surface):
+            raise ValueError(f"{fn}: surface must be None (flat), a wavemoire.Surface or a trimesh.Trimesh; got "
+                             f"{type(surface).__name__}")
+        if surface is not None and surface.uv is None:
+            raise ValueError(f"{fn}: surface: the pattern lies on the surface through its UVs, and this one has none; "
+                             f"build it with wavemoire.mesh (flat_rectangle, cylindrical_cap, curved_panel) or give uv=")
         self.pattern = pattern
         self.material = Amplitude(0.0) if (material is None and not emitter) else material
         self.emitter = emitter

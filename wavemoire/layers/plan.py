@@ -21,9 +21,10 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+import jax.numpy as jnp
 import numpy as np
 
-from .. import _memory
+from .. import _checks, _memory
 from .._fft import fast_length
 from .._sampling import warn
 from ..color import RGB_WAVELENGTHS
@@ -64,6 +65,9 @@ class Plan:
             else ``None``); a wavelength without any is skipped.
         propagate: per gap between rendered layers, whether the field is propagated across it (not for zero gaps).
         periodic: gaps propagated circularly (a periodic window) rather than with zero padding.
+        route: ``"plane"`` or ``"surface"`` (see :class:`~wavemoire.Scene`).
+        flat_sizes: on the surface route, per layer, the ``(height, width)`` (m) of the flat rectangle a flat layer
+            is given (``None`` for a layer with its own surface).
         beats: the strongest predicted moiré beats (front plane), strongest first.
         low_frequency: beats below this (half the smallest layer fundamental) are moiré, not the layers' own
             structure.
@@ -82,6 +86,8 @@ class Plan:
     emitters: tuple[tuple[tuple[int, str | None], ...], ...]
     propagate: tuple[bool, ...]
     periodic: bool
+    route: str
+    flat_sizes: tuple[tuple[float, float] | None, ...]
     beats: tuple[Beat, ...]
     low_frequency: float
     coherence: str
@@ -119,6 +125,54 @@ def _layer_harmonics(scene, k, band, wavelength, channel, radius, distance):
         c = (t - tb) * c
         c[np.argmin(np.linalg.norm(g, axis=1))] += tb
     return g, c
+
+
+def _projected_extent(vertices, radius_shift, L, view_angle):
+    """Largest |x|, |y| (front-plane metres) of the chief-ray projection of vertices placed ``radius_shift`` behind
+    the front layer, seen from ``L`` at ``view_angle`` (host-side)."""
+    from ..retina.view import view_rotation
+
+    rot = np.asarray(view_rotation(jnp.asarray(view_angle[0]), jnp.asarray(view_angle[1])))
+    v = np.asarray(vertices, float) - np.array([0.0, 0.0, radius_shift])
+    v = v @ rot.T
+    depth = L - v[:, 2]
+    if np.any(depth <= 0):
+        return None
+    return np.max(np.abs(v[:, 1]) * L / depth), np.max(np.abs(v[:, 0]) * L / depth)
+
+
+def _surface_sizes(fn, scene, used, window, radii, L):
+    """Flat rectangles for the flat layers of a surface-route scene (98 % of the window as seen, shrunk until their
+    image fits when tilted), and a check that every curved layer's image fits in the window."""
+    from ..mesh.surfaces import flat_rectangle
+
+    half = np.array(window) / 2
+    sizes = []
+    for k, layer in enumerate(scene.layers):
+        if k not in used:
+            sizes.append(None)
+            continue
+        if layer.surface is not None:
+            vertices = _checks.concrete(layer.surface.vertices)
+            if vertices is None:
+                raise ValueError(f"{fn}: layer {k}: build the surface from concrete values")
+            extent = _projected_extent(vertices, radii[k] - L, L, scene.nominal["view_angle"])
+            if extent is None or np.any(np.array(extent) > half):
+                raise ValueError(f"{fn}: layer {k}: the surface's image (half-widths "
+                                 f"{'behind the eye' if extent is None else np.round(extent, 6).tolist()} m on the "
+                                 f"front plane) does not fit in the window (half-widths {half.tolist()} m): give a "
+                                 f"larger Window")
+            sizes.append(None)
+            continue
+        size = 0.98 * np.array(window) * radii[k] / L
+        for _ in range(20):
+            mesh = flat_rectangle(size[1], size[0])
+            extent = _projected_extent(mesh.vertices, radii[k] - L, L, scene.nominal["view_angle"])
+            if extent is not None and np.all(np.array(extent) <= 0.98 * half):
+                break
+            size = size * 0.98 * np.min(half / np.maximum(np.array(extent), 1e-30)) if extent else size / 2
+        sizes.append((float(size[0]), float(size[1])))
+    return tuple(sizes)
 
 
 def _fundamental(g):
@@ -256,6 +310,35 @@ def plan_render(scene) -> Plan:
                      f"periods): it wraps with a seam at the window's edges", stacklevel=3)
         computed.append("periodic window: gaps propagated circularly")
 
+    # The route: the plane route for flat layers facing the eye, the surface route for curved or tilted ones.
+    curved = [k for k in used if scene.layers[k].surface is not None]
+    tilted = nom["view_angle"][0] != 0.0
+    route = scene.route or ("surface" if curved or tilted else "plane")
+    flat_sizes = tuple(None for _ in scene.layers)
+    if route == "plane" and (curved or tilted):
+        raise ValueError(f"{fn}: route: the plane route renders flat layers facing the eye; this scene has "
+                         f"{f'curved layers {curved}' if curved else 'a viewing angle'}: use route='surface' (or None)")
+    if route == "surface":
+        if scene.coherence != "coherent":
+            raise ValueError(f"{fn}: coherence: the surface route (curved or tilted layers) renders coherently, the "
+                             f"paper's model; {scene.coherence!r} is for flat stacks (route='plane')")
+        for k in used:
+            if scene.layers[k].emitter and scene.layers[k].transmits and k != used[-1]:
+                raise ValueError(f"{fn}: layer {k}: an emitter that also transmits the light behind it is rendered "
+                                 f"by the plane route only")
+        flat_sizes = _surface_sizes(fn, scene, used, window, radii, L)
+        computed.append(f"surface route: each layer's retinal image (retina_field, method {scene.method!r}, no "
+                        f"pupil) brought to the front plane by icdfr and multiplied there (the paper's Eq. 12-16)")
+        if scene.method == "analytic":
+            skipped.append("line-defect filter: analytic facets make no line defects")
+        elif scene.line_filter is None:
+            skipped.append(f"line-defect filter: not requested (method {scene.method!r} makes line defects at "
+                           f"shared edges)")
+        else:
+            computed.append("line-defect filter on every layer's surface")
+    else:
+        skipped.append("line-defect filter: flat layers have no facet edges")
+
     # The eye's sampling on this grid (in its own frame: no object-side chirp is formed).
     for i in lit:
         wl = float(lam[i])
@@ -269,12 +352,12 @@ def plan_render(scene) -> Plan:
             warn(f"{fn}: the eye at {wl * 1e9:.1f} nm: {message}", stacklevel=3)
 
     # What is computed, what is not.
-    propagate = tuple(nom["gaps"][k] > 0 for k in used[:-1])
+    propagate = tuple(nom["gaps"][k] > 0 and route == "plane" for k in used[:-1])
     for k, p in zip(used[:-1], propagate):
         if p:
             computed.append(f"gap {k} ({nom['gaps'][k] * 1e3:.4g} mm): angular-spectrum propagation in the eye's "
                             f"frame (perspective scale {radii[k] / radii[k + 1]:.6f})")
-        elif scene.coherence != "incoherent":
+        elif scene.coherence != "incoherent" and route == "plane":
             skipped.append(f"gap {k}: zero, no propagation")
     if scene.coherence == "incoherent":
         computed.append("incoherent: geometric intensity through the layers' |t|^2, blurred by each emitter "
@@ -288,12 +371,13 @@ def plan_render(scene) -> Plan:
         skipped.append("pupil: none (every frequency on the grid passes)")
     if not scene.eye.chromatic:
         skipped.append("chromatic defocus: eye.chromatic is False")
-    skipped.append("line-defect filter: flat layers have no facet edges")
     for k in used:
         layer = scene.layers[k]
         role = "emits" if layer.emitter else "transmits"
+        how = ("band-limited synthesis" if route == "plane" else
+               "a Fourier texture on its " + ("surface" if layer.surface is not None else "flat rectangle"))
         computed.append(f"layer {k}: {type(layer.pattern).__name__} {role}, harmonics to {band * 1e-3:.4g} "
-                        f"cycles/mm (band-limited synthesis)")
+                        f"cycles/mm ({how})")
 
     # Memory: the work arrays of one channel (complex, (6 + 3 layers) grids, asm's 4x padded pair) per realization.
     itemsize = 16 if np.asarray(scene.distance).dtype == np.float64 else 8
@@ -305,7 +389,8 @@ def plan_render(scene) -> Plan:
                            + (f" ({batch} realizations at once)" if batch > 1 else ""))
     return Plan(shape=tuple(int(s) for s in shape), pitch=float(pitch), retina_pitch=float(pitch * nom["eye_length"]
                 / L), band=float(band), cutoff=tuple(cut), window=window, window_chosen=scene.window is None,
-                layers=tuple(used), emitters=tuple(emitters), propagate=propagate, periodic=periodic, beats=beats,
+                layers=tuple(used), emitters=tuple(emitters), propagate=propagate, periodic=periodic, route=route,
+                flat_sizes=flat_sizes, beats=beats,
                 low_frequency=float(low), coherence=scene.coherence, realizations=scene.realizations
                 if scene.coherence == "partial" else 1, batch=batch, computed=tuple(computed),
                 skipped=tuple(skipped))

@@ -29,9 +29,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._numerics import safe_sqrt
 from .._types import Array, Float
-from ..eye.cdfr import cdfr
+from ..eye.cdfr import cdfr, icdfr
+from ..eye.model import Eye
+from ..facets.texture import FourierTexture
+from ..mesh.surfaces import flat_rectangle
 from ..propagation.transfer import asm
+from ..retina.field import retina_field
+from ..retina.surface import Surface
+from .patterns import taper
 from .plan import Plan
 
 __all__ = ["Retina", "render"]
@@ -143,9 +150,58 @@ def _incoherent(scene, plan, lam, sources):
     return total
 
 
+def _layer_texture(scene, plan, k, lam, channel):
+    """The layer's pattern as a Fourier texture over its surface's UVs (metres on the layer): the emitted field's
+    coefficients, or the transmittance's ``t_bare δ + (t - t_bare) c`` (area mixing), tapered as rasterized."""
+    layer = scene.layers[k]
+    nom = scene.nominal
+    radius = nom["distance"] + sum(nom["gaps"][:k])
+    band = plan.band * nom["distance"] / radius  # the front-plane band on the layer itself
+    g, c = layer.pattern.harmonics(band, channel)
+    c = c * taper(safe_sqrt(jnp.sum(g**2, axis=-1)), band)
+    if not layer.emitter:
+        t, tb = layer.material.transmission(lam), layer.material.bare(lam)
+        dc = jnp.argmin(jnp.sum(g**2, axis=-1))
+        c = ((t - tb) * c).at[dc].add(tb)
+    return FourierTexture(c, g)
+
+
+def _surface_front_field(scene, plan, lam, lam_index):
+    """The surface route: each layer's retinal image without a pupil (in focus on the layer), brought back to the
+    front plane by icdfr; the stack composed there, back to front."""
+    L, R = scene.distance, scene.radii()
+    d = jnp.asarray(scene.eye.eye_length)
+    emitting = dict(plan.emitters[lam_index])
+    acc = None
+    for k in reversed(plan.layers):
+        layer = scene.layers[k]
+        if not (layer.transmits or k in emitting):
+            continue
+        if acc is None and not layer.emitter:
+            continue  # nothing lit behind it yet
+        base = layer.surface if layer.surface is not None else Surface.from_mesh(
+            flat_rectangle(plan.flat_sizes[k][1], plan.flat_sizes[k][0]))
+        texture = _layer_texture(scene, plan, k, lam, emitting.get(k))
+        shift = jnp.stack([jnp.zeros_like(L), jnp.zeros_like(L), L - R[k]]).astype(base.vertices.dtype)
+        surface = Surface(base.vertices + shift[None, :], base.faces, uv=base.uv, texture=texture, topology=base.topology)
+        eye = Eye(None, R[k], d)
+        image = retina_field(surface, eye, lam, L, plan.shape, plan.retina_pitch, method=scene.method,
+                             line_filter=scene.line_filter, view_angle=scene.view_angle, route="plane",
+                             check=False)
+        u, _ = icdfr(image.values, plan.retina_pitch, lam, L, d, eye.focal_length, None, check=False,
+                     converging=True)
+        if layer.emitter:
+            acc = u if acc is None else acc + u
+        else:
+            acc = acc * u
+    return acc
+
+
 @eqx.filter_jit
 def _channel(scene, plan, lam_index, key):
     lam = jnp.asarray(scene.wavelengths[lam_index], jnp.result_type(scene.distance))
+    if plan.route == "surface":
+        return jnp.abs(_eye(scene, plan, _surface_front_field(scene, plan, lam, lam_index), lam)[0]) ** 2
     sources = _emitted(scene, plan, lam_index)
     if plan.coherence == "incoherent":
         return _incoherent(scene, plan, lam, sources)

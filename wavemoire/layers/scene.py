@@ -9,11 +9,14 @@ import numpy as np
 from .. import _checks
 from .._types import Param, PitchLike, PointLike
 from ..eye.model import Eye
+from ..retina.line_filter import LineFilter
+from ..retina.spectrum import METHODS
 from .layer import Layer
 
-__all__ = ["Scene", "Window", "COHERENCE"]
+__all__ = ["Scene", "Window", "COHERENCE", "ROUTES"]
 
 COHERENCE = ("coherent", "partial", "incoherent")
+ROUTES = ("plane", "surface")
 
 
 class _Frozen(dict):
@@ -71,6 +74,14 @@ class Scene(eqx.Module):
         window: a :class:`Window`, or ``None`` for the planner to choose it.
         band: the highest pattern harmonic kept on the front plane (cycles/m), or ``None`` for the planner's choice
             (4x the eye's object-side cutoff ``D/(2λL)``).
+        view_angle: ``(θ, φ)`` (rad): the eye at polar angle ``θ`` about the front layer's centre, azimuth ``φ``
+            (traced; as :func:`~wavemoire.retina_field`).
+        route: ``"plane"`` (flat layers facing the eye: each carried across its gap by angular-spectrum propagation),
+            ``"surface"`` (each layer's retinal image, :func:`~wavemoire.retina_field`, brought back to the front plane
+            by :func:`~wavemoire.icdfr`: the paper's composition, for curved or tilted layers), or ``None``: the plane
+            route unless a layer has a surface or the scene a viewing angle. Static.
+        method, line_filter: the surface route's facet method (``"analytic"``, ``"nufft"``, ``"fft"``) and
+            line-defect filter (static).
         plan: the :class:`~wavemoire.Plan` of its render, made when the scene is built (from the values it is
             built with: a scene changed later by ``eqx.tree_at`` keeps its grid and band, so that it jits, vmaps and
             differentiates with one plan). Sampling that would be wrong is refused here, before any work.
@@ -85,12 +96,17 @@ class Scene(eqx.Module):
     realizations: int = eqx.field(static=True)
     window: Window | None = eqx.field(static=True)
     band: float | None = eqx.field(static=True)
+    view_angle: jnp.ndarray
+    route: str | None = eqx.field(static=True)
+    method: str = eqx.field(static=True)
+    line_filter: LineFilter | None = eqx.field(static=True)
     nominal: dict = eqx.field(static=True)
     plan: object = eqx.field(static=True)
 
     def __init__(self, layers, gaps: Param | tuple | list, eye: Eye, distance: Param, wavelengths=(532e-9,),
                  coherence: str = "coherent", realizations: int = 16, window: Window | None = None,
-                 band: float | None = None):
+                 band: float | None = None, *, view_angle: PointLike = (0.0, 0.0), route: str | None = None,
+                 method: str = "analytic", line_filter: LineFilter | None = None):
         fn = "Scene"
         layers = tuple(layers) if not isinstance(layers, Layer) else (layers,)
         if not layers or any(not isinstance(layer, Layer) for layer in layers):
@@ -127,6 +143,18 @@ class Scene(eqx.Module):
         self.realizations = int(realizations)
         self.window = window
         self.band = None if band is None else float(band)
+        angles = _checks.pair(fn, "view_angle", view_angle, rd, unit="rad")
+        self.view_angle = _checks.require(angles, lambda: (angles[0] >= 0) & (angles[0] < jnp.pi / 2),
+                                          f"{fn}: view_angle θ must lie in [0, π/2) rad; got "
+                                          f"{_checks.describe(angles)}")
+        if route is not None:
+            _checks.method(fn, "route", route, ROUTES)
+        self.route = route
+        self.method = _checks.method(fn, "method", method, METHODS)
+        if line_filter is not None and not isinstance(line_filter, LineFilter):
+            raise ValueError(f"{fn}: line_filter must be a wavemoire.LineFilter or None; got "
+                             f"{type(line_filter).__name__}")
+        self.line_filter = line_filter
         self.nominal = self._nominal(fn)
         from .plan import plan_render
 
@@ -137,7 +165,7 @@ class Scene(eqx.Module):
         band, window) must not depend on traced values, so that a scene jits, vmaps and differentiates with one
         plan."""
         values = {"distance": self.distance, "gaps": self.gaps, "eye_length": self.eye.eye_length,
-                  "focus_distance": self.eye.focus_distance}
+                  "focus_distance": self.eye.focus_distance, "view_angle": self.view_angle}
         if self.eye.pupil_diameter is not None:
             values["pupil_diameter"] = self.eye.pupil_diameter
         out = {}
@@ -146,10 +174,10 @@ class Scene(eqx.Module):
             if v is None:
                 raise ValueError(f"{fn}: {name}: build scenes from concrete values (outside jit), then trace them: "
                                  f"the render is planned from the values the scene is built with")
-            if name != "gaps" and np.ndim(v) != 0:
+            if name not in ("gaps", "view_angle") and np.ndim(v) != 0:
                 raise ValueError(f"{fn}: eye.{name} must be one number for a scene (vmap over scenes instead); got "
                                  f"shape {np.shape(v)}")
-            out[name] = tuple(float(x) for x in np.ravel(v)) if name == "gaps" else float(v)
+            out[name] = tuple(float(x) for x in np.ravel(v)) if name in ("gaps", "view_angle") else float(v)
         out.setdefault("pupil_diameter", None)
         return _Frozen(out)
 
