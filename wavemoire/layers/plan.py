@@ -68,6 +68,8 @@ class Plan:
         route: ``"plane"`` or ``"surface"`` (see :class:`~wavemoire.Scene`).
         flat_sizes: on the surface route, per layer, the ``(height, width)`` (m) of the flat rectangle a flat layer
             is given (``None`` for a layer with its own surface).
+        surface_uv: for the sampled methods, each curved layer's UVs as built (flattened; the texture is sampled
+            over each face's UV box, which must be concrete), else ``None``.
         beats: the strongest predicted moiré beats (front plane), strongest first.
         low_frequency: beats below this (half the smallest layer fundamental) are moiré, not the layers' own
             structure.
@@ -88,6 +90,7 @@ class Plan:
     periodic: bool
     route: str
     flat_sizes: tuple[tuple[float, float] | None, ...]
+    surface_uv: tuple[tuple[float, ...] | None, ...]
     beats: tuple[Beat, ...]
     low_frequency: float
     coherence: str
@@ -315,6 +318,7 @@ def plan_render(scene) -> Plan:
     tilted = nom["view_angle"][0] != 0.0
     route = scene.route or ("surface" if curved or tilted else "plane")
     flat_sizes = tuple(None for _ in scene.layers)
+    surface_uv = tuple(None for _ in scene.layers)
     if route == "plane" and (curved or tilted):
         raise ValueError(f"{fn}: route: the plane route renders flat layers facing the eye; this scene has "
                          f"{f'curved layers {curved}' if curved else 'a viewing angle'}: use route='surface' (or None)")
@@ -327,6 +331,9 @@ def plan_render(scene) -> Plan:
                 raise ValueError(f"{fn}: layer {k}: an emitter that also transmits the light behind it is rendered "
                                  f"by the plane route only")
         flat_sizes = _surface_sizes(fn, scene, used, window, radii, L)
+        if scene.method != "analytic":
+            surface_uv = tuple(None if layer.surface is None else tuple(float(x) for x in np.ravel(
+                _checks.concrete(layer.surface.uv))) for layer in scene.layers)
         computed.append(f"surface route: each layer's retinal image (retina_field, method {scene.method!r}, no "
                         f"pupil) brought to the front plane by icdfr and multiplied there (the paper's Eq. 12-16)")
         if scene.method == "analytic":
@@ -390,7 +397,7 @@ def plan_render(scene) -> Plan:
     return Plan(shape=tuple(int(s) for s in shape), pitch=float(pitch), retina_pitch=float(pitch * nom["eye_length"]
                 / L), band=float(band), cutoff=tuple(cut), window=window, window_chosen=scene.window is None,
                 layers=tuple(used), emitters=tuple(emitters), propagate=propagate, periodic=periodic, route=route,
-                flat_sizes=flat_sizes, beats=beats,
+                flat_sizes=flat_sizes, surface_uv=surface_uv, beats=beats,
                 low_frequency=float(low), coherence=scene.coherence, realizations=scene.realizations
                 if scene.coherence == "partial" else 1, batch=batch, computed=tuple(computed),
                 skipped=tuple(skipped))

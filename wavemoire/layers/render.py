@@ -183,7 +183,15 @@ def _surface_front_field(scene, plan, lam, lam_index):
             flat_rectangle(plan.flat_sizes[k][1], plan.flat_sizes[k][0]))
         texture = _layer_texture(scene, plan, k, lam, emitting.get(k))
         shift = jnp.stack([jnp.zeros_like(L), jnp.zeros_like(L), L - R[k]]).astype(base.vertices.dtype)
-        surface = Surface(base.vertices + shift[None, :], base.faces, uv=base.uv, texture=texture, topology=base.topology)
+        surface = Surface(base.vertices + shift[None, :], base.faces, uv=base.uv, texture=texture,
+                          topology=base.topology)
+        if plan.surface_uv[k] is not None or layer.surface is None:
+            # The sampled methods sample the texture over each face's UV box, which must be concrete under jit:
+            # the UVs as built (a constant, so never differentiated).
+            uv = (np.reshape(plan.surface_uv[k], (-1, 2)) if layer.surface is not None
+                  else np.asarray(base.uv))
+            surface = eqx.tree_at(lambda s: s.uv, surface, uv.astype(np.asarray(surface.uv).dtype
+                                                                      if layer.surface is None else uv.dtype))
         eye = Eye(None, R[k], d)
         image = retina_field(surface, eye, lam, L, plan.shape, plan.retina_pitch, method=scene.method,
                              line_filter=scene.line_filter, view_angle=scene.view_angle, route="plane",
