@@ -1,0 +1,184 @@
+"""Layered moiré scenes: the render of the default scene against the FFTs it needs, its memory, and coherent /
+partial (K = 4, 16, 64) / incoherent renders, with the partial average's error against the incoherent path.
+
+What is measured
+----------------
+**1. The default scene** (``wm.default_scene()``: the paper's OLED under ITO at 0.3 m, the plane route, the window
+the planner chooses). ``render``: one call of ``eqx.filter_jit(lambda s: wm.render(s).intensity)`` (compile
+excluded, warm-up, ``block_until_ready``) with every scene leaf traced. ``FFTs``: the transforms that render cannot
+avoid, on random arrays of the same sizes, jitted: the gap's angular-spectrum pair on the 2x zero-padded grid
+(``fft2`` + ``ifft2`` of ``2N x 2N``) and the eye's two centred DFTs (two ``fft2`` of ``N x N``). ``render / FFTs``
+is the overhead of everything else (the band-limited synthesis of both patterns, the transfer functions, the
+pupil). Also: the rasterization of each layer alone, the plan (host-side, at ``Scene`` construction), XLA's buffer
+plan (temp + arguments + outputs) against the planner's estimate, and the first (compiling) call.
+
+**2. Coherence.** One scene rendered coherent, partial with K = 4, 16, 64 realizations, and incoherent; time of each
+(``render / coherent``) and the partial average's relative L2 error against the incoherent image, the mean over
+``seeds`` keys (the coherent image is compared in shape, each image over its mean: the random-phase and incoherent
+models put only the fraction of the light the pupil collects from a source radiating over the grid's whole angular
+band on the retina, the coherent one all of it). Two scenes: ``zero gap`` (an amplitude grating directly on an emitting grating: the incoherent path
+is then exact, so the error is the average's own statistics and must fall like ``1/sqrt(K)``) and ``0.5 mm gap``
+(the default OLED + ITO stack on a 1.2 mm window: the incoherent path is geometric across the gap, so the error
+falls like ``1/sqrt(K)`` to a floor set by the light cone's diffraction at the ITO's edges). The fitted slope of
+``log error`` against ``log K`` is reported (``-0.5`` for ``1/sqrt(K)``).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import equinox as eqx  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import wavemoire as wm  # noqa: E402
+from _bench import (  # noqa: E402
+    Report, Timing, fmt_e, fmt_mib, fmt_spread, fmt_time, output_dir, pyplot, save_plot, script_args, time_jit,
+    xla_peak,
+)
+
+KS = (4, 16, 64)
+
+
+def intensity_of(scene, key=None):
+    return wm.render(scene, key=key).intensity
+
+
+def part_default(args, repeats, budget, report, data):
+    report.section("1. The default scene against the FFTs it needs")
+    t0 = time.perf_counter()
+    scene = wm.default_scene()
+    plan_s = time.perf_counter() - t0
+    plan = scene.plan
+    ny, nx = plan.shape
+    report.text(f"Plan ({plan_s * 1e3:.0f} ms on the host, at `Scene` construction):", "", "```", str(plan), "```")
+    params, static = eqx.partition(scene, eqx.is_inexact_array)
+
+    def render_fn(p):
+        return intensity_of(eqx.combine(p, static))
+
+    key = jax.random.PRNGKey(0)
+    a = jax.random.normal(key, (2 * ny, 2 * nx)) + 0j
+    b = jax.random.normal(key, (ny, nx)) + 0j
+
+    def ffts(a, b):
+        pair = jnp.fft.ifft2(jnp.fft.fft2(a))
+        return pair[:ny, :nx] + jnp.fft.fft2(jnp.fft.fft2(b))
+
+    ito, oled = scene.layers
+
+    def raster(p, which):
+        s = eqx.combine(p, static)
+        return s.layers[which].pattern.rasterize(plan.shape, plan.pitch, band=plan.band)
+
+    t0 = time.perf_counter()
+    jax.block_until_ready(jax.jit(render_fn)(params))
+    first = time.perf_counter() - t0
+    timings = time_jit([(render_fn, (params,)), (ffts, (a, b)), (lambda p: raster(p, 0), (params,)),
+                        (lambda p: raster(p, 1), (params,))], repeats, budget)
+    render_t, fft_t, ito_t, oled_t = timings
+    table = report.table(["call", "time", "spread", "x", "/ FFTs", "XLA peak MiB"], "lrrrrr")
+    for name, t in (("render (default scene)", render_t), ("FFTs it needs", fft_t), ("rasterize ITO", ito_t),
+                    ("rasterize OLED", oled_t)):
+        table.add(name, fmt_time(t), fmt_spread(t), t.repeats, f"{t.median_s / fft_t.median_s:.2f}",
+                  fmt_mib(t.peak_bytes))
+    estimate = 16.0 * ny * nx * (14 + 3 * len(plan.layers))
+    report.note(f"grid {ny} x {nx}; the first render call (compile included) took {first:.1f} s; the planner's "
+                f"memory estimate {estimate / 2**20:.0f} MiB against XLA's plan {fmt_mib(render_t.peak_bytes)} MiB",
+                flush=True)
+    data["default"] = {"render": render_t.median_s, "ffts": fft_t.median_s}
+
+
+def coherence_scenes():
+    zero = [wm.Layer(wm.Lines(60e-6), wm.Amplitude(0.3)), wm.Layer(wm.Lines(64e-6, angle=0.05), emitter=True)]
+    stack = [wm.Layer(wm.ITOMesh(), wm.ThinFilm(50e-9, 1.9)), wm.Layer(wm.PenTile(), emitter=True)]
+    eye = wm.Eye(3e-3, 0.3)
+    window = wm.Window((1.2e-3, 1.2e-3), 8e-6)
+    return {"zero gap": (zero, 0.0, window, eye), "0.5 mm gap": (stack, 0.5e-3, window, eye)}
+
+
+def part_coherence(args, repeats, budget, report, data):
+    report.section("2. Coherent, partial (K realizations) and incoherent")
+    seeds = 2 if args.quick else 4
+    table = report.table(["scene", "coherence", "time", "/ coherent", "rel L2 vs incoherent (mean over seeds)",
+                          "spread over seeds"], "llrrrr")
+    data["coherence"] = {}
+    for name, (layers, gap, window, eye) in coherence_scenes().items():
+        scenes = {"coherent": wm.Scene(layers, gap, eye, 0.3, window=window),
+                  "incoherent": wm.Scene(layers, gap, eye, 0.3, window=window, coherence="incoherent")}
+        for k in KS:
+            scenes[f"partial K={k}"] = wm.Scene(layers, gap, eye, 0.3, window=window, coherence="partial",
+                                                realizations=k)
+        fns = []
+        for label, s in scenes.items():
+            p, st = eqx.partition(s, eqx.is_inexact_array)
+            fns.append((lambda p, key, st=st: intensity_of(eqx.combine(p, st), key), (p, jax.random.PRNGKey(1))))
+        timings, outs = time_jit(fns, repeats, budget, outputs=True)
+        ref = outs[1]
+        errors = {}
+        for (label, s), t, out in zip(scenes.items(), timings, outs):
+            err = spread = None
+            if label.startswith("partial"):
+                fn, (p, _) = fns[list(scenes).index(label)]
+                errs = [float(np.linalg.norm(np.asarray(fn(p, jax.random.PRNGKey(10 + i))) - ref) / np.linalg.norm(ref))
+                        for i in range(seeds)]
+                err, spread = float(np.mean(errs)), (max(errs) - min(errs)) / float(np.mean(errs))
+                errors[int(label.split("=")[1])] = err
+            elif label == "coherent":  # a different image: compared in shape (each over its mean)
+                err = float(np.linalg.norm(out / out.mean() - ref / ref.mean()) / np.linalg.norm(ref / ref.mean()))
+            table.add(name, label, fmt_time(t), f"{t.median_s / timings[0].median_s:.2f}", fmt_e(err),
+                      "" if spread is None else f"{spread:.2f}")
+        ks = np.array(sorted(errors))
+        slope = float(np.polyfit(np.log(ks), np.log([errors[k] for k in ks]), 1)[0])
+        report.note(f"{name}: partial error vs K slope {slope:.3f} (1/sqrt(K): -0.5); errors "
+                    + ", ".join(f"K={k}: {errors[k]:.3e}" for k in ks), flush=True)
+        data["coherence"][name] = errors
+
+
+def plot(data, path):
+    if "coherence" not in data:
+        return
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for name, errors in data["coherence"].items():
+        ks = np.array(sorted(errors))
+        ax.loglog(ks, [errors[k] for k in ks], "o-", label=name)
+    ks = np.array(KS, float)
+    first = next(iter(data["coherence"].values()))
+    ax.loglog(ks, first[KS[0]] * np.sqrt(KS[0] / ks), "k--", label="1/sqrt(K)")
+    ax.set_xlabel("realizations K")
+    ax.set_ylabel("rel. L2 of partial vs incoherent")
+    ax.legend()
+    fig.tight_layout()
+    save_plot(fig, path, dpi=110)
+
+
+PARTS = {"default": part_default, "coherence": part_coherence}
+
+
+def main(argv=None) -> None:
+    ap = script_args(__doc__, PARTS, "2 seeds, 3 repeats", budget=(20.0, 5.0))
+    args = ap.parse_args(argv)
+    repeats = args.repeats or (3 if args.quick else 5)
+    budget = args.budget or (5.0 if args.quick else 20.0)
+    data: dict = {}
+    report = Report(output_dir(args), "layers", "Layered moiré scenes: render against its FFTs, memory, coherence",
+                    plot=lambda p: plot(data, p), argv=argv)
+    report.text("Times: medians of up to the given repeats, timed in alternation (`_bench.time_jit`), compile "
+                "excluded; spread = (max - min) / median, on a shared 2-core machine: compare ratios. See the "
+                "docstring of `benchmarks/layers.py` for the definitions.", flush=False)
+    with report:
+        for i, part in enumerate(args.parts):
+            report.flush(progress=f"{i} of {len(args.parts)} parts done, now {part}")
+            PARTS[part](args, repeats, budget, report, data)
+        report.progress = f"parts: {', '.join(args.parts)}"
+    print(f"\nwrote {report.written()}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
