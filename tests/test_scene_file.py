@@ -224,3 +224,46 @@ def test_an_interrupted_write_leaves_no_partial_output(tmp_path, monkeypatch):
     monkeypatch.undo()
     job.write_outputs(existing, retina, info)
     assert sorted(os.listdir(existing)) == sorted(job.OUTPUTS)
+
+
+def test_curved_tilted_scene_from_a_file(tmp_path):
+    import trimesh
+
+    mesh = wm.curved_panel(2e-3, 2e-3, 20e-6, 4, 1)
+    mesh.export(tmp_path / "panel.obj")
+    text = """
+[viewer]
+distance_mm = 500
+view_angle_deg = [12, 0]
+[eye]
+pupil_mm = 3
+[render]
+method = "fft"
+line_filter = true
+[window]
+size_mm = [2.4, 2.4]
+pitch_um = 10
+[[layer]]
+pattern = { type = "Lines", pitch_um = 100 }
+material = { type = "Amplitude", transmission = [0.0, 0.5] }
+surface = { type = "curved_panel", width_mm = 2, height_mm = 2, sag_um = 20, nx = 4 }
+gap_mm = 0.5
+[[layer]]
+emitter = true
+pattern = { type = "Lines", pitch_um = 110 }
+surface = { type = "mesh", path = "panel.obj" }
+"""
+    scene = wm.load_scene(write(tmp_path, text))
+    assert isinstance(scene.layers[0].surface, wm.Surface) and isinstance(scene.layers[1].surface, wm.Surface)
+    np.testing.assert_allclose(scene.view_angle, [np.deg2rad(12), 0.0], rtol=1e-12)
+    np.testing.assert_allclose(scene.layers[1].surface.vertices, np.asarray(trimesh.load(tmp_path / "panel.obj",
+                                                                                          process=False).vertices))
+    assert complex(scene.layers[0].material.value) == 0.5j
+    assert scene.plan.route == "surface" and scene.method == "fft" and isinstance(scene.line_filter, wm.LineFilter)
+    for edit, words in ((("type = \"mesh\", path = \"panel.obj\"", "type = \"mesh\", path = \"absent.obj\""),
+                         ["[[layer]] 2 surface"]),
+                        (("sag_um = 20, nx = 4", "sag_um = 20, nx = 0"), ["'nx' must be an integer >= 1"]),
+                        (("method = \"fft\"", "method = \"exact\""), ["[render]", "'method' must be one of"])):
+        with pytest.raises(SceneFileError) as err:
+            wm.load_scene(write(tmp_path, text.replace(*edit)))
+        assert all(w in str(err.value) for w in words), str(err.value)

@@ -1,11 +1,13 @@
 """Scenes from TOML files: ``load_scene(path)``, ``default_scene()`` and ``scene_dict(scene)`` (the scene as loaded,
 in SI units, JSON-ready).
 
-The file mirrors the constructors (README, "Scene files"): ``[viewer]`` (the eye's distance to the front layer),
-``[eye]``, ``[light]``, an optional ``[window]``, and one ``[[layer]]`` per layer, front to back, each with a
-``pattern`` table (``type`` = ``"Lines"``, ``"PenTile"`` or ``"ITOMesh"`` and that constructor's parameters), an
-optional ``material`` table (``type`` = ``"Amplitude"``, ``"Phase"`` or ``"ThinFilm"``) and the ``gap`` to the next
-layer behind. Values are SI; a key may carry a unit suffix that the loader converts: lengths ``_m``, ``_mm``, ``_um``,
+The file mirrors the constructors (README, "Scene files"): ``[viewer]`` (the eye's distance to the front layer and
+its viewing angle), ``[eye]``, ``[light]``, optional ``[window]`` and ``[render]`` (route, facet method, line filter),
+and one ``[[layer]]`` per layer, front to back, each with a ``pattern`` table (``type`` = ``"Lines"``, ``"PenTile"``
+or ``"ITOMesh"`` and that constructor's parameters), an optional ``material`` table (``type`` = ``"Amplitude"``,
+``"Phase"`` or ``"ThinFilm"``), an optional ``surface`` table (``type`` = a mesh builder, ``"flat_rectangle"``,
+``"cylindrical_cap"``, ``"spherical_cap"``, ``"curved_panel"``, with its parameters, or ``"mesh"`` with a ``path``
+relative to the scene file) and the ``gap`` to the next layer behind. Values are SI; a key may carry a unit suffix that the loader converts: lengths ``_m``, ``_mm``, ``_um``,
 ``_nm``; angles ``_rad``, ``_deg``; the band ``_per_mm``. Every key is checked (unknown keys, types, required keys,
 finite values and ranges) and each error is one line naming the key and what is allowed. TOML is parsed by
 ``tomllib``: nothing is evaluated, nothing is unpickled.
@@ -23,10 +25,13 @@ import equinox as eqx
 import numpy as np
 
 from ..eye.model import DEFAULT_EYE_LENGTH, Eye
+from ..mesh.surfaces import curved_panel, cylindrical_cap, flat_rectangle, load_mesh, spherical_cap
+from ..retina.line_filter import LineFilter
+from ..retina.spectrum import METHODS
 from .layer import Layer
 from .materials import Amplitude, Phase, ThinFilm
 from .patterns import COLOURS, ITOMesh, Lines, PenTile
-from .scene import COHERENCE, Scene, Window
+from .scene import COHERENCE, ROUTES, Scene, Window
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -70,7 +75,8 @@ RANGES = {"positive": ("> 0", lambda v: v > 0), "nonnegative": (">= 0", lambda v
 
 LENGTH, ANGLE = "length", "angle"
 SECTIONS = {
-    "viewer": {"distance": Key("number", LENGTH, "positive", REQUIRED)},
+    "viewer": {"distance": Key("number", LENGTH, "positive", REQUIRED),
+               "view_angle": Key("pair", ANGLE, "any", (0.0, 0.0))},
     "eye": {"pupil": Key("number", LENGTH, "positive", REQUIRED, param="pupil_diameter"),
             "focus": Key("number", LENGTH, "positive", None, param="focus_distance"),
             "eye_length": Key("number", LENGTH, "positive", DEFAULT_EYE_LENGTH),
@@ -80,10 +86,13 @@ SECTIONS = {
               "realizations": Key("int", range="positive", default=16)},
     "window": {"size": Key("pair", LENGTH, "positive", None), "pitch": Key("number", LENGTH, "positive", None),
                "periodic": Key("bool", default=False), "band": Key("number", "frequency", "positive", None)},
+    "render": {"route": Key("choice", default="auto", choices=("auto",) + ROUTES),
+               "method": Key("choice", default="analytic", choices=METHODS),
+               "line_filter": Key("bool", default=False)},
 }
 LAYER = {"name": Key("string", default=""), "emitter": Key("bool", default=False),
          "gap": Key("number", LENGTH, "nonnegative", None), "pattern": Key("table", default=REQUIRED),
-         "material": Key("table", default=None)}
+         "material": Key("table", default=None), "surface": Key("table", default=None)}
 PATTERNS = {
     "Lines": (Lines, {"pitch": Key("number", LENGTH, "positive", REQUIRED), "angle": Key("number", ANGLE, "any", 0.0),
                       "offset": Key("number", LENGTH, "any", 0.0), "duty": Key("number", None, "unit", 0.5)}),
@@ -97,6 +106,26 @@ PATTERNS = {
                           "angle": Key("number", ANGLE, "any", 0.0), "offset": Key("pair", LENGTH, "any", (0.0, 0.0)),
                           "kind": Key("choice", default="rect", choices=("rect", "diamond")),
                           "gap": Key("number", LENGTH, "positive", 20e-6)}),
+}
+SURFACES = {
+    "flat_rectangle": (flat_rectangle, {"width": Key("number", LENGTH, "positive", REQUIRED),
+                                        "height": Key("number", LENGTH, "positive", REQUIRED),
+                                        "nx": Key("int", range="positive", default=1),
+                                        "ny": Key("int", range="positive", default=1)}),
+    "cylindrical_cap": (cylindrical_cap, {"width": Key("number", LENGTH, "positive", REQUIRED),
+                                          "height": Key("number", LENGTH, "positive", REQUIRED),
+                                          "radius": Key("number", LENGTH, "positive", REQUIRED),
+                                          "nx": Key("int", range="positive", default=8),
+                                          "ny": Key("int", range="positive", default=1)}),
+    "spherical_cap": (spherical_cap, {"diameter": Key("number", LENGTH, "positive", REQUIRED),
+                                      "radius": Key("number", LENGTH, "positive", REQUIRED),
+                                      "n": Key("int", range="positive", default=8)}),
+    "curved_panel": (curved_panel, {"width": Key("number", LENGTH, "positive", REQUIRED),
+                                    "height": Key("number", LENGTH, "positive", REQUIRED),
+                                    "sag": Key("number", LENGTH, "any", REQUIRED),
+                                    "nx": Key("int", range="positive", default=8),
+                                    "ny": Key("int", range="positive", default=1)}),
+    "mesh": (None, {"path": Key("string", default=REQUIRED)}),
 }
 MATERIALS = {
     "Amplitude": (Amplitude, {"transmission": Key("number_or_pair", None, "any", REQUIRED)}),
@@ -210,7 +239,7 @@ class _Reader:
             return v
         raise AssertionError(key.kind)
 
-    def typed(self, where, data, kinds: dict):
+    def typed(self, where, data, kinds: dict, base: Path | None = None):
         if not isinstance(data, dict):
             self.fail(where, f"must be a table with a 'type' key; got {_describe(data)}")
         kind = data.get("type")
@@ -219,12 +248,15 @@ class _Reader:
         cls, keys = kinds[kind]
         params = self.table(where, data, keys, skip=("type",))
         try:
+            if kind == "mesh":  # a mesh file, relative to the scene file
+                path = Path(params["path"])
+                return load_mesh(path if path.is_absolute() or base is None else base / path)
             return cls(**params)
         except ValueError as err:
             self.fail(where, str(err))
 
 
-def _scene_from(data: dict, source: str) -> Scene:
+def _scene_from(data: dict, source: str, base: Path | None = None) -> Scene:
     r = _Reader(source)
     allowed = set(SECTIONS) | {"layer"}
     for name in data:
@@ -239,6 +271,7 @@ def _scene_from(data: dict, source: str) -> Scene:
         eye_args["focus_distance"] = viewer["distance"]  # focused on the front layer
     light = r.table("[light]", data.get("light", {}), SECTIONS["light"])
     window = r.table("[window]", data.get("window", {}), SECTIONS["window"])
+    options = r.table("[render]", data.get("render", {}), SECTIONS["render"])
     layers = data.get("layer")
     if not isinstance(layers, list) or not layers:
         r.fail("[[layer]]", "missing: a scene needs at least one [[layer]] (front to back), one of them emitting")
@@ -254,8 +287,10 @@ def _scene_from(data: dict, source: str) -> Scene:
             gaps.append(spec["gap"])
         pattern = r.typed(f"{where} pattern", spec["pattern"], PATTERNS)
         material = None if spec["material"] is None else r.typed(f"{where} material", spec["material"], MATERIALS)
+        surface = None if spec["surface"] is None else r.typed(f"{where} surface", spec["surface"], SURFACES,
+                                                                 base=base)
         try:
-            built.append(Layer(pattern, material, emitter=spec["emitter"]))
+            built.append(Layer(pattern, material, emitter=spec["emitter"], surface=surface))
         except ValueError as err:
             r.fail(where, str(err))
     if (window["size"] is None) != (window["pitch"] is None):
@@ -265,7 +300,9 @@ def _scene_from(data: dict, source: str) -> Scene:
         eye = Eye(**eye_args)
         return Scene(built, gaps, eye, viewer["distance"], wavelengths=light["wavelengths"],
                      coherence=light["coherence"], realizations=light["realizations"], window=win,
-                     band=window["band"])
+                     band=window["band"], view_angle=viewer["view_angle"],
+                     route=None if options["route"] == "auto" else options["route"], method=options["method"],
+                     line_filter=LineFilter() if options["line_filter"] else None)
     except ValueError as err:
         r.fail("scene", str(err))
 
@@ -282,7 +319,7 @@ def load_scene(path) -> Scene:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise SceneFileError(f"{path}: not valid TOML: {err}") from None
-    return _scene_from(data, str(path))
+    return _scene_from(data, str(path), path.parent)
 
 
 def default_scene_text() -> str:
