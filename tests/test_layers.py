@@ -404,3 +404,29 @@ def test_surface_route_gradients_and_refusals():
         wm.Scene(layers, 0.5e-3, eye(), L, window=window, coherence="partial")
     with pytest.raises(ValueError, match="does not fit in the window"):
         wm.Scene(layers, 0.5e-3, eye(), L, window=wm.Window((0.5e-3, 0.5e-3), 4e-6))
+
+
+def test_a_tile_is_the_same_region_of_a_larger_window():
+    # A periodic scene (gratings of 100 µm and, as projected, 125 µm: their harmonics on multiples of 2 cycles/mm,
+    # none within a pupil-grid cell of the 9.4 cycles/mm cutoff): a 1 mm tile centred off the axis and a 2 mm
+    # window, both periodic, see the same image: the tile's sample (i, j) sees the front-plane point
+    # (center_y - y_i, center_x - x_j) (the eye inverts about its axis).
+    dx, n, m = 10e-6, 200, 100
+    rear = 125e-6 * (L + 0.5e-3) / L
+    layers = [wm.Layer(wm.Lines(100e-6), wm.Amplitude(0.2)), wm.Layer(wm.Lines(rear), emitter=True)]
+    big = wm.render(wm.Scene(layers, 0.5e-3, eye(), L, window=wm.Window((n * dx, n * dx), dx, periodic=True)))
+    cy, cx = 30, 17  # samples
+    tile = wm.render(wm.Scene(layers, 0.5e-3, eye(), L, band=big.plan.band,
+                              window=wm.Window((m * dx, m * dx), dx, periodic=True, center=(cy * dx, cx * dx))))
+    i = (np.arange(m) - m // 2 - cy) % n + n // 2 - n  # big-window index of the same front-plane point
+    j = (np.arange(m) - m // 2 - cx) % n + n // 2 - n
+    theirs = np.asarray(big.intensity[0])[np.ix_(i % n, j % n)]
+    err = rel_l2(tile.intensity[0], theirs)
+    print(f"a periodic tile off the axis against one larger window: rel. L2 {err:.1e}")
+    assert err <= 1e-10
+    from wavemoire.layers.render import retina_coordinates
+
+    ty, tx = retina_coordinates(tile)
+    by, bx = retina_coordinates(big)
+    np.testing.assert_allclose([ty[m // 2], tx[m // 2]], [cy * dx, cx * dx], atol=1e-15)
+    np.testing.assert_allclose([by[i[m // 2] % n], bx[j[m // 2] % n]], [cy * dx, cx * dx], atol=1e-12)

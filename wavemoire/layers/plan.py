@@ -65,6 +65,7 @@ class Plan:
             else ``None``); a wavelength without any is skipped.
         propagate: per gap between rendered layers, whether the field is propagated across it (not for zero gaps).
         periodic: gaps propagated circularly (a periodic window) rather than with zero padding.
+        origin: ``(y, x)`` (m) of the window's centre sample on the front plane (a tile; ``(0, 0)`` on the axis).
         route: ``"plane"`` or ``"surface"`` (see :class:`~wavemoire.Scene`).
         flat_sizes: on the surface route, per layer, the ``(height, width)`` (m) of the flat rectangle a flat layer
             is given (``None`` for a layer with its own surface).
@@ -88,6 +89,7 @@ class Plan:
     emitters: tuple[tuple[tuple[int, str | None], ...], ...]
     propagate: tuple[bool, ...]
     periodic: bool
+    origin: tuple[float, float]
     route: str
     flat_sizes: tuple[tuple[float, float] | None, ...]
     surface_uv: tuple[tuple[float, ...] | None, ...]
@@ -322,6 +324,12 @@ def plan_render(scene) -> Plan:
     if route == "plane" and (curved or tilted):
         raise ValueError(f"{fn}: route: the plane route renders flat layers facing the eye; this scene has "
                          f"{f'curved layers {curved}' if curved else 'a viewing angle'}: use route='surface' (or None)")
+    origin = (0.0, 0.0) if scene.window is None else scene.window.center
+    if route == "surface" and origin != (0.0, 0.0):
+        raise ValueError(f"{fn}: window.center: the surface route renders windows on the eye's axis; tiles "
+                         f"(an off-axis center) are for flat stacks (route='plane')")
+    if origin != (0.0, 0.0):
+        computed.append(f"a tile centred at ({origin[0] * 1e3:.4g}, {origin[1] * 1e3:.4g}) mm on the front plane")
     if route == "surface":
         if scene.coherence != "coherent":
             raise ValueError(f"{fn}: coherence: the surface route (curved or tilted layers) renders coherently, the "
@@ -397,7 +405,7 @@ def plan_render(scene) -> Plan:
     return Plan(shape=tuple(int(s) for s in shape), pitch=float(pitch), retina_pitch=float(pitch * nom["eye_length"]
                 / L), band=float(band), cutoff=tuple(cut), window=window, window_chosen=scene.window is None,
                 layers=tuple(used), emitters=tuple(emitters), propagate=propagate, periodic=periodic, route=route,
-                flat_sizes=flat_sizes, surface_uv=surface_uv, beats=beats,
+                origin=origin, flat_sizes=flat_sizes, surface_uv=surface_uv, beats=beats,
                 low_frequency=float(low), coherence=scene.coherence, realizations=scene.realizations
                 if scene.coherence == "partial" else 1, batch=batch, computed=tuple(computed),
                 skipped=tuple(skipped))

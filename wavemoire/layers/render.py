@@ -64,7 +64,7 @@ class Retina(eqx.Module):
 def _pattern(scene, plan, k, channel=None):
     radius = scene.radii()[k]
     return scene.layers[k].pattern.rasterize(plan.shape, plan.pitch, band=plan.band, scale=scene.distance / radius,
-                                             channel=channel)
+                                             channel=channel, origin=plan.origin)
 
 
 def _transmittance(scene, plan, k, lam):
@@ -244,6 +244,8 @@ def render(scene, *, key: jax.Array | None = None, progress=None) -> Retina:
 
 
 def retina_coordinates(retina: Retina) -> tuple[np.ndarray, np.ndarray]:
-    """Front-plane coordinates ``(y, x)`` (m) of the points the retina's samples see (host-side)."""
+    """Front-plane coordinates ``(y, x)`` (m) of the points the retina's samples see (host-side; a tile's centre
+    sample sees its window's centre)."""
     ny, nx = retina.plan.shape
-    return (-(np.arange(ny) - ny // 2) * retina.plan.pitch, -(np.arange(nx) - nx // 2) * retina.plan.pitch)
+    oy, ox = retina.plan.origin
+    return (oy - (np.arange(ny) - ny // 2) * retina.plan.pitch, ox - (np.arange(nx) - nx // 2) * retina.plan.pitch)

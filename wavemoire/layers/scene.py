@@ -29,6 +29,12 @@ class _Frozen(dict):
 class Window(eqx.Module):
     """The front-plane window: ``size = (height, width)`` (m) sampled at ``pitch`` (m), centred on the eye's axis.
 
+    ``center = (y, x)`` (m) places the window off the eye's axis: a tile of a larger panel (the tile's retina lies
+    at ``-center d / L``). The eye's frame is shift-invariant, so a periodic tile is exactly the same region of a
+    larger periodic window; a non-periodic tile differs from a larger window by the eye's circular convolution (the
+    coherent point spread's slow tails wrap around the window: 1-3 % for 1-3 mm tiles), which a padded eye with
+    overlapping tiles will remove (the full-panel work).
+
     ``periodic=True`` says the scene repeats with the window (every layer, as projected on the front plane, holds
     whole periods of it; the planner warns where one does not): the gaps are then propagated circularly, so the
     image is exactly periodic. By default the window is a piece of a larger panel and the gaps are propagated with
@@ -38,8 +44,9 @@ class Window(eqx.Module):
     size: tuple[float, float] = eqx.field(static=True)
     pitch: float = eqx.field(static=True)
     periodic: bool = eqx.field(static=True)
+    center: tuple[float, float] = eqx.field(static=True)
 
-    def __init__(self, size: PointLike, pitch: float, *, periodic: bool = False):
+    def __init__(self, size: PointLike, pitch: float, *, periodic: bool = False, center: PointLike = (0.0, 0.0)):
         fn = "Window"
         s = np.asarray(_checks.concrete(_checks.pair(fn, "size", size, np.float64)), float)
         if np.any(s <= 0):
@@ -52,6 +59,10 @@ class Window(eqx.Module):
         self.size = (float(s[0]), float(s[1]))
         self.pitch = float(p)
         self.periodic = periodic
+        c = _checks.concrete(_checks.pair(fn, "center", center, np.float64))
+        if c is None or not np.all(np.isfinite(c)):
+            raise ValueError(f"{fn}: center must be two finite numbers (y, x) in metres; got {center!r}")
+        self.center = (float(c[0]), float(c[1]))
 
     @property
     def shape(self) -> tuple[int, int]:
