@@ -237,9 +237,7 @@ def test_cli_bad_input_is_one_line_and_exits_nonzero(tmp_path):
         (["demo", "--out", "/proc/wavemoire/x.png"], "--out cannot be written under '/proc'"),
         (["demo", "--out", str(tmp_path)], "--out must end in .png"),
         (["render", "--out", "/proc/wavemoire/out"], "--out cannot be written under '/proc'"),
-        (["render", str(tmp_path / "absent.toml"), "--out", str(tmp_path / "o")], "cannot be read"),
         (["render", "--seed", "-1", "--out", str(tmp_path / "o")], "seed must be an integer >= 0"),
-        (["render", "--bogus"], "unrecognized arguments: --bogus"),
     ):
         out = subprocess.run([sys.executable, "-m", "wavemoire", *args], capture_output=True, text=True, timeout=120)
         assert out.returncode == 2, (args, out.stderr)

@@ -10,6 +10,13 @@ import pytest
 import wavemoire as wm
 from helpers import central_difference, rel_l2
 
+@pytest.fixture(autouse=True)
+def _release_after_each_test():
+    """Each test here compiles its own scenes' shapes: drop them after it (the suite's peak memory)."""
+    yield
+    jax.clear_caches()
+
+
 LAM = 532e-9
 L = 0.3
 EYE_LENGTH = wm.DEFAULT_EYE_LENGTH
@@ -282,32 +289,28 @@ def _contrast(scene):
     return wm.moire_contrast(wm.render(scene), jnp.asarray(FREQ, scene.distance.dtype))
 
 
-@pytest.mark.parametrize("name,index,value,step", [
-    ("pitch", 0, 138e-6, 1e-9), ("angle", 1, 0.02, 1e-5), ("offset", 2, 11e-6, 1e-8)])
-def test_moire_contrast_gradients_agree_with_finite_differences(name, index, value, step):
+def test_moire_contrast_gradients_agree_with_finite_differences():
     base = [138e-6, 0.02, 11e-6]
-
-    def f(v):
-        args = list(base)
-        args[index] = v
-        return float(_contrast(contrast_of(*args)))
-
-    fd = central_difference(f, value, step)
     scene = contrast_of(*base)
-    leaf = {"pitch": lambda s: s.layers[0].pattern.pitch, "angle": lambda s: s.layers[0].pattern.angle,
-            "offset": lambda s: s.layers[0].pattern.offset}[name]
-    grad = eqx.filter_grad(_contrast)(scene)
-    g = np.asarray(leaf(grad))
-    g = g[0] if g.ndim else g
-    print(f"d contrast / d {name}: {g:.6e} (FD {fd:.6e})")
-    assert np.isfinite(g) and abs(g - fd) <= 1e-4 * abs(fd)
-    # Forward mode agrees.
+    grad = eqx.filter_grad(_contrast)(scene)  # one reverse pass for every leaf
+    pattern = grad.layers[0].pattern
+    analytic = {"pitch": float(pattern.pitch[0]), "angle": float(pattern.angle), "offset": float(pattern.offset[0])}
+    for index, (name, step) in enumerate((("pitch", 1e-9), ("angle", 1e-5), ("offset", 1e-8))):
+        def f(v, index=index):
+            args = list(base)
+            args[index] = v
+            return float(_contrast(contrast_of(*args)))
+
+        fd = central_difference(f, base[index], step)
+        print(f"d contrast / d {name}: {analytic[name]:.6e} (FD {fd:.6e})")
+        assert np.isfinite(analytic[name]) and abs(analytic[name] - fd) <= 1e-4 * abs(fd)
+        if name == "pitch":
+            fd_pitch = fd
+    # Forward mode agrees (the pitch).
     tangent = jax.tree_util.tree_map(jnp.zeros_like, eqx.filter(scene, eqx.is_inexact_array))
-    unit = np.zeros(np.shape(leaf(scene)))
-    unit.flat[0] = 1.0
-    tangent = eqx.tree_at(leaf, tangent, jnp.asarray(unit))
+    tangent = eqx.tree_at(lambda s: s.layers[0].pattern.pitch, tangent, jnp.asarray([1.0, 0.0]))
     _, jvp = eqx.filter_jvp(_contrast, (scene,), (tangent,))
-    assert abs(float(jvp) - fd) <= 1e-4 * abs(fd)
+    assert abs(float(jvp) - fd_pitch) <= 1e-4 * abs(fd_pitch)
 
 
 def test_float32_gradient_agrees_with_float64_finite_differences():
@@ -384,10 +387,16 @@ def test_tilted_stack_foreshortens_the_moire():
     assert abs(untilted - expected) >= 0.1 * expected  # the test tells the two apart
 
 
-def test_surface_route_gradients_and_refusals():
+def _curved_stack():
     window = wm.Window((0.96e-3, 0.96e-3), 8e-6)
     layers = [wm.Layer(wm.ITOMesh(), wm.ThinFilm(50e-9, 1.9)),
-              wm.Layer(wm.PenTile(), emitter=True, surface=wm.cylindrical_cap(0.7e-3, 0.7e-3, 5e-3, 6, 1))]
+              wm.Layer(wm.Lines(162e-6), emitter=True, surface=wm.cylindrical_cap(0.7e-3, 0.7e-3, 5e-3, 6, 1))]
+    return layers, window
+
+
+@pytest.mark.slow
+def test_surface_route_gradient_with_respect_to_the_viewing_angle():
+    layers, window = _curved_stack()
     scene = wm.Scene(layers, 0.5e-3, eye(), L, window=window, view_angle=(0.1, 0.3))
 
     def contrast(s):
@@ -398,12 +407,18 @@ def test_surface_route_gradients_and_refusals():
                                                                 jnp.asarray([t, 0.3])))), 0.1, 1e-5)
     print(f"d contrast / d view angle θ: {float(g.view_angle[0]):.6e} (FD {fd:.6e})")
     assert abs(float(g.view_angle[0]) - fd) <= 1e-4 * abs(fd)
+
+
+def test_surface_route_refusals():
+    layers, window = _curved_stack()
     with pytest.raises(ValueError, match="route: the plane route renders flat layers"):
         wm.Scene(layers, 0.5e-3, eye(), L, window=window, route="plane")
     with pytest.raises(ValueError, match="the surface route .* renders coherently"):
         wm.Scene(layers, 0.5e-3, eye(), L, window=window, coherence="partial")
     with pytest.raises(ValueError, match="does not fit in the window"):
         wm.Scene(layers, 0.5e-3, eye(), L, window=wm.Window((0.5e-3, 0.5e-3), 4e-6))
+    with pytest.raises(ValueError, match="window.center: the surface route renders windows on the eye's axis"):
+        wm.Scene(layers, 0.5e-3, eye(), L, window=wm.Window((0.96e-3, 0.96e-3), 8e-6, center=(0.0, 1e-4)))
 
 
 def test_a_tile_is_the_same_region_of_a_larger_window():

@@ -112,11 +112,12 @@ def test_lines_series_and_rasterized_profile():
 def test_rasterize_is_smooth_in_its_parameters_and_jits():
     base = wm.ITOMesh((138e-6, 70e-6), angle=0.1)  # built concrete, then traced (the set of harmonics is fixed)
 
+    @jax.jit
     def total(angle, pitch):
         pat = eqx.tree_at(lambda p: (p.angle, p.pitch), base, (jnp.asarray(angle), jnp.stack([pitch, 70e-6])))
         return jnp.sum(pat.rasterize((64, 64), 4e-6) ** 2)
 
-    g = jax.grad(total, argnums=(0, 1))(0.1, 138e-6)
+    g = jax.jit(jax.grad(total, argnums=(0, 1)))(0.1, 138e-6)
     fd = [central_difference(lambda a: float(total(a, 138e-6)), 0.1, 1e-5),
           central_difference(lambda p: float(total(0.1, p)), 138e-6, 1e-9)]
     np.testing.assert_allclose(g, fd, rtol=1e-5)
@@ -219,7 +220,7 @@ def test_chosen_window_holds_whole_beat_periods_and_resolves_the_pupil():
     (lambda: wm.Phase(-5e-9, 1.9), "Phase: thickness"),
     (lambda: wm.ThinFilm(50e-9, float("nan")), "ThinFilm: index"),
     (lambda: wm.Layer("lines"), "pattern must be a wavemoire pattern"),
-    (lambda: wm.Layer(wm.Lines(1e-4), surface=object()), "curved layers are not part of render yet"),
+    (lambda: wm.Layer(wm.Lines(1e-4), surface=object()), r"surface must be None \(flat\), a wavemoire.Surface"),
     (lambda: wm.Scene([wm.Layer(wm.Lines(1e-4), wm.Amplitude(0.5))], [], eye(), 0.3), "at least one layer must emit"),
     (lambda: wm.Scene([wm.Layer(wm.Lines(1e-4), emitter=True)] * 2, [1e-3, 1e-3], eye(), 0.3),
      "one distance per pair"),

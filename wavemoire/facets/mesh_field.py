@@ -6,6 +6,8 @@ chunk of facet spectra on the frequency grid, whatever the number of faces; the 
 
 from __future__ import annotations
 
+from functools import partial
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -126,7 +128,8 @@ def sum_over_faces(per_face, faces: dict, shape: tuple[int, ...], dtype, chunk: 
 
     ``faces`` maps names to per-face arrays ``(F, ...)`` and must hold an ``"amplitude"``; ``per_face`` takes the
     same dict with ``(chunk, ...)`` arrays and returns ``(chunk, *shape)`` spectra. The last chunk is padded by
-    repeating face 0 with amplitude 0 (a valid face contributing nothing), so the peak memory is that of one chunk.
+    repeating face 0 with amplitude 0 (a valid face contributing nothing), so the peak memory is that of one chunk,
+    also under reverse-mode differentiation (the scan body is checkpointed).
     """
     n_faces = faces["amplitude"].shape[0]
     k = int(min(chunk, n_faces))
@@ -140,6 +143,9 @@ def sum_over_faces(per_face, faces: dict, shape: tuple[int, ...], dtype, chunk: 
 
     blocks = {name: padded(name, a) for name, a in faces.items()}
 
+    # Rematerialised under differentiation: the reverse pass keeps only each step's running total and recomputes a
+    # chunk's work arrays, so a gradient's memory is that of one chunk too (not one per chunk).
+    @partial(jax.checkpoint, prevent_cse=False)
     def step(total, block):
         return total + jnp.sum(per_face(block), axis=0), None
 

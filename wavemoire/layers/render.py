@@ -36,12 +36,15 @@ from ..eye.model import Eye
 from ..facets.texture import FourierTexture
 from ..mesh.surfaces import flat_rectangle
 from ..propagation.transfer import asm
-from ..retina.field import retina_field
+from ..retina.field import retina_field, sample_per_face
 from ..retina.surface import Surface
 from .patterns import taper
 from .plan import Plan
 
 __all__ = ["Retina", "render"]
+
+TEXELS = 256
+"""Samples per axis of each face's texture for the sampled facet methods (as retina_field's default)."""
 
 
 class Retina(eqx.Module):
@@ -183,15 +186,13 @@ def _surface_front_field(scene, plan, lam, lam_index):
             flat_rectangle(plan.flat_sizes[k][1], plan.flat_sizes[k][0]))
         texture = _layer_texture(scene, plan, k, lam, emitting.get(k))
         shift = jnp.stack([jnp.zeros_like(L), jnp.zeros_like(L), L - R[k]]).astype(base.vertices.dtype)
+        if scene.method != "analytic":
+            # The sampled methods sample the texture over each face's UV box: from the UVs as built (concrete under
+            # jit; the texture's values stay traced).
+            uv = np.asarray(base.uv) if layer.surface is None else np.reshape(plan.surface_uv[k], (-1, 2))
+            texture = sample_per_face(texture, uv[base.faces], TEXELS)
         surface = Surface(base.vertices + shift[None, :], base.faces, uv=base.uv, texture=texture,
                           topology=base.topology)
-        if plan.surface_uv[k] is not None or layer.surface is None:
-            # The sampled methods sample the texture over each face's UV box, which must be concrete under jit:
-            # the UVs as built (a constant, so never differentiated).
-            uv = (np.reshape(plan.surface_uv[k], (-1, 2)) if layer.surface is not None
-                  else np.asarray(base.uv))
-            surface = eqx.tree_at(lambda s: s.uv, surface, uv.astype(np.asarray(surface.uv).dtype
-                                                                      if layer.surface is None else uv.dtype))
         eye = Eye(None, R[k], d)
         image = retina_field(surface, eye, lam, L, plan.shape, plan.retina_pitch, method=scene.method,
                              line_filter=scene.line_filter, view_angle=scene.view_angle, route="plane",

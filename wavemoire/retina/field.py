@@ -76,6 +76,13 @@ def _sampled_texture(fn, surface: Surface, uv, texels: int) -> SampledTexture:
         raise ValueError(f"{fn}: sampling the texture for method 'nufft'/'fft' needs concrete uv; pass a "
                          f"SampledTexture when the UVs are traced")
     texture = surface.texture or FourierTexture(jnp.ones(1, surface.amplitude.dtype), jnp.zeros((1, 2), s.dtype))
+    return sample_per_face(texture, s, texels)
+
+
+def sample_per_face(texture: FourierTexture, face_uv: np.ndarray, texels: int) -> SampledTexture:
+    """A FourierTexture sampled on ``texels x texels`` points over each face's UV bounding box (``face_uv`` concrete,
+    ``(F, 3, 2)``; the texture's coefficients may be traced): the paper's conventional per-facet sampling."""
+    s = np.asarray(face_uv, float)
     lo, hi = s.min(axis=1), s.max(axis=1)  # (F, 2) as (u, v)
     pitch = (hi - lo) / (texels - 1)
     samples = [texture.sample((texels, texels), (float(p[1]), float(p[0])),
