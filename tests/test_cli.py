@@ -12,17 +12,19 @@ from wavemoire.cli import main
 from wavemoire.demo import run_demo
 
 
-def test_demo_writes_a_png(tmp_path, capsys):
+def test_demo_writes_a_png_and_its_checks_match_closed_forms(tmp_path, capsys, monkeypatch):
+    import wavemoire.demo as demo
+
+    results = []
+    run = demo.run_demo
+    monkeypatch.setattr(demo, "run_demo", lambda *a, **k: results.append(run(*a, **k)) or results[-1])
     out = tmp_path / "sub" / "demo.png"
     assert main(["demo", "--out", str(out), "--n", "256"]) == 0
     img = io.imread(out)
     assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
     assert sorted(os.listdir(out.parent)) == ["demo.png"]  # no temporary file left behind
     assert "Airy first zero" in capsys.readouterr().out
-
-
-def test_demo_checks_match_closed_forms():
-    res = run_demo(n=256)
+    res = results[-1]
     zero, ref, _ = res.checks["Airy first zero"]
     assert abs(zero - ref) <= 0.1 * 2.5 * 0.6e-3 / 256  # a tenth of the sample pitch
     talbot, _, _ = res.checks["Talbot self-image (rel. L2 of intensity)"]

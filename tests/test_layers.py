@@ -115,6 +115,31 @@ def test_two_layers_against_direct_physical_propagation():
     assert err <= 1e-3
 
 
+def test_three_layers_against_direct_physical_propagation():
+    # N layers: a front ITO film, an amplitude grating 0.3 mm behind it, the emitting OLED 0.5 mm further back; the
+    # direct route carries the physical converging field across both gaps (numpy ASM) and multiplies each layer.
+    g1, g2, dx, n = 0.3e-3, 0.5e-3, 8e-6, 256
+    window = wm.Window((n * dx, n * dx), dx)
+    ito, film = wm.ITOMesh((138e-6, 70e-6), angle=0.1), wm.ThinFilm(50e-9, 1.9)
+    lines, oled = wm.Lines(90e-6, angle=-0.2, duty=0.4), wm.PenTile((162e-6, 174e-6))
+    layers = [wm.Layer(ito, film), wm.Layer(lines, wm.Amplitude(0.5)), wm.Layer(oled, emitter=True)]
+    retina = wm.render(wm.Scene(layers, [g1, g2], eye(), L, window=window))
+    band = retina.plan.band
+    R2, R3 = L + g1, L + g1 + g2
+    x = (np.arange(n) - n // 2) * dx
+    r2 = x[:, None] ** 2 + x[None, :] ** 2
+    u = np.asarray(oled.rasterize((n, n), dx, band=band * L / R3)) * np.exp(-1j * np.pi * r2 / (LAM * R3))
+    u = numpy_asm(u, dx, LAM, g2) * (1 - 0.5 * np.asarray(lines.rasterize((n, n), dx, band=band * L / R2)))
+    t, tb = complex(film.transmission(LAM)), complex(film.bare(LAM))
+    u = numpy_asm(u, dx, LAM, g1) * (tb + (t - tb) * np.asarray(ito.rasterize((n, n), dx, band=band)))
+    u3, _ = wm.cdfr(jnp.asarray(u), dx, LAM, L, EYE_LENGTH, wm.eye_focal_length(L, EYE_LENGTH), 3e-3)
+    direct = np.abs(np.asarray(u3)) ** 2
+    inner = slice(n // 4, 3 * n // 4)
+    err = rel_l2(np.asarray(retina.intensity[0])[inner, inner], direct[inner, inner])
+    print(f"three layers vs direct physical propagation: rel. L2 {err:.2e}")
+    assert err <= 1e-3
+
+
 # --- Phase layers ------------------------------------------------------------------------------------------------
 
 
