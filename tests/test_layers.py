@@ -118,7 +118,8 @@ def test_two_layers_against_direct_physical_propagation():
 def test_three_layers_against_direct_physical_propagation():
     # N layers: a front ITO film, an amplitude grating 0.3 mm behind it, the emitting OLED 0.5 mm further back; the
     # direct route carries the physical converging field across both gaps (numpy ASM) and multiplies each layer.
-    g1, g2, dx, n = 0.3e-3, 0.5e-3, 8e-6, 256
+    # (On a 2 mm window the inner half is 9.3e-4 off, on this 3 mm one 2.0e-4: what differs is the edges' reach.)
+    g1, g2, dx, n = 0.3e-3, 0.5e-3, 8e-6, 384
     window = wm.Window((n * dx, n * dx), dx)
     ito, film = wm.ITOMesh((138e-6, 70e-6), angle=0.1), wm.ThinFilm(50e-9, 1.9)
     lines, oled = wm.Lines(90e-6, angle=-0.2, duty=0.4), wm.PenTile((162e-6, 174e-6))
@@ -137,7 +138,7 @@ def test_three_layers_against_direct_physical_propagation():
     inner = slice(n // 4, 3 * n // 4)
     err = rel_l2(np.asarray(retina.intensity[0])[inner, inner], direct[inner, inner])
     print(f"three layers vs direct physical propagation: rel. L2 {err:.2e}")
-    assert err <= 1e-3
+    assert err <= 5e-4
 
 
 # --- Phase layers ------------------------------------------------------------------------------------------------
