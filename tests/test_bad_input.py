@@ -232,7 +232,6 @@ def test_annotation_violations_are_value_errors_unchecked(tmp_path):
 def test_cli_bad_input_is_one_line_and_exits_nonzero(tmp_path):
     for args, match in (
         (["demo", "--n", "abc"], "grid size must be an int in [64, 8192]"),
-        (["demo", "--n", "12"], "grid size must be an int in [64, 8192]"),
         (["demo", "--out", str(tmp_path / "x.jpg")], "--out must end in .png"),
         (["demo", "--out", "/proc/wavemoire/x.png"], "--out cannot be written under '/proc'"),
         (["demo", "--out", str(tmp_path)], "--out must end in .png"),

@@ -315,17 +315,21 @@ def _contrast(scene):
     return wm.moire_contrast(wm.render(scene), jnp.asarray(FREQ, scene.distance.dtype))
 
 
-def test_moire_contrast_gradients_agree_with_finite_differences():
+def test_moire_contrast_gradients_agree_with_finite_differences_in_float64_and_float32():
     base = [138e-6, 0.02, 11e-6]
     scene = contrast_of(*base)
     grad = eqx.filter_grad(_contrast)(scene)  # one reverse pass for every leaf
     pattern = grad.layers[0].pattern
     analytic = {"pitch": float(pattern.pitch[0]), "angle": float(pattern.angle), "offset": float(pattern.offset[0])}
+    # The finite differences move one traced leaf of the same scene (its plan, made from the values it was built
+    # with, stays: the function the gradient differentiates, compiled once).
+    leaves = {"pitch": lambda s: s.layers[0].pattern.pitch, "angle": lambda s: s.layers[0].pattern.angle,
+              "offset": lambda s: s.layers[0].pattern.offset}
+    jitted = eqx.filter_jit(_contrast)
     for index, (name, step) in enumerate((("pitch", 1e-9), ("angle", 1e-5), ("offset", 1e-8))):
-        def f(v, index=index):
-            args = list(base)
-            args[index] = v
-            return float(_contrast(contrast_of(*args)))
+        def f(v, name=name):
+            value = jnp.asarray(v) if name == "angle" else leaves[name](scene).at[0].set(v)
+            return float(jitted(eqx.tree_at(leaves[name], scene, value)))
 
         fd = central_difference(f, base[index], step)
         print(f"d contrast / d {name}: {analytic[name]:.6e} (FD {fd:.6e})")
@@ -337,18 +341,10 @@ def test_moire_contrast_gradients_agree_with_finite_differences():
     tangent = eqx.tree_at(lambda s: s.layers[0].pattern.pitch, tangent, jnp.asarray([1.0, 0.0]))
     _, jvp = eqx.filter_jvp(_contrast, (scene,), (tangent,))
     assert abs(float(jvp) - fd_pitch) <= 1e-4 * abs(fd_pitch)
-
-
-def test_float32_gradient_agrees_with_float64_finite_differences():
-    base = [138e-6, 0.02, 11e-6]
-
-    def f(v):
-        return float(_contrast(contrast_of(v, *base[1:])))
-
-    fd = central_difference(f, base[0], 1e-9)
+    # float32: the reverse-mode gradient against the float64 finite difference.
     g32 = eqx.filter_grad(_contrast)(contrast_of(*base, dtype=jnp.float32)).layers[0].pattern.pitch[0]
-    print(f"float32 d contrast / d pitch {float(g32):.5e} vs float64 FD {fd:.5e}")
-    assert abs(float(g32) - fd) <= 1e-3 * abs(fd)
+    print(f"float32 d contrast / d pitch {float(g32):.5e} vs float64 FD {fd_pitch:.5e}")
+    assert abs(float(g32) - fd_pitch) <= 1e-3 * abs(fd_pitch)
 
 
 def test_render_jits_once_and_vmaps_over_focus():

@@ -79,6 +79,7 @@ def brute_force_retina(vertices, focus, n, dr, m=24, npup=64):
     return out.reshape(n, n)
 
 
+@pytest.mark.slow  # a brute-force sum over the facet (the default run keeps the routes-vs-composition checks)
 def test_tilted_facet_seen_defocused_matches_a_brute_force_sum():
     th = np.deg2rad(30)
     local = np.array([[-0.5, -0.35], [0.55, -0.3], [0.05, 0.6]]) * 0.5e-3
