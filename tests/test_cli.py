@@ -9,7 +9,6 @@ from skimage import io
 
 from wavemoire._io import atomic_path
 from wavemoire.cli import main
-from wavemoire.demo import run_demo
 
 
 def test_demo_writes_a_png_and_its_checks_match_closed_forms(tmp_path, capsys, monkeypatch):
@@ -31,14 +30,19 @@ def test_demo_writes_a_png_and_its_checks_match_closed_forms(tmp_path, capsys, m
     assert talbot <= 1e-5  # float32
 
 
-def test_demo_small_grids_that_used_to_crash(tmp_path):
+def test_demo_small_grids_that_used_to_crash(tmp_path, monkeypatch):
     # --n 64..140 crashed: the demo's lens chirp is aliased outside the pupil (where the field is zero) below 141,
     # and its fixed 4 µm pitch put the 0.5 mm aperture outside a small window. At n = 64 the Airy radius is only 1.4
     # focal-plane samples; the linearly interpolated zero crossing is still within half a sample of 1.2197 λf/D.
+    import wavemoire.demo as demo
+
+    results = {}
+    run = demo.run_demo
+    monkeypatch.setattr(demo, "run_demo", lambda n, **k: results.setdefault(n, run(n, **k)))
     for n in (64, 100):
         out = tmp_path / f"demo{n}.png"
         assert main(["demo", "--out", str(out), "--n", str(n)]) == 0 and out.exists()
-    res = run_demo(n=64)
+    res = results[64]
     zero, ref, _ = res.checks["Airy first zero"]
     assert abs(zero - ref) <= 0.5 * 2.5 * 0.6e-3 / 64
     energy, ref_energy, _ = res.checks["energy in window after 2 cm"]

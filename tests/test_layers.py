@@ -115,6 +115,7 @@ def test_two_layers_against_direct_physical_propagation():
     assert err <= 1e-3
 
 
+@pytest.mark.slow  # a second brute-force chain (the two-layer one runs by default)
 def test_three_layers_against_direct_physical_propagation():
     # N layers: a front ITO film, an amplitude grating 0.3 mm behind it, the emitting OLED 0.5 mm further back; the
     # direct route carries the physical converging field across both gaps (numpy ASM) and multiplies each layer.
