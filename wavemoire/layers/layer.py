@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import equinox as eqx
+import jax.numpy as jnp
 import trimesh
 
 from ..retina.surface import Surface
@@ -60,6 +61,17 @@ class Layer(eqx.Module):
         self.material = Amplitude(0.0) if (material is None and not emitter) else material
         self.emitter = emitter
         self.surface = surface
+
+    def series(self, band: float, wavelength, *, channel: str | None = None, scale=1.0):
+        """The layer's band-limited Fourier series ``(G, h)`` (the pattern's, :meth:`Pattern.band_limited`): the
+        emitted field's coefficients (``channel`` for a multi-colour emitter), or the transmittance's
+        ``t_bare δ_G0 + (t - t_bare) c_G`` (area mixing; to first order for a :class:`~wavemoire.Phase`)."""
+        g, c = self.pattern.band_limited(band, scale=scale, channel=channel if self.emitter else None)
+        if self.emitter:
+            return g, c
+        t, tb = self.material.transmission(wavelength), self.material.bare(wavelength)
+        dc = jnp.argmin(jnp.sum(g**2, axis=-1))
+        return g, ((t - tb) * c).at[dc].add(tb)
 
     @property
     def transmits(self) -> bool:

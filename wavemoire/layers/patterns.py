@@ -130,6 +130,16 @@ class Pattern(eqx.Module):
         g, c = self.harmonics(max_frequency, channel)
         return FourierTexture(c, g)
 
+    def band_limited(self, band: float, *, scale: Param = 1.0, channel: str | None = None):
+        """The harmonics of ``p(x / scale)`` tapered to ``band`` (cycles/m): ``(G / scale, c_G taper(|G| / scale))``,
+        what :meth:`rasterize` synthesises (the orders from the concrete scale; a traced one keeps a superset, the
+        taper zeroing the extra)."""
+        s = jnp.asarray(scale)
+        s_value = _checks.concrete(s)
+        g, c = self.harmonics(band * (float(np.max(s_value)) if s_value is not None else 1.0), channel)
+        g = g / s
+        return g, c * taper(safe_sqrt(jnp.sum(g**2, axis=-1)), band)  # |G| = 0 at DC: a safe gradient
+
     def rasterize(
         self,
         shape: Shape2,
@@ -160,12 +170,7 @@ class Pattern(eqx.Module):
             raise ValueError(f"{fn}: band must be a number in (0, {nyquist:.4g}] cycles/m (the grid's Nyquist); "
                              f"got {band!r}")
         s = _checks.positive(fn, "scale", scale, rd, unit="1")
-        # Harmonics of p(x/s) are G/s: keep those with |G|/s below the band (orders from the concrete scale).
-        s_value = _checks.concrete(s)
-        orders_band = band * (float(np.max(s_value)) if s_value is not None else 1.0)
-        g, c = self.harmonics(orders_band, channel)
-        g = g / s
-        c = c * taper(safe_sqrt(jnp.sum(g**2, axis=-1)), band)  # |G| = 0 at DC: a safe gradient
+        g, c = self.band_limited(band, scale=s, channel=channel)
         k = g.shape[0]
         _memory.require_memory(fn, float(k) * (ny + nx) * 16 + float(ny) * nx * 16, f"{k} harmonics on a {ny}x{nx} "
                                f"grid")

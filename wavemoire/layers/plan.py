@@ -30,7 +30,7 @@ from .._sampling import warn
 from ..color import RGB_WAVELENGTHS
 from ..eye.sampling import _report
 from .beats import Beat, LayerSpectrum, predicted_beats
-from .patterns import COLOURS, PenTile, taper
+from .patterns import COLOURS, PenTile
 
 __all__ = ["Plan", "plan_render", "colour_of", "BAND_FACTOR", "WINDOW_PERIODS"]
 
@@ -118,18 +118,9 @@ class Plan:
 
 def _layer_harmonics(scene, k, band, wavelength, channel, radius, distance):
     """Concrete front-plane harmonics ``(G (K, 2), coefficients (K,))`` of layer ``k``'s transmittance (or emitted
-    field) at ``wavelength``: a pattern at distance ``R`` appears on the front plane scaled by ``L/R``."""
-    layer = scene.layers[k]
-    scale = distance / radius
-    g, c = layer.pattern.harmonics(band * scale, channel if layer.emitter else None)
-    g, c = np.asarray(g) / scale, np.asarray(c)
-    c = c * np.asarray(taper(np.linalg.norm(g, axis=1), band))  # as rendered: the band-limited synthesis
-    if not layer.emitter:
-        t = complex(np.asarray(layer.material.transmission(wavelength)))
-        tb = complex(np.asarray(layer.material.bare(wavelength)))
-        c = (t - tb) * c
-        c[np.argmin(np.linalg.norm(g, axis=1))] += tb
-    return g, c
+    field) at ``wavelength``, as rendered: a pattern at distance ``R`` appears on the front plane scaled by ``L/R``."""
+    g, c = scene.layers[k].series(band, wavelength, channel=channel, scale=distance / radius)
+    return np.asarray(g), np.asarray(c)
 
 
 def _projected_extent(vertices, radius_shift, L, view_angle):

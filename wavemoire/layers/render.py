@@ -29,7 +29,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._numerics import safe_sqrt
 from .._types import Array, Float
 from ..eye.cdfr import cdfr, icdfr
 from ..eye.model import Eye
@@ -38,7 +37,6 @@ from ..mesh.surfaces import flat_rectangle
 from ..propagation.transfer import asm
 from ..retina.field import retina_field, sample_per_face
 from ..retina.surface import Surface
-from .patterns import taper
 from .plan import Plan
 
 __all__ = ["Retina", "render"]
@@ -156,16 +154,9 @@ def _incoherent(scene, plan, lam, sources):
 def _layer_texture(scene, plan, k, lam, channel):
     """The layer's pattern as a Fourier texture over its surface's UVs (metres on the layer): the emitted field's
     coefficients, or the transmittance's ``t_bare δ + (t - t_bare) c`` (area mixing), tapered as rasterized."""
-    layer = scene.layers[k]
     nom = scene.nominal
     radius = nom["distance"] + sum(nom["gaps"][:k])
-    band = plan.band * nom["distance"] / radius  # the front-plane band on the layer itself
-    g, c = layer.pattern.harmonics(band, channel)
-    c = c * taper(safe_sqrt(jnp.sum(g**2, axis=-1)), band)
-    if not layer.emitter:
-        t, tb = layer.material.transmission(lam), layer.material.bare(lam)
-        dc = jnp.argmin(jnp.sum(g**2, axis=-1))
-        c = ((t - tb) * c).at[dc].add(tb)
+    g, c = scene.layers[k].series(plan.band * nom["distance"] / radius, lam, channel=channel)  # on the layer
     return FourierTexture(c, g)
 
 
