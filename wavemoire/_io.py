@@ -8,6 +8,14 @@ import tempfile
 from pathlib import Path
 
 
+def usual_mode(directory: bool = False) -> int:
+    """The permissions a new file (or folder) gets under the process's umask (``mkstemp``/``mkdtemp`` make 0600 and
+    0700 ones)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return (0o777 if directory else 0o666) & ~umask
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike):
     """Yield a temporary path in the target's directory; on success it replaces ``path``, on error it is removed."""
@@ -17,13 +25,28 @@ def atomic_path(path: str | os.PathLike):
     os.close(fd)
     try:
         yield Path(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes the file 0600; give the result the usual permissions
+        os.chmod(tmp, usual_mode())  # mkstemp makes the file 0600; give the result the usual permissions
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
+
+
+def check_writable(start: str | os.PathLike, what: str = "--out") -> None:
+    """Refuse, with a ``ValueError`` naming ``what``, a place where nothing can be written: the deepest existing
+    folder at or above ``start`` is probed with a temporary file (permissions alone miss read-only mounts).
+    Nothing is left behind."""
+    parent = Path(start).absolute()
+    while not parent.exists():
+        parent = parent.parent
+    try:
+        if not parent.is_dir():
+            raise OSError(f"{str(parent)!r} is not a directory")
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=".wavemoire-probe-")
+        os.close(fd)
+        os.remove(probe)
+    except OSError as err:
+        raise ValueError(f"{what} cannot be written under {str(parent)!r}: {err}") from None
 
 
 def save_figure(fig, path: str | os.PathLike, **kwargs) -> Path:

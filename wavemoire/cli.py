@@ -5,11 +5,11 @@ file: the paper's OLED under an ITO touch panel) and writes ``retina.npz``, ``re
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
+
+from ._io import check_writable
 
 GRID_RANGE = (64, 8192)
 OUTPUT_SUFFIXES = (".png",)
@@ -44,17 +44,7 @@ def check_output(path: str) -> Path:
         raise ValueError(f"--out must end in {' or '.join(OUTPUT_SUFFIXES)}; got {path!r}")
     if out.is_dir():
         raise ValueError(f"--out is a directory, not a file: {path!r}")
-    parent = out.absolute().parent
-    while not parent.exists():
-        parent = parent.parent
-    try:  # probe the deepest existing folder with a temporary file (permissions alone miss read-only mounts)
-        if not parent.is_dir():
-            raise OSError(f"{str(parent)!r} is not a directory")
-        fd, probe = tempfile.mkstemp(dir=parent, prefix=".wavemoire-probe-")
-        os.close(fd)
-        os.remove(probe)
-    except OSError as err:
-        raise ValueError(f"--out cannot be written under {str(parent)!r}: {err}") from None
+    check_writable(out.parent)
     return out
 
 

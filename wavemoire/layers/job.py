@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import check_writable, usual_mode
 from ..color import srgb
 from .measure import spectrum_peaks
 from .render import Retina, render
@@ -28,17 +29,7 @@ def check_output_dir(path) -> Path:
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out must be a folder; {str(out)!r} is a file")
-    parent = out.absolute()
-    while not parent.exists():
-        parent = parent.parent
-    try:  # probe the deepest existing folder with a temporary file (permissions alone miss read-only mounts)
-        if not parent.is_dir():
-            raise OSError(f"{str(parent)!r} is not a directory")
-        fd, probe = tempfile.mkstemp(dir=parent, prefix=".wavemoire-probe-")
-        os.close(fd)
-        os.remove(probe)
-    except OSError as err:
-        raise ValueError(f"--out cannot be written under {str(parent)!r}: {err}") from None
+    check_writable(out)
     return out
 
 
@@ -111,12 +102,10 @@ def write_outputs(out, retina: Retina, info: dict) -> list[Path]:
                      wavelengths=np.asarray(retina.wavelengths))
         io.imsave(staging / "retina.png", png, check_contrast=False)
         (staging / "summary.json").write_text(json.dumps(info, indent=2, allow_nan=True) + "\n")
-        umask = os.umask(0)
-        os.umask(umask)
         for name in OUTPUTS:
-            os.chmod(staging / name, 0o666 & ~umask)
+            os.chmod(staging / name, usual_mode())
         if fresh:
-            os.chmod(staging, 0o777 & ~umask)  # mkdtemp makes it 0700; give the folder the usual permissions
+            os.chmod(staging, usual_mode(directory=True))  # mkdtemp makes it 0700
             os.rename(staging, out)
         else:
             for name in OUTPUTS:
