@@ -19,8 +19,10 @@ The rules (docs/layers.md):
 from __future__ import annotations
 
 import math
+from functools import partial
 from dataclasses import asdict, dataclass
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -119,8 +121,15 @@ class Plan:
 def _layer_harmonics(scene, k, band, wavelength, channel, radius, distance):
     """Concrete front-plane harmonics ``(G (K, 2), coefficients (K,))`` of layer ``k``'s transmittance (or emitted
     field) at ``wavelength``, as rendered: a pattern at distance ``R`` appears on the front plane scaled by ``L/R``."""
-    g, c = scene.layers[k].series(band, wavelength, channel=channel, scale=distance / radius)
+    g, c = _series(scene.layers[k], float(band), float(wavelength), channel, float(distance / radius))
     return np.asarray(g), np.asarray(c)
+
+
+@partial(eqx.filter_jit, donate="none")
+def _series(layer, band, wavelength, channel, scale):
+    # One compiled program per layer shape: eager, its dozen small operations would each compile (about 1 s per new
+    # scene at construction).
+    return layer.series(band, wavelength, channel=channel, scale=scale)
 
 
 def _projected_extent(vertices, radius_shift, L, view_angle):
