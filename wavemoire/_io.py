@@ -63,3 +63,31 @@ def save_text(text: str, path: str | os.PathLike) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_text(text)
     return path
+
+
+def write_folder(out: str | os.PathLike, writers: dict) -> list[Path]:
+    """Write the files ``{name: writer(path)}`` into the folder ``out`` atomically: they are written into a staging
+    folder beside it first (nothing in ``out`` changes until every writer has finished); a new folder is then renamed
+    into place whole, and in an existing folder each file is renamed over its old version. An error or an interrupt
+    leaves ``out`` as it was and removes the staging folder."""
+    import shutil
+
+    out = Path(out)
+    fresh = not out.exists()
+    parent = out.parent if fresh else out
+    parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=parent))
+    try:
+        for name, writer in writers.items():
+            writer(staging / name)
+            os.chmod(staging / name, usual_mode())
+        if fresh:
+            os.chmod(staging, usual_mode(directory=True))  # mkdtemp makes it 0700
+            os.rename(staging, out)
+        else:
+            for name in writers:
+                os.replace(staging / name, out / name)
+    finally:
+        if staging.exists():
+            shutil.rmtree(staging)
+    return [out / name for name in writers]

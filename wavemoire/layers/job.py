@@ -5,15 +5,12 @@ folder appears whole, by one rename; files in an existing folder are each replac
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .._io import check_writable, usual_mode
+from .._io import check_writable, write_folder
 from ..color import srgb
 from .measure import spectrum_peaks
 from .render import Retina, render
@@ -85,32 +82,17 @@ def run_render(scene, *, key=None, progress: bool = True):
 
 
 def write_outputs(out, retina: Retina, info: dict) -> list[Path]:
-    """Write the three outputs into the folder ``out``. They are assembled in a staging folder first (nothing in
-    ``out`` changes until all three are written); a new folder is then renamed into place whole, and in an existing
-    folder each file is renamed over its old version."""
+    """Write the three outputs into the folder ``out``, atomically (:func:`wavemoire._io.write_folder`)."""
     from skimage import io
 
-    out = Path(out)
     png = image(retina)
-    fresh = not out.exists()
-    parent = out.parent if fresh else out
-    parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=parent))
-    try:
-        with open(staging / "retina.npz", "wb") as fh:
+
+    def npz(path):
+        with open(path, "wb") as fh:
             np.savez(fh, intensity=np.asarray(retina.intensity), dx=float(retina.dx),
                      wavelengths=np.asarray(retina.wavelengths))
-        io.imsave(staging / "retina.png", png, check_contrast=False)
-        (staging / "summary.json").write_text(json.dumps(info, indent=2, allow_nan=True) + "\n")
-        for name in OUTPUTS:
-            os.chmod(staging / name, usual_mode())
-        if fresh:
-            os.chmod(staging, usual_mode(directory=True))  # mkdtemp makes it 0700
-            os.rename(staging, out)
-        else:
-            for name in OUTPUTS:
-                os.replace(staging / name, out / name)
-    finally:
-        if staging.exists():
-            shutil.rmtree(staging)
-    return [out / name for name in OUTPUTS]
+
+    return write_folder(out, {"retina.npz": npz,
+                              "retina.png": lambda path: io.imsave(path, png, check_contrast=False),
+                              "summary.json": lambda path: path.write_text(json.dumps(info, indent=2,
+                                                                                       allow_nan=True) + "\n")})

@@ -22,6 +22,7 @@ Two uses:
 
 from __future__ import annotations
 
+import copy
 import math
 
 import equinox as eqx
@@ -105,8 +106,7 @@ class Pattern(eqx.Module):
             raise ValueError(f"{fn}: max_frequency must be a finite number > 0 (cycles/m); got {max_frequency!r}")
         orders = jnp.asarray(self._orders(max_frequency), self.offset_vector().dtype)
         a = self.lattice()
-        b = jnp.linalg.inv(a).T
-        g = orders @ b.T  # (K, 2) rotated reciprocal lattice
+        g = orders @ self.reciprocal().T  # (K, 2) rotated reciprocal lattice
         rot = _rotation(self.rotation_angle())
         area = jnp.abs(jnp.linalg.det(a))
         # ∫_polygon exp(-i2π G·R r) dr = ∫ exp(-i2π (Rᵀ G)·r) dr: evaluate the unrotated shapes at Rᵀ G.
@@ -135,10 +135,35 @@ class Pattern(eqx.Module):
         what :meth:`rasterize` synthesises (the orders from the concrete scale; a traced one keeps a superset, the
         taper zeroing the extra)."""
         s = jnp.asarray(scale)
-        s_value = _checks.concrete(s)
-        g, c = self.harmonics(band * (float(np.max(s_value)) if s_value is not None else 1.0), channel)
+        g, c = self.harmonics(self._band_frequency(band, s), channel)
         g = g / s
         return g, c * taper(safe_sqrt(jnp.sum(g**2, axis=-1)), band)  # |G| = 0 at DC: a safe gradient
+
+    @staticmethod
+    def _band_frequency(band: float, scale) -> float:
+        s_value = _checks.concrete(scale)
+        return band * (float(np.max(s_value)) if s_value is not None else 1.0)
+
+    def band_orders(self, band: float, *, scale: Param = 1.0) -> np.ndarray:
+        """The static integer orders ``(K, 2)`` (of the lattice vectors ``a1``, ``a2``) of the harmonics
+        :meth:`band_limited` returns, in the same order."""
+        return self._orders(self._band_frequency(band, jnp.asarray(scale)))
+
+    def reciprocal(self) -> Float[Array, "2 2"]:
+        """Reciprocal lattice vectors as columns ``[b1 b2]`` (cycles/m): harmonic ``(m, n)`` is at ``m b1 + n b2``."""
+        return jnp.linalg.inv(self.lattice()).T
+
+    def covering(self, pitch) -> "Pattern":
+        """This pattern with its set of harmonics (fixed when it was made, ``nominal``) widened to cover its lattice
+        at every pitch up to ``pitch`` (concrete, the pitch's shape): for sweeps and optimisation that move the pitch
+        above the value the pattern was built with (a larger cell puts more harmonics below the band). The
+        parameters are unchanged."""
+        p = np.maximum(np.asarray(_checks.concrete(self.pitch), float), np.asarray(pitch, float))
+        probe = eqx.tree_at(lambda q: (q.pitch, q.angle), self, (jnp.asarray(p, self.pitch.dtype),
+                                                                 jnp.zeros_like(self.angle)))
+        out = copy.copy(self)
+        object.__setattr__(out, "nominal", probe._nominal())  # the order filter is rotation invariant
+        return out
 
     def rasterize(
         self,
