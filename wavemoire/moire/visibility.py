@@ -1,0 +1,195 @@
+"""``visibility``: how visible a scene's moiré is, one smooth number for gradient descent; ``moire_peaks``: the
+components it weighs.
+
+The moiré components ``m`` of the retinal intensity (two or more layers involved; a layer's own harmonics are left
+out) have contrasts ``C_m`` at front-plane frequencies ``F_m``; seen from the viewing distance ``L`` they are
+``u_m = |F_m| L π/180`` cycles per degree, and the eye's contrast sensitivity ``S(u)`` turns each into a multiple of
+its detection threshold. The visibility pools them (Minkowski summation, ``β = 2`` by default: the energy of the
+suprathreshold moiré):
+
+``V = (Σ_m (S(u_m) C_m)^β)^(1/β)``
+
+With Barten's CSF (absolute) ``V >= 1`` means the moiré can be seen. Contrasts come from the closed-form lattice
+spectrum (``source="theory"``, :mod:`wavemoire.moire.spectrum`: exact for the coherent render of flat lattices in
+general position, milliseconds, smooth) or are measured on the rendered retina at the same frequencies
+(``source="retina"``: any scene the render takes, the ``count`` strongest components chosen by the theory when it
+applies, else the predicted beats of the plan).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import _checks
+from .._numerics import safe_sqrt
+from .csf import CSFS, contrast_sensitivity, cycles_per_degree
+from .spectrum import check_scene, lattice_spectrum
+
+__all__ = ["visibility", "moire_peaks", "MoirePeak", "SOURCES"]
+
+SOURCES = ("theory", "retina")
+
+
+def _options(fn, scene, csf_name, beta, luminance, field, count):
+    from ..layers.scene import Scene
+
+    if not isinstance(scene, Scene):
+        raise ValueError(f"{fn}: scene must be a wavemoire.Scene; got {type(scene).__name__}")
+    _checks.method(fn, "csf", csf_name, CSFS)
+    if not (isinstance(beta, int | float) and 1 <= beta < float("inf")):
+        raise ValueError(f"{fn}: beta must be a number >= 1 (the Minkowski exponent); got {beta!r}")
+    for name, value in (("luminance", luminance), ("field", field)):
+        if not (isinstance(value, int | float) and 0 < value < float("inf")):
+            raise ValueError(f"{fn}: {name} must be a finite number > 0 ({'cd/m²' if name == 'luminance' else 'degrees'}"
+                             f"); got {value!r}")
+    _checks.positive_int(fn, "count", count)
+
+
+def _weights(scene, freq, csf_name, luminance, field):
+    """``(cycles/degree, S)`` of front-plane frequencies ``(..., 2)``."""
+    u = cycles_per_degree(safe_sqrt(jnp.sum(freq**2, axis=-1)), scene.distance)
+    if csf_name == "barten-1999":
+        pupil = scene.eye.pupil_diameter
+        return u, contrast_sensitivity(u, csf=csf_name, luminance=luminance, field=field,
+                                       pupil=None if pupil is None else 1e3 * jnp.reshape(pupil, ()))
+    return u, contrast_sensitivity(u, csf=csf_name, luminance=luminance, field=field)
+
+
+def _pool(x, beta):
+    """``(Σ x^β)^(1/β)`` for ``x = S C >= 0`` given as ``x²``, with safe gradients at zero."""
+    x2 = x
+    pos = x2 > 0
+    powered = jnp.where(pos, jnp.where(pos, x2, 1.0) ** (beta / 2), 0.0)
+    total = jnp.sum(powered)
+    ok = total > 0
+    return jnp.where(ok, jnp.where(ok, total, 1.0) ** (1 / beta), 0.0)
+
+
+@eqx.filter_jit
+def _theory(scene, csf_name, beta, luminance, field):
+    _, freq, component = lattice_spectrum(scene)
+    _, s = _weights(scene, freq, csf_name, luminance, field)
+    contrast2 = 4 * (jnp.real(component) ** 2 + jnp.imag(component) ** 2)
+    return _pool(s**2 * contrast2, beta)
+
+
+def _measured_frequencies(fn, scene, count, csf_name, luminance, field):
+    """The ``count`` components weighed on the retina: the theory's strongest weighted ones (traced frequencies,
+    the selection fixed by the scene as built), or the plan's predicted beats (fixed)."""
+    try:
+        check_scene(fn, scene)
+    except ValueError:
+        beats = scene.plan.beats[:count]
+        if not beats:
+            raise ValueError(f"{fn}: scene: the plan predicts no moiré beats to measure") from None
+        return jnp.asarray(np.array([b.frequency for b in beats]), jnp.result_type(scene.distance))
+    return _peak_arrays(scene, csf_name, float(luminance), float(field), int(count))[1]
+
+
+def visibility(scene, *, csf: str = "barten", beta: float = 2.0, luminance: float = 100.0, field: float = 10.0,
+               source: str = "theory", count: int = 16, key=None):
+    """The CSF-weighted visibility ``V`` of a scene's moiré (module docstring); a scalar, differentiable in every
+    traced leaf of the scene (pattern pitch, angle, offset, gaps, distance, the eye's focus, the viewing angle).
+
+    Args:
+        scene: a :class:`~wavemoire.Scene`.
+        csf: ``"barten"`` (Barten 2003, absolute, the default), ``"barten-1999"`` (his physical model, for the
+            scene eye's pupil) or ``"mannos-sakrison"`` (relative).
+        beta: Minkowski pooling exponent (>= 1; 2: energy; large: the most visible component).
+        luminance: mean luminance of the display (cd/m², Barten's CSFs).
+        field: angular size of the display region watched (degrees, Barten's CSFs).
+        source: ``"theory"`` (the closed-form lattice spectrum, coherent flat scenes: fast and smooth) or
+            ``"retina"`` (render the scene and measure the ``count`` strongest components on it).
+        count: components measured for ``source="retina"``.
+        key: the partial-coherence key for ``source="retina"``.
+
+    Jit with ``eqx.filter_jit``; the frequencies weighed move with the traced parameters (the set of components is
+    fixed when the scene is built).
+    """
+    fn = "visibility"
+    _options(fn, scene, csf, beta, luminance, field, count)
+    _checks.method(fn, "source", source, SOURCES)
+    if source == "theory":
+        check_scene(fn, scene)
+        return _theory(scene, csf, float(beta), float(luminance), float(field))
+    from ..layers.measure import moire_contrast
+    from ..layers.render import render
+
+    freq = _measured_frequencies(fn, scene, count, csf, luminance, field)
+    retina = render(scene, key=key)
+    contrast = jax.vmap(lambda f: moire_contrast(retina, f))(freq)
+    _, s = _weights(scene, freq, csf, luminance, field)
+    return _pool((s * contrast) ** 2, float(beta))
+
+
+@dataclass(frozen=True)
+class MoirePeak:
+    """A moiré component of the retinal intensity: front-plane frequency ``(fx, fy)`` (cycles/m, the eye's frame),
+    period (m) and orientation (rad, of the wave vector, in [0, π)), angular frequency (cycles/degree), contrast,
+    CSF weight ``S``, ``S × contrast`` (multiples of the threshold for Barten's CSF), and the orders ``(m1, m2)`` of
+    each rendered layer that make it."""
+
+    frequency: tuple[float, float]
+    period: float
+    orientation: float
+    cycles_per_degree: float
+    contrast: float
+    weight: float
+    visibility: float
+    orders: tuple[tuple[int, int], ...]
+
+
+@eqx.filter_jit
+def _peak_arrays(scene, csf_name, luminance, field, count):
+    _, freq, component = lattice_spectrum(scene)
+    u, s = _weights(scene, freq, csf_name, luminance, field)
+    contrast = 2 * jnp.abs(component)
+    top = jax.lax.top_k(s * contrast, count)[1]
+    return top, freq[top], u[top], contrast[top], s[top]
+
+
+def peak_arrays(scene, *, csf: str = "barten", luminance: float = 100.0, field: float = 10.0, count: int = 8):
+    """The ``count`` most visible moiré components as arrays (traced; for sweeps): ``{"frequency" (count, 2),
+    "cycles_per_degree", "contrast", "weight", "visibility", "index"}`` (``index`` into the scene's static orders)."""
+    fn = "moire_peaks"
+    _options(fn, scene, csf, 2.0, luminance, field, count)
+    check_scene(fn, scene)
+    top, freq, u, contrast, s = _peak_arrays(scene, csf, float(luminance), float(field), int(count))
+    return {"frequency": freq, "cycles_per_degree": u, "contrast": contrast, "weight": s, "visibility": s * contrast,
+            "index": top}
+
+
+def moire_peaks(scene, *, csf: str = "barten", luminance: float = 100.0, field: float = 10.0,
+                count: int = 8) -> list[MoirePeak]:
+    """The ``count`` moiré components that :func:`visibility` weighs most (host-side), most visible first."""
+    arrays = peak_arrays(scene, csf=csf, luminance=luminance, field=field, count=count)
+    orders = _static_orders(scene)
+    out = []
+    for j in range(count):
+        f = np.asarray(arrays["frequency"][j], float)
+        norm = float(np.hypot(*f))
+        o = orders[int(arrays["index"][j])]
+        out.append(MoirePeak((float(f[0]), float(f[1])), 1 / norm if norm > 0 else float("inf"),
+                             float(np.mod(np.arctan2(f[1], f[0]), np.pi)), float(arrays["cycles_per_degree"][j]),
+                             float(arrays["contrast"][j]), float(arrays["weight"][j]),
+                             float(arrays["visibility"][j]),
+                             tuple((int(o[2 * i]), int(o[2 * i + 1])) for i in range(len(o) // 2))))
+    return out
+
+
+def _static_orders(scene) -> np.ndarray:
+    """The moiré orders of the scene's lattice spectrum (static: fixed by the scene as built)."""
+    out = {}
+
+    def grab(scene):
+        orders, freq, component = lattice_spectrum(scene)
+        out["orders"] = orders
+        return component
+
+    jax.eval_shape(grab, scene)
+    return out["orders"]
