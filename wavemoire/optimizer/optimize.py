@@ -1,0 +1,246 @@
+"""``optimize``: the parameters (dotted paths) that make a scene's moiré least visible, within bounds.
+
+1. A coarse sweep: the visibility at the centres of a grid of cells over the bounds (:func:`~wavemoire.sweep`, one
+   compiled program, sharded over the devices).
+2. Starting points: the grid's local minima, lowest first (then the lowest other cells), ``starts`` of them.
+3. Refinement from every start at once (vmapped): optimistix BFGS in unbounded coordinates
+   ``x = lo + (hi - lo) sigmoid(u)`` (bounds by reparametrisation: every iterate is inside), ``throw=False`` so
+   that a start that fails (a non-finite value, the step limit) is reported by its result code and does not end the
+   batch.
+
+The :class:`Design` keeps the optimum scene, the visibility before and after, every start's result and code, the
+coarse landscape and the best start's iterates.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from .. import _checks
+from .paths import parse_path
+from .sweep import sweep, widen
+
+__all__ = ["optimize", "Design", "result_name"]
+
+GRID_BUDGET = 512
+MAX_GRID = 64
+
+
+def result_name(code: int) -> str:
+    """The name of an optimistix result code (``"successful"``, ``"nonlinear_max_steps_reached"``, ...)."""
+    for name, item in optx.RESULTS._name_to_item.items():
+        if int(item._value) == int(code):
+            return name
+    return f"code {int(code)}"
+
+
+@dataclass(frozen=True)
+class Design:
+    """The result of :func:`optimize`.
+
+    Attributes:
+        scene: the optimum scene (the best start's parameters set in the scene).
+        params: the parameter paths; ``bounds`` ``(d, 2)``; ``value`` the optimum ``(d,)``.
+        visibility_before, visibility_after: of the scene as given and of the optimum.
+        starts: every start's ``x0`` ``(S, d)``, final ``x`` ``(S, d)``, ``visibility`` ``(S,)``, ``result`` (names
+            of the optimistix result codes), ``steps`` ``(S,)``.
+        best: index of the best start.
+        landscape: the coarse sweep: ``axes`` (one array of cell centres per parameter) and ``visibility``.
+        trajectory: the best start's iterates ``(k, d)`` in parameter space, from its start.
+        seconds: ``{"sweep", "refine"}`` wall time.
+    """
+
+    scene: object
+    params: tuple[str, ...]
+    bounds: np.ndarray
+    value: np.ndarray
+    visibility_before: float
+    visibility_after: float
+    starts: dict
+    best: int
+    landscape: dict
+    trajectory: np.ndarray
+    seconds: dict = field(default_factory=dict)
+
+    @property
+    def improvement(self) -> float:
+        """``visibility_before / visibility_after``."""
+        return self.visibility_before / self.visibility_after if self.visibility_after > 0 else math.inf
+
+    def summary(self) -> dict:
+        """JSON-ready."""
+        return {"params": list(self.params), "bounds": self.bounds.tolist(), "value": self.value.tolist(),
+                "visibility_before": self.visibility_before, "visibility_after": self.visibility_after,
+                "improvement": self.improvement, "best_start": self.best,
+                "starts": {k: (list(v) if k == "result" else np.asarray(v).tolist()) for k, v in self.starts.items()},
+                "landscape_minimum": float(np.min(self.landscape["visibility"])), "seconds": self.seconds}
+
+
+def _check_bounds(fn, params, bounds):
+    try:
+        b = np.asarray(bounds, float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{fn}: bounds must be numbers (lo, hi) per parameter; got {bounds!r}") from None
+    if b.shape != (len(params), 2):
+        raise ValueError(f"{fn}: bounds must hold one (lo, hi) per parameter ({len(params)}); got shape {b.shape}")
+    for p, (lo, hi) in zip(params, b):
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            raise ValueError(f"{fn}: bounds for {p!r} must be finite with lo < hi; got ({lo:g}, {hi:g})")
+    return b
+
+
+def _starting_cells(landscape: np.ndarray, count: int) -> list[tuple[int, ...]]:
+    """The grid's local minima (no neighbour along any axis lower), lowest first, then the lowest other cells."""
+    v = np.where(np.isfinite(landscape), landscape, np.inf)
+    minimum = np.ones(v.shape, bool)
+    for axis in range(v.ndim):
+        for shift in (1, -1):
+            neighbour = np.roll(v, shift, axis=axis)
+            edge = [slice(None)] * v.ndim
+            edge[axis] = 0 if shift == 1 else -1
+            neighbour[tuple(edge)] = np.inf
+            minimum &= v <= neighbour
+    order = np.argsort(v, axis=None, kind="stable")
+    flat_min = minimum.ravel()
+    chosen = [i for i in order if flat_min[i]][:count]
+    chosen += [i for i in order if not flat_min[i]][: count - len(chosen)]
+    return [tuple(int(j) for j in np.unravel_index(i, v.shape)) for i in chosen]
+
+
+def _objective(paths, options, lo, hi):
+    from ..moire.visibility import visibility
+
+    def f(u, scene):
+        x = lo + (hi - lo) * jax.nn.sigmoid(u)
+        s = scene
+        for i, p in enumerate(paths):
+            s = p.set(s, x[i])
+        return visibility(s, **dict(options))
+
+    return f
+
+
+@eqx.filter_jit
+def _refine(scene, paths, options, lo, hi, u0, solver, max_steps):
+    f = _objective(paths, options, lo, hi)
+
+    def one(u):
+        sol = optx.minimise(f, solver, u, args=scene, max_steps=max_steps, throw=False)
+        return sol.value, sol.result._value, sol.stats["num_steps"], f(sol.value, scene)
+
+    return jax.vmap(one)(u0)
+
+
+def _with_aux(paths, options, lo, hi):
+    f = _objective(paths, options, lo, hi)
+    return lambda u, scene: (f(u, scene), None)
+
+
+@eqx.filter_jit
+def _init(scene, paths, options, lo, hi, y, solver):
+    fn = _with_aux(paths, options, lo, hi)
+    return solver.init(fn, y, scene, {}, jax.ShapeDtypeStruct((), y.dtype), None, frozenset())
+
+
+@eqx.filter_jit
+def _step(scene, paths, options, lo, hi, y, state, solver):
+    fn = _with_aux(paths, options, lo, hi)
+    done, _ = solver.terminate(fn, y, scene, {}, state, frozenset())
+    new_y, new_state, _ = solver.step(fn, y, scene, {}, state, frozenset())
+    return done, new_y, new_state
+
+
+def _iterates(scene, paths, options, lo, hi, u0, solver, max_steps):
+    """The solver's iterates from one start, one step at a time (the same solver and objective as the
+    refinement; for plots), in parameter space."""
+    state = _init(scene, paths, options, lo, hi, u0, solver)
+    y, out = u0, [np.asarray(u0)]
+    for _ in range(max_steps):
+        done, y_next, state_next = _step(scene, paths, options, lo, hi, y, state, solver)
+        if bool(done):
+            break
+        y, state = y_next, state_next
+        out.append(np.asarray(y))
+    u = np.array(out)
+    return np.asarray(lo) + (np.asarray(hi) - np.asarray(lo)) / (1 + np.exp(-u))
+
+
+def optimize(scene, params, bounds, *, starts: int = 8, grid: int | None = None, max_steps: int = 64,
+             rtol: float = 1e-6, atol: float = 1e-6, options: dict | None = None, progress: bool | None = None
+             ) -> Design:
+    """Minimise :func:`~wavemoire.visibility` over ``params`` (parameter paths, one number each, e.g.
+    ``"layers[0].pattern.pitch[0]"``, ``"layers[0].pattern.angle"``) within ``bounds`` ``[(lo, hi), ...]``
+    (module docstring).
+
+    Args:
+        starts: starting points refined together.
+        grid: cells per parameter of the coarse sweep (default ``GRID_BUDGET ** (1/d)``, at least 3).
+        max_steps, rtol, atol: the BFGS limits (in the unbounded coordinates; atol on the visibility).
+        options: keyword arguments of :func:`~wavemoire.visibility` (``csf``, ``beta``, ...).
+    """
+    fn = "optimize"
+    from ..layers.scene import Scene
+    from ..moire.visibility import visibility
+
+    if not isinstance(scene, Scene):
+        raise ValueError(f"{fn}: scene must be a wavemoire.Scene; got {type(scene).__name__}")
+    if isinstance(params, str):
+        params = [params]
+    params = list(params)
+    if not params:
+        raise ValueError(f"{fn}: params: name at least one parameter path")
+    if len(set(params)) != len(params):
+        raise ValueError(f"{fn}: params: each parameter once; got {params}")
+    paths = tuple(parse_path(fn, scene, p, scalar=True) for p in params)
+    b = _check_bounds(fn, params, bounds)
+    _checks.positive_int(fn, "starts", starts)
+    _checks.positive_int(fn, "max_steps", max_steps)
+    d = len(params)
+    n = grid if grid is not None else max(3, min(MAX_GRID, int(round(GRID_BUDGET ** (1 / d)))))
+    _checks.positive_int(fn, "grid", n, lo=2)
+    options = dict(options or {})
+    options.setdefault("source", "theory")
+    if options["source"] != "theory":
+        raise ValueError(f"{fn}: options: source must be 'theory' (gradients of the closed-form spectrum); "
+                         f"got {options['source']!r}")
+
+    axes = [lo + (np.arange(n) + 0.5) / n * (hi - lo) for lo, hi in b]
+    scene = widen(scene, [(p, np.array([hi])) for p, (_, hi) in zip(paths, b)])
+    before = float(visibility(scene, **options))
+    t0 = time.perf_counter()
+    landscape = sweep(scene, options=options, progress=progress, **{p.text: a for p, a in zip(paths, axes)})
+    t1 = time.perf_counter()
+    cells = _starting_cells(landscape, starts)
+    x0 = np.array([[axes[i][c[i]] for i in range(d)] for c in cells])
+    dtype = np.asarray(scene.distance).dtype
+    lo, hi = jnp.asarray(b[:, 0], dtype), jnp.asarray(b[:, 1], dtype)
+    u0 = jnp.asarray(np.log((x0 - b[:, 0]) / (b[:, 1] - x0)), dtype)
+    solver = optx.BFGS(rtol=rtol, atol=atol)
+    opts = tuple(sorted(options.items()))
+    u, codes, steps, values = _refine(scene, paths, opts, lo, hi, u0, solver, max_steps)
+    t2 = time.perf_counter()
+    x = np.asarray(lo[None, :] + (hi - lo)[None, :] * jax.nn.sigmoid(u))
+    values = np.asarray(values)
+    finite = np.where(np.isfinite(values), values, np.inf)
+    best = int(np.argmin(finite))
+    if not np.isfinite(finite[best]):
+        raise ValueError(f"{fn}: every start failed ({[result_name(int(c)) for c in np.asarray(codes)]})")
+    trajectory = _iterates(scene, paths, opts, lo, hi, u0[best], solver, max_steps)
+    optimum = scene
+    for i, p in enumerate(paths):
+        optimum = p.set(optimum, x[best, i])
+    return Design(scene=optimum, params=tuple(params), bounds=b, value=x[best], visibility_before=before,
+                  visibility_after=float(values[best]),
+                  starts={"x0": x0, "x": x, "visibility": values,
+                          "result": tuple(result_name(int(c)) for c in np.asarray(codes)),
+                          "steps": np.asarray(steps)},
+                  best=best, landscape={"axes": axes, "visibility": landscape}, trajectory=trajectory,
+                  seconds={"sweep": t1 - t0, "refine": t2 - t1})
