@@ -51,6 +51,14 @@ from .layers.scene_file import default_scene as default_scene
 from .layers.scene_file import load_scene as load_scene
 from .layers.scene_file import scene_dict as scene_dict
 from .layers.scene import Window as Window
+from .moire.csf import contrast_sensitivity as contrast_sensitivity
+from .moire.visibility import MoirePeak as MoirePeak
+from .moire.visibility import moire_peaks as moire_peaks
+from .moire.visibility import visibility as visibility
+from .optimizer.optimize import Design as Design
+from .optimizer.optimize import optimize as optimize
+from .optimizer.sweep import SweepInfo as SweepInfo
+from .optimizer.sweep import sweep as sweep
 from .mesh.surfaces import curved_panel as curved_panel
 from .mesh.surfaces import cylindrical_cap as cylindrical_cap
 from .mesh.surfaces import face_arrays as face_arrays
@@ -135,4 +143,12 @@ __all__ = [
     "load_scene",
     "default_scene",
     "scene_dict",
+    "contrast_sensitivity",
+    "visibility",
+    "moire_peaks",
+    "MoirePeak",
+    "sweep",
+    "SweepInfo",
+    "optimize",
+    "Design",
 ]

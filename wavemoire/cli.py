@@ -1,6 +1,8 @@
 """Command line: ``wavemoire render [SCENE.toml] --out DIR`` renders a scene (the built-in default scene without a
 file: the paper's OLED under an ITO touch panel) and writes ``retina.npz``, ``retina.png`` and ``summary.json``;
-``wavemoire demo`` runs the propagation demo (closed-form checks of the propagation kernels)."""
+``wavemoire sweep`` evaluates the moiré visibility over viewing angles, focus and parameters; ``wavemoire optimize``
+finds the parameters that make the moiré least visible; ``wavemoire demo`` runs the propagation demo (closed-form
+checks of the propagation kernels)."""
 
 from __future__ import annotations
 
@@ -48,6 +50,49 @@ def check_output(path: str) -> Path:
     return out
 
 
+def _range(text: str):
+    from .optimizer.job import parse_range
+
+    try:
+        return parse_range("range", text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err).removeprefix("range: ")) from None
+
+
+def _param_range(text: str):
+    path, sep, rest = text.partition("=")
+    if not sep or not path.strip():
+        raise argparse.ArgumentTypeError(f"expected PATH=START:STOP:COUNT; got {text!r}")
+    return path.strip(), _range(rest)
+
+
+def _bounds(text: str):
+    from .optimizer.job import parse_bounds
+
+    try:
+        return parse_bounds("bounds", text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err).removeprefix("bounds: ")) from None
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1; got {text!r}")
+    return value
+
+
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    return value
+
+
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line on stderr (and exit status 2), without the usage block."""
 
@@ -76,6 +121,73 @@ def _render(args) -> None:
     print(f"rendered in {seconds:.1f} s; wrote {', '.join(str(p) for p in paths)}")
 
 
+def _load(args):
+    from .layers.job import check_output_dir
+    from .layers.scene_file import default_scene, load_scene
+
+    check_output_dir(args.out)
+    return default_scene() if args.scene is None else load_scene(args.scene)
+
+
+def _sweep(args) -> None:
+    import numpy as np
+
+    from .optimizer.job import run_sweep
+
+    axes = {}
+    if args.angles is not None:
+        theta = np.radians(args.angles)
+        if np.any((theta < 0) | (theta >= np.pi / 2)):
+            raise ValueError(f"--angles: viewing angles must lie in [0, 90) degrees; got {args.angles.min():g} .. "
+                             f"{args.angles.max():g}")
+        axes["view_angle"] = np.stack([theta, np.full_like(theta, np.radians(args.azimuth))], axis=-1)
+    if args.focus is not None:
+        if np.any(args.focus <= 0):
+            raise ValueError("--focus: focus distances must be > 0 (m)")
+        axes["focus"] = args.focus
+    for path, values in args.param or []:
+        if path in axes:
+            raise ValueError(f"--param: {path!r} is given twice")
+        axes[path] = values
+    if not axes:
+        raise ValueError("give at least one axis: --angles, --focus or --param PATH=START:STOP:COUNT")
+    scene = _load(args)
+    from .optimizer.paths import parse_path
+
+    for path in axes:
+        if path != "view_angle":
+            try:
+                parse_path("--param", scene, path)
+            except ValueError as err:
+                raise ValueError(str(err)) from None
+    paths, summary = run_sweep(scene, axes, args.out, quantity=args.quantity)
+    print(f"visibility {summary['visibility_min']:.4g} .. {summary['visibility_max']:.4g} over "
+          f"{' x '.join(str(len(v)) for v in axes.values())} ({', '.join(axes)}); min at {summary['at_min']}")
+    print(f"swept in {summary['seconds']:.1f} s on {len(summary['devices'])} device(s); wrote "
+          f"{', '.join(str(p) for p in paths)}")
+
+
+def _optimize(args) -> None:
+    from .optimizer.job import run_optimize
+    from .optimizer.paths import parse_path
+
+    params, bounds = args.param or [], args.bounds or []
+    if not params:
+        raise ValueError("--param: name at least one parameter to optimise (e.g. --param 'layers[0].pattern.angle' "
+                         "--bounds 0:0.8)")
+    if len(bounds) != len(params):
+        raise ValueError(f"--bounds: give one LO:HI per --param ({len(params)} parameters, {len(bounds)} bounds)")
+    scene = _load(args)
+    for path in params:
+        parse_path("--param", scene, path, scalar=True)
+    paths, design = run_optimize(scene, params, bounds, args.out, starts=args.starts, grid=args.grid,
+                                 max_steps=args.max_steps, render_images=not args.no_images)
+    print(f"visibility {design.visibility_before:.4g} -> {design.visibility_after:.4g} "
+          f"({design.improvement:.3g}x lower) at " + ", ".join(f"{p} = {v:.6g}" for p, v in zip(design.params,
+                                                                                                 design.value)))
+    print(f"starts: {', '.join(design.starts['result'])}; wrote {', '.join(str(p) for p in paths)}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _Parser(prog="wavemoire", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -85,17 +197,40 @@ def main(argv: list[str] | None = None) -> int:
                                                                "built-in scene")
     render.add_argument("--out", default="out", help="output folder (default ./out), written atomically")
     render.add_argument("--seed", type=_seed, default=0, help="seed of the partial-coherence realizations")
+    sw = sub.add_parser("sweep", help="moiré visibility over viewing angles, focus and scene parameters "
+                                      "(sweep.npz, sweep.png, summary.json)")
+    sw.add_argument("scene", nargs="?", default=None, help="scene file (TOML); default: the built-in scene")
+    sw.add_argument("--angles", type=_range, metavar="START:STOP:COUNT", help="viewing angles θ (degrees)")
+    sw.add_argument("--azimuth", type=_number, default=0.0, help="viewing azimuth φ (degrees, default 0)")
+    sw.add_argument("--focus", type=_range, metavar="START:STOP:COUNT", help="eye focus distances (m)")
+    sw.add_argument("--param", type=_param_range, action="append", metavar="PATH=START:STOP:COUNT",
+                    help="a scene parameter (SI), e.g. 'layers[0].pattern.angle=0:0.5:11'; repeatable")
+    sw.add_argument("--quantity", choices=("visibility", "peaks"), default="visibility")
+    sw.add_argument("--out", default="out/sweep", help="output folder (default ./out/sweep), written atomically")
+    op = sub.add_parser("optimize", help="the parameters that make the moiré least visible (design.npz, "
+                                         "optimize.png, summary.json)")
+    op.add_argument("scene", nargs="?", default=None, help="scene file (TOML); default: the built-in scene")
+    op.add_argument("--param", action="append", metavar="PATH", help="a parameter with one number, e.g. "
+                                                                     "'layers[0].pattern.pitch[0]'; repeatable")
+    op.add_argument("--bounds", type=_bounds, action="append", metavar="LO:HI", help="its bounds (SI), one per "
+                                                                                     "--param")
+    op.add_argument("--starts", type=_count, default=8, help="starting points refined together (default 8)")
+    op.add_argument("--grid", type=_count, default=None, help="cells per parameter of the coarse sweep")
+    op.add_argument("--max-steps", type=_count, default=64, help="BFGS steps per start (default 64)")
+    op.add_argument("--no-images", action="store_true", help="skip the retinal images before and after")
+    op.add_argument("--out", default="out/optimize", help="output folder (default ./out/optimize), written "
+                                                          "atomically")
     demo = sub.add_parser("demo", help="run the propagation demo (closed-form checks) and write a PNG")
     demo.add_argument("--out", default="out/demo.png", help="output PNG path (written atomically)")
     demo.add_argument("--n", type=_grid_size, default=512, help="grid size per axis (default 512)")
     args = parser.parse_args(argv)
 
     try:
-        if args.command == "render":
+        if args.command in ("render", "sweep", "optimize"):
             import jax
 
             jax.config.update("jax_enable_x64", True)  # moiré contrasts of 1e-3 over a floor of 1e-15
-            _render(args)
+            {"render": _render, "sweep": _sweep, "optimize": _optimize}[args.command](args)
         elif args.command == "demo":
             out = check_output(args.out)
             from .demo import write_demo

@@ -1,0 +1,170 @@
+"""Optimisation of the ITO (issue 10): bounded multi-start BFGS ends at a minimum of the swept landscape, lowers the
+visibility, keeps every start's result code (one failing start does not end the batch); the command line."""
+
+import json
+import os
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import wavemoire as wm
+from wavemoire import cli
+from wavemoire.optimizer import job
+
+PITCH_ANGLE = (["layers[0].pattern.pitch[0]", "layers[0].pattern.pitch[1]", "layers[0].pattern.angle"],
+               [(40e-6, 200e-6), (30e-6, 150e-6), (0.0, np.pi / 4)])
+
+
+# The tests here share their compiled programs (the same scene, parameter and solver settings: one compilation of
+# the vmapped BFGS serves the library call, the command line and the interrupted run); conftest drops them after
+# the module.
+ANGLE = ["layers[0].pattern.angle"]
+SETTINGS = dict(starts=2, grid=8, max_steps=30)
+CLI_SETTINGS = ["--grid", "8", "--starts", "2", "--max-steps", "30"]
+
+
+def _is_landscape_minimum(design, landscape_axes, landscape):
+    """The optimum is no higher than the landscape's cells within one sweep step of it."""
+    idx = [int(np.argmin(np.abs(a - x))) for a, x in zip(landscape_axes, design.value)]
+    around = landscape[tuple(slice(max(0, i - 1), i + 2) for i in idx)]
+    return design.visibility_after <= around.min() * (1 + 1e-9), idx
+
+
+def test_optimising_the_ito_angle_ends_at_the_landscape_minimum():
+    scene = wm.default_scene()
+    design = wm.optimize(scene, ANGLE, [(0.0, 0.8)], **SETTINGS)
+    fine = np.linspace(0.0, 0.8, 161)  # the swept landscape, 5 mrad steps
+    landscape = wm.sweep(scene, **{"layers[0].pattern.angle": fine})
+    ok, idx = _is_landscape_minimum(design, [fine], landscape)
+    print(f"angle {design.value[0]:.5f} rad: V {design.visibility_before:.4f} -> {design.visibility_after:.4f}; "
+          f"fine landscape min {landscape.min():.4f} at {fine[np.argmin(landscape)]:.4f}; starts "
+          f"{design.starts['result']}")
+    assert ok
+    assert design.visibility_after <= landscape.min() * (1 + 1e-3)  # the global minimum of the fine sweep
+    assert design.visibility_after < design.visibility_before
+    assert design.trajectory.shape[1] == 1 and np.all((design.trajectory >= 0) & (design.trajectory <= 0.8))
+    # The optimum scene holds the optimum, and its visibility is the one reported.
+    assert abs(float(design.scene.layers[0].pattern.angle) - design.value[0]) <= 1e-12
+    assert abs(float(wm.visibility(design.scene)) - design.visibility_after) <= 1e-9 * design.visibility_after
+
+
+def test_a_start_that_fails_does_not_end_the_batch():
+    """Two BFGS steps cannot converge: every start reports `nonlinear_max_steps_reached` (throw=False), none
+    raises, and the best of them is still returned."""
+    scene = wm.default_scene()
+    design = wm.optimize(scene, ANGLE, [(0.0, 0.8)], starts=2, grid=8, max_steps=2)
+    assert set(design.starts["result"]) == {"nonlinear_max_steps_reached"}
+    assert design.visibility_after == np.min(design.starts["visibility"])
+
+
+def test_optimize_refusals():
+    scene = wm.default_scene()
+    for params, bounds, words in [
+        (["layers[0].pattern.pitch"], [(1e-5, 2e-5)], "holds 2 numbers"),
+        (["layers[0].pattern.angel"], [(0, 1)], "angel"),
+        (["layers[0].pattern.angle"], [(1.0, 0.5)], "lo < hi"),
+        (["layers[0].pattern.angle"], [(0, 1), (0, 2)], "one \\(lo, hi\\) per parameter"),
+        ([], [], "at least one"),
+    ]:
+        with pytest.raises(ValueError, match=words):
+            wm.optimize(scene, params, bounds)
+
+
+@pytest.mark.slow
+def test_optimising_pitch_and_angle_lowers_the_papers_visibility_tenfold():
+    """From the paper's ITO (138 x 70 µm, 0°): px, py and the angle within bounds; the optimum is a minimum of the
+    swept landscape (within one step) and at least 10x less visible."""
+    scene = wm.default_scene()
+    params, bounds = PITCH_ANGLE
+    design = wm.optimize(scene, params, bounds, starts=8)
+    axes = [np.linspace(lo, hi, 17) for lo, hi in bounds]
+    axes = [a + (design.value[i] - a[np.argmin(np.abs(a - design.value[i]))]) for i, a in enumerate(axes)]
+    landscape = wm.sweep(scene, **dict(zip(params, axes)))
+    ok, idx = _is_landscape_minimum(design, axes, landscape)
+    print(f"V {design.visibility_before:.4f} -> {design.visibility_after:.4f} ({design.improvement:.1f}x) at "
+          f"{design.value}; results {design.starts['result']}")
+    assert design.improvement >= 10
+    assert ok
+
+
+# --- The command line ------------------------------------------------------------------------------------------
+
+
+def test_sweep_command_on_the_default_scene(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    assert cli.main(["sweep", "--angles", "0:20:5", "--out", str(out)]) == 0
+    assert sorted(os.listdir(out)) == sorted(job.SWEEP_OUTPUTS)
+    summary = json.loads((out / "summary.json").read_text())
+    data = np.load(out / "sweep.npz")
+    scene = wm.default_scene()
+    ref = [float(wm.visibility(eqx.tree_at(lambda s: s.view_angle, scene, jnp.asarray([t, 0.0]))))
+           for t in np.radians(np.linspace(0, 20, 5))]
+    np.testing.assert_allclose(data["visibility"], ref, rtol=1e-6)
+    assert summary["visibility_min"] == pytest.approx(min(ref), rel=1e-6)
+    assert "visibility" in capsys.readouterr().out
+    # A parameter axis and focus, two axes: a 2D landscape.
+    out2 = tmp_path / "grid"
+    assert cli.main(["sweep", "--focus", "0.25:0.35:3", "--param", "layers[0].pattern.angle=0:0.2:4",
+                     "--out", str(out2)]) == 0
+    assert np.load(out2 / "sweep.npz")["visibility"].shape == (3, 4)
+
+
+def test_optimize_command_on_the_default_scene(tmp_path, capsys):
+    out = tmp_path / "opt"
+    assert cli.main(["optimize", "--param", "layers[0].pattern.angle", "--bounds", "0:0.8", *CLI_SETTINGS,
+                     "--out", str(out)]) == 0
+    assert sorted(os.listdir(out)) == sorted(job.OPTIMIZE_OUTPUTS)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["visibility_after"] < summary["visibility_before"]
+    optimum = eqx.tree_at(lambda s: s.layers[0].pattern.angle, wm.default_scene(),
+                          jnp.asarray(summary["value"][0]))
+    assert float(wm.visibility(optimum)) == pytest.approx(summary["visibility_after"], rel=1e-9)
+    assert "lower" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["sweep", "--angles", "0:10:0"], "--angles"),
+    (["sweep", "--angles", "a:10:3"], "--angles"),
+    (["sweep", "--param", "layers[0].pattern.pich=0:1:3"], "pich"),
+    (["sweep", "--param", "layers[0].pattern.angle"], "--param"),
+    (["sweep"], "at least one axis"),
+    (["optimize", "--param", "layers[0].pattern.angle", "--bounds", "0.8:0"], "--bounds"),
+    (["optimize", "--param", "layers[0].pattern.angle", "--bounds", "x:1"], "--bounds"),
+    (["optimize", "--param", "layers[9].pattern.angle", "--bounds", "0:1"], "layers"),
+    (["optimize", "--param", "layers[0].pattern.angle"], "--bounds"),
+    (["optimize", "--param", "layers[0].pattern.angle", "--bounds", "0:1", "--starts", "zero"], "--starts"),
+])
+def test_bad_arguments_exit_non_zero_in_one_line_and_write_nothing(tmp_path, capsys, argv, words):
+    out = tmp_path / "out"
+    try:
+        code = cli.main(argv + ["--out", str(out)])
+    except SystemExit as stop:  # argparse's own refusals
+        code = stop.code
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err, err
+    assert not out.exists() and os.listdir(tmp_path) == []
+
+
+def test_an_interrupted_run_leaves_no_partial_output(tmp_path, monkeypatch):
+    import matplotlib.figure
+
+    def fail(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", fail)  # the second of the three files
+    for argv, name in ((["sweep", "--angles", "0:10:5"], "sweep"),
+                       (["optimize", "--param", "layers[0].pattern.angle", "--bounds", "0:0.8", *CLI_SETTINGS,
+                         "--no-images"], "opt")):
+        with pytest.raises(KeyboardInterrupt):
+            cli.main(argv + ["--out", str(tmp_path / name)])
+        assert os.listdir(tmp_path) == []  # no folder, no staging folder
+    existing = tmp_path / "old"
+    existing.mkdir()
+    (existing / "summary.json").write_text("previous")
+    with pytest.raises(KeyboardInterrupt):
+        cli.main(["sweep", "--angles", "0:10:5", "--out", str(existing)])
+    assert os.listdir(existing) == ["summary.json"] and (existing / "summary.json").read_text() == "previous"
