@@ -6,8 +6,8 @@ What is measured
 ----------------
 **1. Accuracy against time.** The reference for the closed-form lattice spectrum (``source="theory"``) is the
 render: the same scene rendered and its moiré components measured on the retina (``source="retina"``, the 16
-components the theory ranks highest, Hann window). Rows: the theory at bands of 2-5x the eye's cutoff (the
-harmonics kept; its own convergence against 5x), and the retina measurement on windows of 1/4, 1/2 and the whole
+components the theory ranks highest, Hann window). Rows: the theory at bands of 2-7x the eye's cutoff (the
+harmonics kept; its own convergence against 8x), and the retina measurement on windows of 1/4, 1/2 and the whole
 window the planner chooses (leakage between neighbouring components falls with the window). Times: jitted calls,
 compile excluded, medians (``_bench.time_jit``); the value and, for the theory, value + gradient.
 
@@ -15,8 +15,9 @@ compile excluded, medians (``_bench.time_jit``); the value and, for the theory, 
 pitch along y, and over the angle alone at 0.05° steps (smoothness), by ``wavemoire.sweep``.
 
 **3. Optimisation.** ``wavemoire.optimize`` from the paper's ITO (138 x 70 µm, 0°) over px in [40, 200] µm, py in
-[30, 150] µm and the angle in [0, 45°], 8 starts; then a finer landscape (17 cells per parameter, shifted so that
-one cell sits on the optimum) around which the optimum must be a minimum within one sweep step.
+[30, 150] µm and the angle in [0, 45°], 8 starts, at the default band (4 f_c) and at 6 f_c (converged); then the
+landscape around the optimum (9 cells a side at a quarter of the coarse step, the optimum on the centre cell), of
+which it must be a minimum within one step; each optimum is evaluated with more harmonics too.
 
 **4. Sweeps.** 32 viewing angles by ``sweep`` (one compiled, vmapped program) against a Python loop of jitted
 ``visibility`` calls (one compiled program called 32 times), and per evaluation.
@@ -60,11 +61,11 @@ def part_accuracy(args, repeats, budget, report, data):
     base = wm.default_scene()
     plan = base.plan
     fc = plan.cutoff[0]
-    ref = float(wm.visibility(wm.Scene(base.layers, base.gaps, base.eye, base.distance, band=5 * fc)))
+    ref = float(wm.visibility(wm.Scene(base.layers, base.gaps, base.eye, base.distance, band=8 * fc)))
     table = report.table(["method", "setting", "visibility", "rel. to reference", "time", "time with gradient"],
                          "llrrrr")
     rows = []
-    for factor in (2, 3, 4, 5):
+    for factor in (2, 3, 4, 5, 6, 7):
         scene = wm.Scene(base.layers, base.gaps, base.eye, base.distance, band=factor * fc)
         v = float(wm.visibility(scene))
         t, tg = _theory_timing(scene, repeats, budget)
@@ -81,16 +82,18 @@ def part_accuracy(args, repeats, budget, report, data):
         table.add("retina", f"window {n * plan.pitch * 1e3:.2f} mm ({n}²)", f"{v:.5f}",
                   fmt_e(abs(v - theory4) / theory4) + " vs theory", fmt_time(t.median_s), "")
         rows.append(("retina", n * plan.pitch, abs(v - theory4) / theory4, t.median_s))
-    report.note(f"reference: the theory at band 5 f_c, V = {ref:.5f}; the retina rows are compared with the theory "
-                f"at the default band (4 f_c, V = {theory4:.5f}), the band the render also keeps.")
+    report.note(f"reference: the theory at band 8 f_c, V = {ref:.5f}; the retina rows are compared with the theory "
+                f"at the default band (4 f_c, V = {theory4:.5f}), the band the render also keeps. The 4.7 mm "
+                f"beat has fewer than 3 periods in the two smaller windows: it is faded out of the retina's measure there "
+                f"(a SamplingWarning), which is most of their difference.")
     data["accuracy"] = rows
 
 
 def part_landscape(args, repeats, budget, report, data):
     report.section("2. The landscape over the ITO angle and pitch")
     scene = wm.default_scene()
-    angles = np.radians(np.linspace(0.0, 45.0, 91))
-    pxs = np.linspace(40e-6, 200e-6, 81)
+    angles = np.radians(np.linspace(0.0, 45.0, 46))
+    pxs = np.linspace(40e-6, 200e-6, 41)
     py = data.get("optimum", [None, 30.1e-6])[1]
     scene_py = eqx.tree_at(lambda s: s.layers[0].pattern.pitch, scene, jnp.asarray([138e-6, py]))
     t0 = time.perf_counter()
@@ -110,12 +113,11 @@ def part_landscape(args, repeats, budget, report, data):
     data["line"] = (fine, line)
 
 
-def part_optimize(args, repeats, budget, report, data):
-    report.section("3. Optimising the paper's ITO")
-    scene = wm.default_scene()
+def _optimise(report, scene, label):
     t0 = time.perf_counter()
     design = wm.optimize(scene, PARAMS, BOUNDS, starts=8)
     total = time.perf_counter() - t0
+    report.text(f"**{label}**")
     table = report.table(["start", "px0 µm", "py0 µm", "angle0 °", "px µm", "py µm", "angle °", "V", "steps",
                           "result"], "rrrrrrrrrl")
     scale = np.array([1e6, 1e6, 180 / np.pi])
@@ -123,22 +125,42 @@ def part_optimize(args, repeats, budget, report, data):
         x0, x = design.starts["x0"][i] * scale, design.starts["x"][i] * scale
         table.add(i, *(f"{a:.2f}" for a in x0), *(f"{a:.2f}" for a in x), f"{design.starts['visibility'][i]:.4f}",
                   int(design.starts["steps"][i]), design.starts["result"][i], flush=False)
-    axes = [np.linspace(lo, hi, 17) for lo, hi in BOUNDS]
-    axes = [a + (design.value[i] - a[np.argmin(np.abs(a - design.value[i]))]) for i, a in enumerate(axes)]
-    landscape = wm.sweep(scene, **dict(zip(PARAMS, axes)))
-    idx = [int(np.argmin(np.abs(a - x))) for a, x in zip(axes, design.value)]
-    around = landscape[tuple(slice(max(0, i - 1), i + 2) for i in idx)]
+    # The swept landscape around the optimum: cells at a quarter of the coarse sweep's step, 9 a side, the optimum
+    # on the centre cell.
+    steps = [(hi - lo) / 32 for lo, hi in BOUNDS]
+    axes = [np.clip(x + s * np.arange(-4, 5), lo, hi) for x, s, (lo, hi) in zip(design.value, steps, BOUNDS)]
+    landscape = wm.sweep(design.scene, **dict(zip(PARAMS, axes)))
+    around = landscape[3:6, 3:6, 3:6]
     ok = design.visibility_after <= around.min() * (1 + 1e-9)
     report.text(f"V {design.visibility_before:.4f} -> {design.visibility_after:.4f} ({design.improvement:.1f}x lower) "
                 f"at px = {design.value[0] * 1e6:.2f} µm, py = {design.value[1] * 1e6:.2f} µm, angle = "
                 f"{np.degrees(design.value[2]):.2f}° (best start {design.best}); coarse sweep "
                 f"{design.seconds['sweep']:.1f} s, refinement {design.seconds['refine']:.1f} s, {total:.1f} s in all. "
-                f"Finer landscape (17³, steps {', '.join(f'{np.diff(a)[0] * s:.2f}' for a, s in zip(axes, scale))}): "
+                f"Landscape around it (9³ cells, steps {', '.join(f'{s * c:.2f}' for s, c in zip(steps, scale))}): "
                 f"minimum {landscape.min():.4f}; the optimum is {'a' if ok else 'NOT a'} minimum within one step "
-                f"(neighbourhood minimum {around.min():.4f}).")
+                f"(lowest neighbour {around.min():.4f}).")
+    return design
+
+
+def part_optimize(args, repeats, budget, report, data):
+    report.section("3. Optimising the paper's ITO")
+    base = wm.default_scene()
+    fc = base.plan.cutoff[0]
+
+    def banded(s, factor):
+        return wm.Scene(s.layers, s.gaps, s.eye, s.distance, band=factor * fc)
+
+    quick = _optimise(report, base, "At the default band (harmonics to 4 f_c, as the render):")
+    v6 = [float(wm.visibility(banded(s, 6))) for s in (base, quick.scene)]
+    report.text(f"The same two designs with harmonics to 6 f_c (converged to 0.2 %, part 1): V {v6[0]:.4f} -> "
+                f"{v6[1]:.4f} ({v6[0] / v6[1]:.1f}x lower): at 4 f_c the optimiser exploits the truncation (small "
+                f"pitches push the ITO's harmonics above the band).")
+    design = _optimise(report, banded(base, 6), "With harmonics to 6 f_c (converged):")
+    v8 = [float(wm.visibility(banded(s, 8))) for s in (base, design.scene)]
+    report.text(f"Checked with harmonics to 8 f_c: V {v8[0]:.4f} -> {v8[1]:.4f} ({v8[0] / v8[1]:.1f}x lower).")
     data["optimum"] = design.value
     data["design"] = design
-    data["retina"] = [np.asarray(wm.render(s).intensity[0]) for s in (scene, design.scene)]
+    data["retina"] = [np.asarray(wm.render(s).intensity[0]) for s in (banded(base, 6), design.scene)]
 
 
 def part_sweep(args, repeats, budget, report, data):
@@ -160,6 +182,7 @@ def part_sweep(args, repeats, budget, report, data):
 
 
 PARTS = {"accuracy": part_accuracy, "optimize": part_optimize, "landscape": part_landscape, "sweep": part_sweep}
+# (the landscape is drawn at the optimum's pitch along y: "optimize" runs before it)
 
 
 def plot(data, path):

@@ -9,7 +9,12 @@ violate an annotation.
 
 import os
 
-import jax
+# The suite's time is mostly XLA compiling small programs for the first time: LLVM's lowest optimisation level
+# compiles them 20-40 % faster and the tests' arrays are small enough that the slower code does not cost it back.
+# Set before JAX starts its backend; notebooks and subprocesses inherit it.
+os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")

@@ -75,19 +75,25 @@ def test_optimize_refusals():
 
 @pytest.mark.slow
 def test_optimising_pitch_and_angle_lowers_the_papers_visibility_tenfold():
-    """From the paper's ITO (138 x 70 µm, 0°): px, py and the angle within bounds; the optimum is a minimum of the
-    swept landscape (within one step) and at least 10x less visible."""
-    scene = wm.default_scene()
+    """From the paper's ITO (138 x 70 µm, 0°): px, py and the angle within bounds, on the scene with harmonics to
+    6x the eye's cutoff (its visibility converged to 0.2 %: docs/visibility.md); the optimum is at least 10x less
+    visible, also with harmonics to 8x, and no cell of the swept landscape within one step of it is lower."""
+    base = wm.default_scene()
+    fc = base.plan.cutoff[0]
+    scene = wm.Scene(base.layers, base.gaps, base.eye, base.distance, band=6 * fc)
     params, bounds = PITCH_ANGLE
     design = wm.optimize(scene, params, bounds, starts=8)
-    axes = [np.linspace(lo, hi, 17) for lo, hi in bounds]
-    axes = [a + (design.value[i] - a[np.argmin(np.abs(a - design.value[i]))]) for i, a in enumerate(axes)]
-    landscape = wm.sweep(scene, **dict(zip(params, axes)))
-    ok, idx = _is_landscape_minimum(design, axes, landscape)
     print(f"V {design.visibility_before:.4f} -> {design.visibility_after:.4f} ({design.improvement:.1f}x) at "
           f"{design.value}; results {design.starts['result']}")
     assert design.improvement >= 10
-    assert ok
+    finer = [wm.Scene(s.layers, s.gaps, s.eye, s.distance, band=8 * fc) for s in (scene, design.scene)]
+    v8 = [float(wm.visibility(s)) for s in finer]
+    assert v8[0] / v8[1] >= 10
+    # The landscape at the coarse sweep's steps, three cells a side centred on the optimum.
+    steps = [(hi - lo) / 8 for lo, hi in bounds]
+    axes = [np.clip(x + s * np.arange(-1, 2), lo, hi) for x, s, (lo, hi) in zip(design.value, steps, bounds)]
+    landscape = wm.sweep(design.scene, **dict(zip(params, axes)))
+    assert design.visibility_after <= landscape.min() * (1 + 1e-9)
 
 
 # --- The command line ------------------------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 one device, and two processes on loopback (jax.distributed, gloo) equal to one process; the optimizer's starts and
 result codes."""
 
+import functools
 import json
 import os
 import socket
@@ -112,7 +113,8 @@ def _run(tmp_path, devices, processes):
             port = s.getsockname()[1]
     script = tmp_path / "sweep_script.py"
     script.write_text(SCRIPT.format(processes=processes, port=port, phi=PHI))
-    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}", JAX_PLATFORMS="cpu")
+    flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={devices}".strip()
+    env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")
     procs = [subprocess.Popen([sys.executable, str(script), str(i), str(tmp_path / f"out{i}.json")], env=env,
                               cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
              for i in range(processes)]
@@ -126,6 +128,7 @@ def _run(tmp_path, devices, processes):
     return [json.loads((tmp_path / f"out{i}.json").read_text()) for i in range(processes)]
 
 
+@functools.cache
 def _reference():
     angles = np.stack([THETA, np.full_like(THETA, PHI)], axis=-1)
     return wm.sweep(wm.default_scene(), view_angle=angles, chunk=8)

@@ -33,6 +33,8 @@ from .spectrum import check_scene, lattice_spectrum
 __all__ = ["visibility", "moire_peaks", "MoirePeak", "SOURCES"]
 
 SOURCES = ("theory", "retina")
+MIN_BINS = 3
+"""A component is measured on the retina when it has at least this many periods in the window along one axis."""
 
 
 def _options(fn, scene, csf_name, beta, luminance, field, count):
@@ -121,10 +123,26 @@ def visibility(scene, *, csf: str = "barten", beta: float = 2.0, luminance: floa
     from ..layers.render import render
 
     freq = _measured_frequencies(fn, scene, count, csf, luminance, field)
+    # A component within the Hann window's main lobe around DC (under 2 bins along both axes: fewer than 2
+    # periods in the window) cannot be measured: it is faded out between 2 and 3 bins (C¹), with a warning.
+    height, width = scene.plan.window
+    bins = jnp.maximum(jnp.abs(freq[:, 0]) * width, jnp.abs(freq[:, 1]) * height)
+    t = jnp.clip(bins - MIN_BINS + 1, 0.0, 1.0)
+    measurable = t * t * (3 - 2 * t)
+    concrete = _checks.concrete(bins)
+    if concrete is not None and np.any(concrete < MIN_BINS):
+        from .._sampling import warn
+
+        short = sorted(float(1 / np.hypot(*np.asarray(f))) for f, b in zip(np.asarray(freq), concrete)
+                       if b < MIN_BINS)
+        warn(f"{fn}: source='retina': {len(short)} of the {len(concrete)} components weighed have fewer than "
+             f"{MIN_BINS} periods in the {height * 1e3:.3g} x {width * 1e3:.3g} mm window (periods "
+             f"{', '.join(f'{p * 1e3:.3g}' for p in short[:4])} mm) and are left out; a window of "
+             f"{MIN_BINS * max(short) * 1e3:.3g} mm measures them", stacklevel=2)
     retina = render(scene, key=key)
     contrast = jax.vmap(lambda f: moire_contrast(retina, f))(freq)
     _, s = _weights(scene, freq, csf, luminance, field)
-    return _pool((s * contrast) ** 2, float(beta))
+    return _pool((measurable * s * contrast) ** 2, float(beta))
 
 
 @dataclass(frozen=True)
