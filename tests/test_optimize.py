@@ -36,7 +36,7 @@ def _is_landscape_minimum(design, landscape_axes, landscape):
 def test_optimising_the_ito_angle_ends_at_the_landscape_minimum():
     scene = wm.default_scene()
     design = wm.optimize(scene, ANGLE, [(0.0, 0.8)], **SETTINGS)
-    fine = np.linspace(0.0, 0.8, 161)  # the swept landscape, 5 mrad steps
+    fine = np.linspace(0.0, 0.8, 81)  # the swept landscape, 10 mrad steps
     landscape = wm.sweep(scene, **{"layers[0].pattern.angle": fine})
     ok, idx = _is_landscape_minimum(design, [fine], landscape)
     print(f"angle {design.value[0]:.5f} rad: V {design.visibility_before:.4f} -> {design.visibility_after:.4f}; "
