@@ -17,25 +17,26 @@ GRID_RANGE = (64, 8192)
 OUTPUT_SUFFIXES = (".png",)
 
 
-def _grid_size(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = None
-    lo, hi = GRID_RANGE
-    if value is None or not lo <= value <= hi:
-        raise argparse.ArgumentTypeError(f"grid size must be an int in [{lo}, {hi}]; got {text!r}")
-    return value
+def _integer(what: str, lo: int, hi: int | None = None):
+    """An argparse type: an integer in ``[lo, hi]`` (``hi=None``: no upper limit), refused in one line naming
+    ``what``."""
+    allowed = f"an int in [{lo}, {hi}]" if hi is not None else f"an integer >= {lo}"
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < lo or (hi is not None and value > hi):
+            raise argparse.ArgumentTypeError(f"{what}must be {allowed}; got {text!r}")
+        return value
+
+    return parse
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"seed must be an integer >= 0; got {text!r}")
-    return value
+_grid_size = _integer("grid size ", *GRID_RANGE)
+_seed = _integer("seed ", 0)
+_count = _integer("", 1)
 
 
 def check_output(path: str) -> Path:
@@ -73,16 +74,6 @@ def _bounds(text: str):
         return parse_bounds("bounds", text)
     except ValueError as err:
         raise argparse.ArgumentTypeError(str(err).removeprefix("bounds: ")) from None
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1; got {text!r}")
-    return value
 
 
 def _number(text: str) -> float:
