@@ -73,6 +73,17 @@ class Layer(eqx.Module):
         dc = jnp.argmin(jnp.sum(g**2, axis=-1))
         return g, ((t - tb) * c).at[dc].add(tb)
 
+    def coefficients(self, orders, wavelength, *, channel: str | None = None, scale=1.0):
+        """The layer's series at integer lattice orders ``(K, 2)`` (static or traced), unbanded: ``(G / scale, h)``
+        with ``h`` mixed as in :meth:`series` (the DC where the orders are ``(0, 0)``)."""
+        g, c = self.pattern.coefficients(orders, channel=channel if self.emitter else None)
+        g = g / scale
+        if self.emitter:
+            return g, c
+        t, tb = self.material.transmission(wavelength), self.material.bare(wavelength)
+        dc = jnp.all(orders == 0, axis=-1)
+        return g, (t - tb) * c + jnp.where(dc, tb, 0)
+
     @property
     def transmits(self) -> bool:
         """Whether light from behind passes the layer."""

@@ -104,7 +104,12 @@ class Pattern(eqx.Module):
         fn = type(self).__name__
         if not (isinstance(max_frequency, int | float) and 0 < max_frequency < math.inf):
             raise ValueError(f"{fn}: max_frequency must be a finite number > 0 (cycles/m); got {max_frequency!r}")
-        orders = jnp.asarray(self._orders(max_frequency), self.offset_vector().dtype)
+        return self.coefficients(jnp.asarray(self._orders(max_frequency), self.offset_vector().dtype), channel)
+
+    def coefficients(self, orders, channel: str | None = None):
+        """``(G (K, 2) cycles/m, c_G (K,) complex)`` at integer orders ``(K, 2)`` of the lattice vectors (a float
+        array of whole numbers, static or traced: the moiré closed form asks for orders that move with the
+        parameters)."""
         a = self.lattice()
         g = orders @ self.reciprocal().T  # (K, 2) rotated reciprocal lattice
         rot = _rotation(self.rotation_angle())
@@ -118,6 +123,9 @@ class Pattern(eqx.Module):
             total = total + jnp.sum(spec, axis=0)
         phase = expi(-2 * jnp.pi * (g @ self.offset_vector()), total.dtype)
         return g, total * phase / area
+
+    #: Which lattice axes carry harmonics (a line grating's second axis has only order 0).
+    active_axes = (True, True)
 
     def rotation_angle(self) -> Float[Array, ""]:
         return self.angle
@@ -242,14 +250,14 @@ class Lines(Pattern):
         m = np.arange(-int(math.ceil(max_frequency * p * 1.05)), int(math.ceil(max_frequency * p * 1.05)) + 1)
         return np.stack([m, np.zeros_like(m)], axis=-1)
 
-    def harmonics(self, max_frequency: float, channel: str | None = None):
-        if not (isinstance(max_frequency, int | float) and 0 < max_frequency < math.inf):
-            raise ValueError(f"Lines: max_frequency must be a finite number > 0 (cycles/m); got {max_frequency!r}")
-        m = jnp.asarray(self._orders(max_frequency)[:, 0], self.pitch.dtype)
+    def coefficients(self, orders, channel: str | None = None):
+        m = orders[:, 0]
         direction = jnp.stack([jnp.cos(self.angle), jnp.sin(self.angle)])
         g = (m / self.pitch)[:, None] * direction[None, :]
         c = (self.duty * sinc(m * self.duty)).astype(jnp.result_type(self.pitch.dtype, jnp.complex64))
         return g, c * expi(-2 * jnp.pi * m * self.offset / self.pitch, c.dtype)
+
+    active_axes = (True, False)
 
     def offset_vector(self):
         return jnp.stack([jnp.cos(self.angle), jnp.sin(self.angle)]) * self.offset

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -93,6 +95,9 @@ class Scene(eqx.Module):
             route unless a layer has a surface or the scene a viewing angle. Static.
         method, line_filter: the surface route's facet method (``"analytic"``, ``"nufft"``, ``"fft"``) and
             line-defect filter (static).
+        rtol: the relative accuracy asked of the closed-form moiré (:func:`~wavemoire.visibility`,
+            :func:`~wavemoire.moire_peaks`): the harmonics kept are chosen by what reaches the eye until the estimated
+            truncation error is about this (default ``1e-2``; static).
         plan: the :class:`~wavemoire.Plan` of its render, made when the scene is built (from the values it is
             built with: a scene changed later by ``eqx.tree_at`` keeps its grid and band, so that it jits, vmaps and
             differentiates with one plan). Sampling that would be wrong is refused here, before any work.
@@ -111,13 +116,15 @@ class Scene(eqx.Module):
     route: str | None = eqx.field(static=True)
     method: str = eqx.field(static=True)
     line_filter: LineFilter | None = eqx.field(static=True)
+    rtol: float = eqx.field(static=True)
     nominal: dict = eqx.field(static=True)
     plan: object = eqx.field(static=True)
+    closed_form: object = eqx.field(static=True)
 
     def __init__(self, layers, gaps: Param | tuple | list, eye: Eye, distance: Param, wavelengths=(532e-9,),
                  coherence: str = "coherent", realizations: int = 16, window: Window | None = None,
                  band: float | None = None, *, view_angle: PointLike = (0.0, 0.0), route: str | None = None,
-                 method: str = "analytic", line_filter: LineFilter | None = None):
+                 method: str = "analytic", line_filter: LineFilter | None = None, rtol: float = 1e-2):
         fn = "Scene"
         layers = tuple(layers) if not isinstance(layers, Layer) else (layers,)
         if not layers or any(not isinstance(layer, Layer) for layer in layers):
@@ -166,10 +173,29 @@ class Scene(eqx.Module):
             raise ValueError(f"{fn}: line_filter must be a wavemoire.LineFilter or None; got "
                              f"{type(line_filter).__name__}")
         self.line_filter = line_filter
+        if not (isinstance(rtol, int | float) and not isinstance(rtol, bool) and 1e-8 <= rtol <= 0.5):
+            raise ValueError(f"{fn}: rtol must be a number in [1e-8, 0.5] (the relative accuracy of the closed-form "
+                             f"moiré); got {rtol!r}")
+        self.rtol = float(rtol)
         self.nominal = self._nominal(fn)
         from .plan import plan_render
 
         self.plan = plan_render(self)
+        self.closed_form = None
+        self.closed_form = self._holder()
+
+    def _holder(self):
+        from ..moire.selection import Holder
+
+        return Holder(self)
+
+    def reselected(self) -> "Scene":
+        """This scene with its closed-form selection made anew from its values (after its patterns were widened by
+        :meth:`~wavemoire.layers.patterns.Pattern.covering`)."""
+        out = copy.copy(self)
+        object.__setattr__(out, "closed_form", None)
+        object.__setattr__(out, "closed_form", out._holder())
+        return out
 
     def _nominal(self, fn) -> dict:
         """The geometry the scene was built with (concrete), from which the render is planned: the plan (grid,

@@ -15,16 +15,20 @@ coefficient at the order difference ``m`` is the autocorrelation
 
 ``Î(m) = Σ_i A(i + m) conj(A(i))``   at   ``F(m) = Σ_k G_k(m_k)``,
 
-computed at once for every ``m`` by a zero-padded FFT over the ``2N`` integer axes. For lattices in general position
+summed over the pairs of combinations that reach the pupil (:mod:`wavemoire.moire.selection`: the harmonics kept
+are chosen by what reaches the eye and by the size of their coefficients, not by a band; the tolerance follows
+``Scene.rtol``). For lattices in general position
 (incommensurate: no two order combinations at the same frequency) this is the coherent retinal intensity's spectrum
-exactly, up to the band the render keeps; commensurate designs (one lattice a rational multiple of another) merge
+(with ``Scene(band=...)``: of the band-limited render, harmonics tapered as the render synthesises them); commensurate designs (one lattice a rational multiple of another) merge
 components that are counted apart here. ``m`` with two or more nonzero layers ``m_k`` are the moiré; a single
 nonzero ``m_k`` is a layer's own structure (excluded from the visibility).
 
-Two smoothings make it a function for gradient descent, both physical: the pupil's edge is spread over the window's
-frequency resolution ``1/W`` (a finite patch of panel: a component crossing the pupil fades in over ``1/W``, as in
-the render, instead of jumping), and nothing else is discontinuous (the orders are fixed when the scene is built;
-the band's raised-cosine taper is C¹).
+The structure is static and the values smooth, so it is a function for gradient descent: the pupil's edge is spread
+over the window's frequency resolution ``1/W`` (a finite patch of panel: a component crossing the pupil fades in over
+``1/W``, as in the render, instead of jumping); the last layer's partner orders are re-anchored with the traced
+parameters inside a window that always holds the whole pupil disc (an order leaves the window only where its
+amplitude is zero). Each result comes with a second one from a finer selection; their difference is the reported
+figure's estimated truncation error.
 
 A viewing angle ``(θ, φ)`` is taken to first order in the geometry: each layer's lattice is foreshortened into the
 eye's frame (the orthographic projection at the window's centre), the light crosses the gaps obliquely (the carrier
@@ -34,17 +38,18 @@ eye's frame (the orthographic projection at the window's centre), the light cros
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import _memory
-from .._fft import fast_length
 from .._numerics import direction_cosine_root, expi, safe_sqrt
+from ..layers.patterns import taper
 from ..retina.view import view_rotation
+from .selection import selection
 
-__all__ = ["lattice_spectrum", "check_scene"]
+__all__ = ["lattice_spectrum", "check_scene", "Spectrum"]
 
 
 def check_scene(fn: str, scene) -> None:
@@ -72,30 +77,35 @@ def check_scene(fn: str, scene) -> None:
                          f"source='retina'")
 
 
-def _dense(scene, k, band, lam, channel, radius, projection, complex_dtype):
-    """Layer ``k``'s coefficients on its dense order grid and the front-plane (eye-frame) frequencies of the grid."""
-    layer = scene.layers[k]
-    scale = scene.distance / radius
-    orders = layer.pattern.band_orders(band, scale=scale)
-    _, h = layer.series(band, lam, channel=channel if layer.emitter else None, scale=scale)
-    lo = orders.min(axis=0)
-    shape = tuple(int(x) for x in orders.max(axis=0) - lo + 1)
-    idx = orders - lo
-    dense = jnp.zeros(shape, complex_dtype).at[idx[:, 0], idx[:, 1]].set(h.astype(complex_dtype))
-    grid = np.stack(np.meshgrid(*(np.arange(n) + lo[a] for a, n in enumerate(shape)), indexing="ij"), axis=-1)
-    b = layer.pattern.reciprocal() / scale  # columns: front-plane reciprocal vectors (layer frame)
-    g_layer = jnp.asarray(grid, b.dtype) @ b.T  # (n1, n2, 2)
-    return dense, g_layer, g_layer @ projection.T, lo
+@dataclass(frozen=True)
+class Spectrum:
+    """The moiré components of a scene's retinal intensity (traced arrays, one entry per component slot).
 
-
-def lattice_spectrum(scene, *, fn: str = "visibility"):
-    """The moiré components of the scene's coherent retinal intensity (module docstring).
-
-    Returns ``(orders, frequency, component)``: static integer orders ``(M, 2N)`` of the moiré components (one of
-    each ``±m``), their front-plane frequencies ``(M, 2)`` (cycles/m, the eye's frame) and complex coefficients
-    ``(M,)`` relative to the mean (``2 |component|`` is the contrast), summed over the lit channels.
+    Attributes:
+        component: complex coefficients relative to the mean (``2 |component|`` is the contrast), summed over the lit
+            channels; ``finer``: the same from the finer selection (the error estimate); ``converged``: with a band
+            override, the unbanded result of the finer selection (else ``None``).
+        frequency: front-plane frequencies ``(M, 2)`` (cycles/m, the eye's frame).
+        moire: ``(M,)`` whether the slot is a moiré component (two or more layers involved).
+        orders: ``(M, 2N)`` the layers' orders (whole numbers as floats; traced for the last layer).
     """
+
+    component: jax.Array
+    finer: jax.Array
+    converged: jax.Array | None
+    frequency: jax.Array
+    moire: jax.Array
+    orders: jax.Array
+
+
+jax.tree_util.register_dataclass(Spectrum, data_fields=["component", "finer", "converged", "frequency", "moire",
+                                                        "orders"], meta_fields=[])
+
+
+def lattice_spectrum(scene, *, fn: str = "visibility") -> Spectrum:
+    """The moiré components of the scene's coherent retinal intensity (module docstring), as a :class:`Spectrum`."""
     check_scene(fn, scene)
+    sel = selection(scene)
     plan = scene.plan
     used = list(plan.layers)
     n = len(used)
@@ -103,73 +113,136 @@ def lattice_spectrum(scene, *, fn: str = "visibility"):
     cd = jnp.result_type(rd, jnp.complex64)
     L = scene.distance
     theta, phi = scene.view_angle[0], scene.view_angle[1]
-    cos_t = jnp.cos(theta)
     depth = jnp.concatenate([jnp.zeros(1, rd), jnp.cumsum(scene.gaps)])
-    radii = L + depth / cos_t  # along the line of sight
+    radii = L + depth / jnp.cos(theta)  # along the line of sight
     rot = view_rotation(theta, phi)
-    # Layer frame -> eye frame: x_eye = P x; frequencies G_eye = P^-T G.
-    projection = jnp.linalg.inv(rot[:2, :2]).T
-    window = min(plan.window)
-    sigma = 1.0 / window
-    total, dc, orders_lo, shapes = None, 0.0, None, None
+    projection = jnp.linalg.inv(rot[:2, :2]).T  # layer frame -> eye frame: G_eye = P^-T G
+    sigma = 1.0 / min(plan.window)
+    last = scene.layers[used[-1]]
+    scale_w = L / radii[n - 1]
+    lattice_w = last.pattern.lattice() * scale_w  # the last layer's lattice vectors on the front plane (columns)
+    recip_w = last.pattern.reciprocal() / scale_w
+    active = jnp.asarray(np.array(last.pattern.active_axes, float), rd)
+    window = jnp.asarray(sel.window, rd)
+    nw = window.shape[0]
+
+    def anchor_of(f_front):
+        return jax.lax.stop_gradient(jnp.round(-(f_front @ lattice_w)) * active[None])
+
+    # Front-plane frequencies (layer frame) of every front combination and of every order difference.
+    front_g = [None] * (n - 1)
+    f_front = jnp.zeros((len(sel.combo), 2), rd)
+    f_delta = jnp.zeros((len(sel.deltas), 2), rd)
+    for j in range(n - 1):
+        pattern = scene.layers[used[j]].pattern
+        b = pattern.reciprocal() / (L / radii[j])
+        front_g[j] = jnp.asarray(sel.front[j], rd)[sel.combo[:, j]] @ b.T
+        f_front = f_front + front_g[j]
+        f_delta = f_delta + jnp.asarray(sel.deltas[:, j], rd) @ b.T
+    anchor = anchor_of(f_front)  # (K, 2)
+    partner = anchor[:, None, :] + window[None]  # (K, W, 2) the last layer's orders
+    g_last = partner @ recip_w.T
+    total = f_front[:, None] + g_last  # (K, W, 2) layer frame
+
+    # A band override tapers the harmonics as the render does; without a pupil the render's band is the model.
+    band = scene.band if scene.band is not None else (plan.band if scene.eye.pupil_diameter is None else None)
+    variants = [False] + ([True] if band is not None else [])
+    sums = {v: [0.0, 0.0, 0.0, 0.0] for v in variants}  # reported, finer components; reported, finer DC
+    pair_index = _pair_index(sel, anchor, f_delta, anchor_of)
+    coarse_pairs = jnp.asarray(sel.pair_coarse)
+    coarse_combos = jnp.asarray(sel.combo_coarse)
     for i, emitters in enumerate(plan.emitters):
         if not emitters:
             continue
         lam = jnp.asarray(scene.wavelengths[i], rd)
-        channel = emitters[0][1]
-        layers = [_dense(scene, k, plan.band, lam, channel, radii[k], projection, cd) for k in used]
-        shapes = [d.shape for d, _, _, _ in layers]
-        orders_lo = [lo for _, _, _, lo in layers]
-        if i == next(j for j, e in enumerate(plan.emitters) if e):
-            padded = tuple(fast_length(2 * s - 1) for shape in shapes for s in shape)
-            _memory.require_memory(fn, 16 * 6 * float(np.prod(padded)), f"the lattice spectrum of {n} layers "
-                                   f"({' x '.join(str(s) for s in padded)} order combinations)")
-        amplitude = _combine(scene, used, layers, lam, radii, theta, phi, sigma, cd)
-        spectrum = jnp.fft.ifftn(jnp.abs(jnp.fft.fftn(amplitude, s=padded)) ** 2)
-        total = spectrum if total is None else total + spectrum
-        dc = dc + jnp.sum(jnp.abs(amplitude) ** 2)
-    index, orders = _moire_indices(shapes, padded)
-    component = total[index] / dc
-    # F(m) = Σ_k G_k(m_k) for the moiré orders (eye frame).
-    freq = 0
-    for j, k in enumerate(used):
-        b = scene.layers[k].pattern.reciprocal() / (L / radii[k])
-        freq = freq + jnp.asarray(orders[:, 2 * j:2 * j + 2], rd) @ (projection @ b).T
-    return orders, freq, component
+        channel = dict(emitters).get(used[-1])
+        coefficients = []
+        for j in range(n - 1):
+            layer = scene.layers[used[j]]
+            orders = jnp.asarray(sel.front[j], rd)
+            _, h = layer.coefficients(orders, lam, scale=L / radii[j])
+            coefficients.append(h[sel.combo[:, j]][:, None])
+        _, h_last = last.coefficients(jnp.reshape(partner, (-1, 2)), lam, channel=channel, scale=scale_w)
+        coefficients.append(jnp.reshape(h_last, (-1, nw)))
+        for banded in variants:
+            amp = _amplitude(scene, used, coefficients, front_g, g_last, total, projection, lam, radii, theta, phi,
+                             sigma, cd, band if banded else None)
+            prod = amp[sel.pair_s][:, :, None] * jnp.conj(amp[sel.pair_t])[:, None, :]  # (Q, W, W)
+            finer = jnp.zeros(sel.components, cd).at[pair_index].add(prod)
+            reported = jnp.zeros(sel.components, cd).at[pair_index].add(
+                jnp.where(coarse_pairs[:, None, None], prod, 0))
+            power = jnp.abs(amp) ** 2
+            acc = sums[banded]
+            acc[0], acc[1] = acc[0] + reported, acc[1] + finer
+            acc[2] = acc[2] + jnp.sum(jnp.where(coarse_combos[:, None], power, 0))
+            acc[3] = acc[3] + jnp.sum(power)
+
+    frequency, moire, orders = _components(sel, f_delta, anchor_of, recip_w, projection, rd)
+    reported = sums[False][0] / sums[False][2]
+    finer = sums[False][1] / sums[False][3]
+    if band is None:
+        return Spectrum(reported, finer, None, frequency, moire, orders)
+    return Spectrum(sums[True][0] / sums[True][2], sums[True][1] / sums[True][3], finer, frequency, moire, orders)
 
 
-def _combine(scene, used, layers, lam, radii, theta, phi, sigma, cd):
-    """``A(i)`` on the ``2N``-axis grid of order combinations (module docstring)."""
+def _box(sel):
+    return 2 * sel.half[0] + 1, 2 * sel.half[1] + 1
+
+
+def _pair_index(sel, anchor, f_delta, anchor_of):
+    """Component slot of every pair's ``(W, W)`` block of partner-order pairs: the order difference ``Δ`` and the
+    last layer's ``c_s - c_t`` relative to ``Δ``'s own anchor."""
+    n0, n1 = _box(sel)
+    shift = anchor[sel.pair_s] - anchor[sel.pair_t] - anchor_of(f_delta)[sel.pair_delta]  # (Q, 2), in {-1, 0, 1}
+    shift = jnp.clip(shift, -1, 1)
+    w = np.asarray(sel.window)
+    rel = (w[:, None, :] - w[None, :, :])[None] + shift[:, None, None, :]  # (Q, W, W, 2)
+    slot = (rel[..., 0] + sel.half[0]) * n1 + rel[..., 1] + sel.half[1]
+    return (jnp.asarray(sel.pair_delta)[:, None, None] * (n0 * n1) + slot).astype(jnp.int32)
+
+
+def _components(sel, f_delta, anchor_of, recip_w, projection, rd):
+    """Frequencies (eye frame), moiré flags and orders of every component slot."""
+    n0, n1 = _box(sel)
+    r = np.stack(np.meshgrid(np.arange(n0) - sel.half[0], np.arange(n1) - sel.half[1], indexing="ij"),
+                 axis=-1).reshape(-1, 2)
+    last = anchor_of(f_delta)[:, None, :] + jnp.asarray(r, rd)[None]  # (U, R, 2)
+    freq = (f_delta[:, None, :] + last @ recip_w.T) @ projection.T
+    involved = jnp.asarray(sel.delta_layers)[:, None] + jnp.any(last != 0, axis=-1)
+    u = len(sel.deltas)
+    front = jnp.broadcast_to(jnp.asarray(sel.deltas.reshape(u, 1, -1), rd), (u, n0 * n1, sel.deltas[0].size))
+    orders = jnp.concatenate([front, last], axis=-1)
+    return (jnp.reshape(freq, (-1, 2)), jnp.reshape(involved >= 2, (-1,)),
+            jnp.reshape(orders, (u * n0 * n1, -1)))
+
+
+def _amplitude(scene, used, coefficients, front_g, g_last, total, projection, lam, radii, theta, phi, sigma, cd,
+               band):
+    """``A`` of every front combination and partner order ``(K, W)`` (module docstring)."""
     n = len(used)
     L = scene.distance
-
-    def expand(a, j, trailing=0):
-        # Place layer j's two order axes among the 2N axes.
-        shape = [1] * (2 * n) + list(a.shape[2:])
-        shape[2 * j], shape[2 * j + 1] = a.shape[0], a.shape[1]
-        return jnp.reshape(a, shape)
-
     amp = 1.0
-    for j, (dense, _, _, _) in enumerate(layers):
-        amp = amp * expand(dense, j)
+    for j, h in enumerate(coefficients):
+        if band is not None:
+            g = g_last if j == n - 1 else front_g[j][:, None]
+            h = h * taper(safe_sqrt(jnp.sum(g**2, axis=-1)), band)
+        amp = amp * h
     # The light heads for the eye: a carrier s0 = sin θ / λ along the azimuth in the layer frame.
-    carrier = jnp.reshape(jnp.sin(theta) / lam * jnp.stack([jnp.cos(phi), jnp.sin(phi)]), (1,) * (2 * n) + (2,))
+    carrier = jnp.reshape(jnp.sin(theta) / lam * jnp.stack([jnp.cos(phi), jnp.sin(phi)]), (1, 1, 2))
     root0 = jnp.cos(theta)  # sqrt(1 - λ² |s0|²)
-    behind = 0.0  # Σ_{j>k} G_j in the layer frame
+    behind = g_last
     for j in range(n - 1, 0, -1):
-        behind = behind + expand(layers[j][1], j)
+        if j < n - 1:
+            behind = behind + front_g[j][:, None]
         k = used[j - 1]
-        z = scene.gaps[k] * L**2 / (radii[k] * radii[used[j]])
+        z = scene.gaps[k] * L**2 / (radii[j - 1] * radii[j])
         # 2π z (w(s0 + G) - w(s0)) as -2π (z/λ) λ² (2 s0·G + |G|²) / (sqrt(1 - λ²|s0 + G|²) + cos θ): the large
         # phase k z is never formed and subtracted (float32 keeps its accuracy; docs/precision.md).
         lead = lam**2 * jnp.sum(behind * (2 * carrier + behind), axis=-1)
         root, propagating = direction_cosine_root(lam**2 * jnp.sum((carrier + behind) ** 2, axis=-1))
         phase = -2 * jnp.pi * (z / lam) * lead / (root + root0)
         amp = amp * jnp.where(propagating, expi(phase, cd), 0)  # evanescent orders do not reach the front
-    f_eye = 0.0
-    for j in range(n):
-        f_eye = f_eye + expand(layers[j][2], j)
-    f2 = jnp.sum(f_eye**2, axis=-1)
+    f2 = jnp.sum((total @ projection.T) ** 2, axis=-1)
     eye = scene.eye
     if eye.pupil_diameter is not None:
         cutoff = jnp.reshape(eye.pupil_diameter, ()) / (2 * lam * L)
@@ -177,20 +250,3 @@ def _combine(scene, used, layers, lam, radii, theta, phi, sigma, cd):
     d = jnp.reshape(eye.eye_length, ())
     w0 = 1 / L + 1 / d - 1 / jnp.reshape(eye.focal_length, ()) + jnp.reshape(eye.defocus(lam), ())
     return amp * expi(jnp.pi * w0 * lam * L**2 * f2, cd)
-
-
-def _moire_indices(shapes, padded):
-    """Flat indices into the padded autocorrelation of every moiré order difference (two or more layers nonzero),
-    one of each ``±m``, and the orders ``(M, 2N)``."""
-    axes = [np.arange(-(s - 1), s) for shape in shapes for s in shape]
-    grids = np.meshgrid(*axes, indexing="ij")
-    orders = np.stack([g.ravel() for g in grids], axis=-1)
-    n = len(shapes)
-    nonzero = np.stack([np.any(orders[:, 2 * j:2 * j + 2] != 0, axis=1) for j in range(n)], axis=1)
-    moire = np.sum(nonzero, axis=1) >= 2
-    # One of each ±m: the first nonzero order positive.
-    first = np.argmax(orders != 0, axis=1)
-    positive = orders[np.arange(len(orders)), first] > 0
-    orders = orders[moire & positive]
-    index = tuple(np.mod(orders[:, a], padded[a]) for a in range(orders.shape[1]))
-    return index, orders

@@ -72,12 +72,25 @@ def _pool(x, beta):
     return jnp.where(ok, jnp.where(ok, total, 1.0) ** (1 / beta), 0.0)
 
 
+ERROR_FACTOR = 1.0
+"""Estimated truncation error = this times the difference between the reported figure and the same figure from the
+selection's finer level (``FINER`` = 2 times smaller tolerances; checked in ``benchmarks/accuracy.py``)."""
+
+
+def _pooled(component, moire, s, beta):
+    contrast2 = 4 * (jnp.real(component) ** 2 + jnp.imag(component) ** 2)
+    return _pool(jnp.where(moire, s**2 * contrast2, 0.0), beta)
+
+
 @eqx.filter_jit
 def _theory(scene, csf_name, beta, luminance, field):
-    _, freq, component = lattice_spectrum(scene)
-    _, s = _weights(scene, freq, csf_name, luminance, field)
-    contrast2 = 4 * (jnp.real(component) ** 2 + jnp.imag(component) ** 2)
-    return _pool(s**2 * contrast2, beta)
+    spec = lattice_spectrum(scene)
+    _, s = _weights(scene, spec.frequency, csf_name, luminance, field)
+    value = _pooled(spec.component, spec.moire, s, beta)
+    error = ERROR_FACTOR * jnp.abs(value - _pooled(spec.finer, spec.moire, s, beta))
+    if spec.converged is not None:  # a band override: what the band leaves out, against the finer level
+        error = jnp.abs(value - _pooled(spec.converged, spec.moire, s, beta))
+    return value, error
 
 
 def _measured_frequencies(fn, scene, count, csf_name, luminance, field):
@@ -94,7 +107,7 @@ def _measured_frequencies(fn, scene, count, csf_name, luminance, field):
 
 
 def visibility(scene, *, csf: str = "barten", beta: float = 2.0, luminance: float = 100.0, field: float = 10.0,
-               source: str = "theory", count: int = 16, key=None):
+               source: str = "theory", count: int = 16, key=None, error: bool = False):
     """The CSF-weighted visibility ``V`` of a scene's moiré (module docstring); a scalar, differentiable in every
     traced leaf of the scene (pattern pitch, angle, offset, gaps, distance, the eye's focus, the viewing angle).
 
@@ -109,6 +122,9 @@ def visibility(scene, *, csf: str = "barten", beta: float = 2.0, luminance: floa
             ``"retina"`` (render the scene and measure the ``count`` strongest components on it).
         count: components measured for ``source="retina"``.
         key: the partial-coherence key for ``source="retina"``.
+        error: also return the estimated truncation error of ``V`` (``source="theory"``): ``(V, error)``. The
+            harmonics kept follow ``scene.rtol``; with ``Scene(band=...)`` the error includes what the band leaves
+            out, and a :class:`~wavemoire.SamplingWarning` says when it exceeds ``rtol``.
 
     Jit with ``eqx.filter_jit``; the frequencies weighed move with the traced parameters (the set of components is
     fixed when the scene is built).
@@ -116,9 +132,16 @@ def visibility(scene, *, csf: str = "barten", beta: float = 2.0, luminance: floa
     fn = "visibility"
     _options(fn, scene, csf, beta, luminance, field, count)
     _checks.method(fn, "source", source, SOURCES)
+    if not isinstance(error, bool):
+        raise ValueError(f"{fn}: error must be True or False; got {error!r}")
     if source == "theory":
         check_scene(fn, scene)
-        return _theory(scene, csf, float(beta), float(luminance), float(field))
+        value, estimate = _theory(scene, csf, float(beta), float(luminance), float(field))
+        _warn_band(fn, scene, value, estimate)
+        return (value, estimate) if error else value
+    if error:
+        raise ValueError(f"{fn}: error=True is for source='theory' (the retina's measurement error is its "
+                         f"sampling: docs/visibility.md)")
     from ..layers.measure import moire_contrast
     from ..layers.render import render
 
@@ -145,12 +168,28 @@ def visibility(scene, *, csf: str = "barten", beta: float = 2.0, luminance: floa
     return _pool((measurable * s * contrast) ** 2, float(beta))
 
 
+def _warn_band(fn, scene, value, estimate):
+    """With a band override, warn (once per scene) where its estimated error exceeds ``rtol``."""
+    if scene.band is None:
+        return
+    v, e = _checks.concrete(value), _checks.concrete(estimate)
+    holder = scene.closed_form
+    if v is None or e is None or getattr(holder, "warned", False) or not float(e) > scene.rtol * float(v):
+        return
+    holder.warned = True
+    from .._sampling import warn
+
+    warn(f"{fn}: band {scene.band:.4g} cycles/m: estimated error {float(e):.3g} of V = {float(v):.4g} "
+         f"({float(e) / max(float(v), 1e-300):.2g} relative) exceeds rtol {scene.rtol:g}; leave band=None for the "
+         f"harmonics that reach the eye", stacklevel=3)
+
+
 @dataclass(frozen=True)
 class MoirePeak:
     """A moiré component of the retinal intensity: front-plane frequency ``(fx, fy)`` (cycles/m, the eye's frame),
     period (m) and orientation (rad, of the wave vector, in [0, π)), angular frequency (cycles/degree), contrast,
-    CSF weight ``S``, ``S × contrast`` (multiples of the threshold for Barten's CSF), and the orders ``(m1, m2)`` of
-    each rendered layer that make it."""
+    CSF weight ``S``, ``S × contrast`` (multiples of the threshold for Barten's CSF), the orders ``(m1, m2)`` of
+    each rendered layer that make it, and the contrast's estimated truncation error."""
 
     frequency: tuple[float, float]
     period: float
@@ -160,54 +199,45 @@ class MoirePeak:
     weight: float
     visibility: float
     orders: tuple[tuple[int, int], ...]
+    error: float = 0.0
 
 
 @eqx.filter_jit
 def _peak_arrays(scene, csf_name, luminance, field, count):
-    _, freq, component = lattice_spectrum(scene)
-    u, s = _weights(scene, freq, csf_name, luminance, field)
-    contrast = 2 * jnp.abs(component)
+    spec = lattice_spectrum(scene)
+    u, s = _weights(scene, spec.frequency, csf_name, luminance, field)
+    contrast = jnp.where(spec.moire, 2 * jnp.abs(spec.component), 0.0)
+    error = ERROR_FACTOR * 2 * jnp.abs(spec.component - spec.finer)
+    if spec.converged is not None:
+        error = 2 * jnp.abs(spec.component - spec.converged)
     top = jax.lax.top_k(s * contrast, count)[1]
-    return top, freq[top], u[top], contrast[top], s[top]
+    return top, spec.frequency[top], u[top], contrast[top], s[top], error[top], spec.orders[top]
 
 
 def peak_arrays(scene, *, csf: str = "barten", luminance: float = 100.0, field: float = 10.0, count: int = 8):
     """The ``count`` most visible moiré components as arrays (traced; for sweeps): ``{"frequency" (count, 2),
-    "cycles_per_degree", "contrast", "weight", "visibility", "index"}`` (``index`` into the scene's static orders)."""
+    "cycles_per_degree", "contrast", "weight", "visibility", "error", "orders" (count, 2N)}``."""
     fn = "moire_peaks"
     _options(fn, scene, csf, 2.0, luminance, field, count)
     check_scene(fn, scene)
-    top, freq, u, contrast, s = _peak_arrays(scene, csf, float(luminance), float(field), int(count))
+    top, freq, u, contrast, s, error, orders = _peak_arrays(scene, csf, float(luminance), float(field), int(count))
     return {"frequency": freq, "cycles_per_degree": u, "contrast": contrast, "weight": s, "visibility": s * contrast,
-            "index": top}
+            "error": error, "orders": orders}
 
 
 def moire_peaks(scene, *, csf: str = "barten", luminance: float = 100.0, field: float = 10.0,
                 count: int = 8) -> list[MoirePeak]:
     """The ``count`` moiré components that :func:`visibility` weighs most (host-side), most visible first."""
     arrays = peak_arrays(scene, csf=csf, luminance=luminance, field=field, count=count)
-    orders = _static_orders(scene)
     out = []
     for j in range(count):
         f = np.asarray(arrays["frequency"][j], float)
         norm = float(np.hypot(*f))
-        o = orders[int(arrays["index"][j])]
+        o = np.rint(np.asarray(arrays["orders"][j])).astype(int)
         out.append(MoirePeak((float(f[0]), float(f[1])), 1 / norm if norm > 0 else float("inf"),
                              float(np.mod(np.arctan2(f[1], f[0]), np.pi)), float(arrays["cycles_per_degree"][j]),
                              float(arrays["contrast"][j]), float(arrays["weight"][j]),
                              float(arrays["visibility"][j]),
-                             tuple((int(o[2 * i]), int(o[2 * i + 1])) for i in range(len(o) // 2))))
+                             tuple((int(o[2 * i]), int(o[2 * i + 1])) for i in range(len(o) // 2)),
+                             float(arrays["error"][j])))
     return out
-
-
-def _static_orders(scene) -> np.ndarray:
-    """The moiré orders of the scene's lattice spectrum (static: fixed by the scene as built)."""
-    out = {}
-
-    def grab(scene):
-        orders, freq, component = lattice_spectrum(scene)
-        out["orders"] = orders
-        return component
-
-    jax.eval_shape(grab, scene)
-    return out["orders"]

@@ -88,7 +88,7 @@ def widen(scene, specs):
             largest = np.maximum(largest, v.max(axis=0))
         else:
             largest[path.element] = max(largest[path.element], float(v.max()))
-        scene = eqx.tree_at(where.leaf, scene, pattern.covering(largest))
+        scene = eqx.tree_at(where.leaf, scene, pattern.covering(largest)).reselected()
     return scene
 
 

@@ -1,0 +1,271 @@
+"""Which combinations of the layers' harmonics reach the eye: the static structure of the closed-form moiré.
+
+The front-plane field is a sum of plane waves over combinations ``i = (i_0, ..., i_{N-1})`` of the layers' lattice
+orders, at ``F(i) = Σ_k G_k(i_k)``, with amplitude bounded by ``Π_k |h_k(i_k)|``; only ``|F(i)|`` below the eye's
+cutoff ``f_c = D / (2 λ L)`` (plus the pupil edge's spread over ``1/W``) reaches the retina. Box and line coefficients
+fall only like ``1/(π n)`` per axis, so pairs of high orders of two layers land in the pupil and carry moiré: no fixed
+band is converged. The selection keeps instead
+
+* the front layers' order combinations ``(i_0, ..., i_{N-2})`` whose coefficient product, times an envelope of the
+  last layer's coefficients at the frequency its partner orders must have (``|F_front| - f_c``), is above a
+  tolerance ``τ`` relative to the DC product;
+* for each, a window of the last layer's orders around the partner ``round(-F_front · a_j)`` (lattice coordinates)
+  wide enough to hold the whole pupil disc wherever the parameters move it (the window is static, its anchor is
+  computed with the traced parameters: the structure does not depend on their values);
+* the pairs of combinations whose bounds multiply above ``τ_p = PAIR_RATIO τ`` (the intensity's components are
+  sums of such pairs), with the front-order difference ``Δ`` in one half of the order space (the other half is the
+  complex conjugate).
+
+The selection is made at a ``FINER``-times smaller tolerance and every item says whether it belongs to the reported
+level (tolerance ``τ``); the difference between the two levels' results is the reported figure's estimated
+truncation error (an embedded pair: the figure from the coarser level, its error from the finer). ``τ = rtol · TAU_PER_RTOL`` (``Scene.rtol``). Built host-side from the
+scene's concrete values when first needed and cached by content; a scene changed by ``eqx.tree_at`` keeps it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import _memory
+
+__all__ = ["Selection", "selection", "TAU_PER_RTOL", "PAIR_RATIO", "FINER", "BANK_FACTOR"]
+
+TAU_PER_RTOL = 1.0 / 30
+"""Coefficient-product tolerance per unit of ``rtol`` (calibrated on the default stack: ``benchmarks/accuracy.py``)."""
+PAIR_RATIO = 0.1
+"""Pair tolerance over the combination tolerance."""
+FINER = 2.0
+"""The finer level's tolerances are this many times smaller (the error estimate)."""
+BANK_FACTOR = 64.0
+"""Harmonics are examined up to this multiple of the eye's cutoff (far past any kept)."""
+MARGIN = 6.0
+"""The pupil disc is widened by this many widths of its edge spread (``1/W``)."""
+MAX_BANK = 400_000
+"""Most harmonics of one layer examined (a huge cell lowers the bank's band, and says so)."""
+
+_CACHE: dict = {}
+
+
+@dataclass(frozen=True, eq=False)
+class Selection:
+    """The static structure (numpy) of a scene's closed-form moiré (module docstring).
+
+    Attributes:
+        front: per front layer, its unique orders ``(K_k, 2)``.
+        combo: ``(K, N-1)`` indices into ``front``: the kept front combinations; ``combo_orders`` ``(K, N-1, 2)``.
+        combo_coarse: ``(K,)`` in the reported level (the rest only in the finer one).
+        window: ``(W, 2)`` offsets of the last layer's orders around each combination's partner.
+        pair_s, pair_t: ``(Q,)`` the combinations of each pair; ``pair_delta`` ``(Q,)`` index of its order
+            difference in ``deltas`` ``(U, N-1, 2)``; ``pair_coarse`` ``(Q,)`` in the reported level.
+        delta_layers: ``(U,)`` how many front layers the difference involves.
+        half: ``(2,)`` half-size of the box of the last layer's order differences per ``Δ``.
+        tau: the combination tolerance; ``bank``: the highest frequency examined (cycles/m); ``radius``: the
+            pupil disc's radius with its margin (cycles/m, layer frame).
+    """
+
+    front: tuple
+    combo: np.ndarray
+    combo_orders: np.ndarray
+    combo_coarse: np.ndarray
+    window: np.ndarray
+    pair_s: np.ndarray
+    pair_t: np.ndarray
+    pair_delta: np.ndarray
+    pair_coarse: np.ndarray
+    deltas: np.ndarray
+    delta_layers: np.ndarray
+    half: tuple[int, int]
+    tau: float
+    bank: float
+    radius: float
+    digest: str
+
+    def __hash__(self):
+        return hash(self.digest)
+
+    def __eq__(self, other):
+        return isinstance(other, Selection) and other.digest == self.digest
+
+    @property
+    def components(self) -> int:
+        """Size of the component array: ``U`` differences times the box of last-layer differences."""
+        return len(self.deltas) * (2 * self.half[0] + 1) * (2 * self.half[1] + 1)
+
+    def work_bytes(self, itemsize: int = 16) -> float:
+        """Peak bytes of one evaluation (the pair products and their gradient, a few copies)."""
+        w = len(self.window)
+        return float(itemsize) * 8 * (len(self.pair_s) * w * w + self.components + len(self.combo) * w)
+
+    def describe(self) -> str:
+        return (f"{len(self.combo)} front combinations x {len(self.window)} partner orders, {len(self.pair_s)} "
+                f"pairs, tolerance {self.tau:.2g}, harmonics examined to {self.bank * 1e-3:.4g} cycles/mm")
+
+
+def _concrete_key(scene) -> str:
+    """A digest of everything the selection depends on: the scene's concrete leaves and static choices."""
+    h = hashlib.sha256()
+    for leaf in jax.tree_util.tree_leaves(scene):
+        h.update(np.asarray(leaf).tobytes())
+    h.update(repr((scene.nominal, scene.plan.window, scene.plan.layers, scene.plan.emitters, scene.wavelengths,
+                   scene.band, scene.rtol, [(type(layer.pattern).__name__, layer.pattern.nominal,
+                                             getattr(layer.pattern, "channels", None),
+                                             getattr(layer.pattern, "kind", None), layer.emitter,
+                                             type(layer.material).__name__) for layer in scene.layers])).encode())
+    return h.hexdigest()
+
+
+def selection(scene) -> Selection:
+    """The scene's :class:`Selection` (built from its concrete values on first use, then cached)."""
+    holder = scene.closed_form
+    if holder.value is None:
+        source = holder.scene if holder.scene is not None else scene
+        key = holder.key
+        if key not in _CACHE:
+            if len(_CACHE) > 64:
+                _CACHE.pop(next(iter(_CACHE)))
+            with jax.ensure_compile_time_eval():  # host-side work on concrete values, even inside a trace
+                _CACHE[key] = _build(source, key)
+        holder.value = _CACHE[key]
+    return holder.value
+
+
+class Holder:
+    """A scene's lazily built selection, kept in a static field (hashed by the scene's content)."""
+
+    def __init__(self, scene):
+        self.scene = scene
+        self.key = _concrete_key(scene)
+        self.value = None
+
+    def __hash__(self):
+        return hash(self.key)
+
+    def __eq__(self, other):
+        return isinstance(other, Holder) and other.key == self.key
+
+    def __repr__(self):
+        return f"Holder({self.key[:12]})"
+
+
+def _bank(scene, k, band, scale):
+    """Layer ``k``'s orders ``(K, 2)``, front-plane frequencies (layer frame, nominal lattice) and the largest
+    coefficient magnitude over the lit channels, up to ``band`` (cycles/m)."""
+    layer = scene.layers[k]
+    pattern = layer.pattern
+    orders = pattern._orders(band * scale)
+    if len(orders) > MAX_BANK:
+        raise ValueError("bank")
+    mags = 0.0
+    for i, emitters in enumerate(scene.plan.emitters):
+        if not emitters:
+            continue
+        channel = dict(emitters).get(k) if layer.emitter else None
+        _, h = layer.coefficients(jnp.asarray(orders, float), scene.wavelengths[i], channel=channel, scale=scale)
+        mags = np.maximum(mags, np.abs(np.asarray(h)))
+    a = np.asarray(pattern.nominal, float).reshape(2, 2)
+    g = orders @ np.linalg.inv(a) / scale  # G = B n, B = inv(a).T; on the front plane / scale
+    return orders, g, mags
+
+
+def _build(scene, key) -> Selection:
+    plan = scene.plan
+    used = list(plan.layers)
+    nom = scene.nominal
+    L = nom["distance"]
+    radii = L + np.concatenate([[0.0], np.cumsum(nom["gaps"])])
+    lam = min(scene.wavelengths[i] for i, e in enumerate(plan.emitters) if e)
+    theta = nom["view_angle"][0]
+    tau = scene.rtol * TAU_PER_RTOL
+    if nom["pupil_diameter"] is None:  # every combination of the band-limited harmonics reaches the retina
+        limit = scene.band if scene.band is not None else plan.band
+        band = 1.05 * limit / min(L / r for r in radii[: len(used)])
+        radius = len(used) * band / math.cos(theta)
+    else:
+        fc = nom["pupil_diameter"] / (2 * lam * L)
+        radius = (fc + MARGIN / min(plan.window)) / math.cos(theta)
+        band = BANK_FACTOR * fc
+    for _ in range(12):
+        try:
+            banks = [_bank(scene, k, band, L / radii[k]) for k in used]
+            break
+        except ValueError:
+            band /= 2
+    *fronts, (w_orders, w_g, w_mag) = banks
+    last = scene.layers[used[-1]].pattern
+
+    # The last layer's envelope: the largest coefficient at or above each frequency.
+    w_f = np.hypot(w_g[:, 0], w_g[:, 1])
+    srt = np.argsort(w_f)
+    f_sorted, env_sorted = w_f[srt], np.maximum.accumulate(w_mag[srt][::-1])[::-1] / w_mag.max()
+
+    def envelope(f):
+        i = np.minimum(np.searchsorted(f_sorted, np.maximum(f, 0.0)), len(f_sorted) - 1)
+        return env_sorted[i]
+
+    # Front combinations, pruned layer by layer with the remaining layers' bound 1.
+    fine = tau / FINER
+    level = fine  # nothing below the combinations' own bound can pass below
+    idx = np.zeros((1, 0), int)
+    bound = np.ones(1)
+    freq = np.zeros((1, 2))
+    for orders, g, mag in fronts:
+        rel = mag / mag.max()
+        keep = np.nonzero(rel >= level * 1e-3)[0]
+        cand = bound[:, None] * rel[None, keep]
+        s, t = np.nonzero(cand >= level)
+        idx = np.concatenate([idx[s], keep[t][:, None]], axis=1)
+        bound = cand[s, t]
+        freq = freq[s] + g[keep[t]]
+    bound = bound * envelope(np.hypot(freq[:, 0], freq[:, 1]) - radius)
+    keep = bound >= fine
+    idx, bound, freq = idx[keep], bound[keep], freq[keep]
+    order = np.argsort(-bound, kind="stable")
+    idx, bound, freq = idx[order], bound[order], freq[order]
+    front = []
+    combo = np.zeros_like(idx)
+    for j, (orders, _, _) in enumerate(fronts):
+        unique, inverse = np.unique(idx[:, j], return_inverse=True)
+        front.append(orders[unique].astype(float))
+        combo[:, j] = inverse.ravel()
+    combo_orders = np.stack([front[j][combo[:, j]] for j in range(len(fronts))], axis=1).astype(int)
+    coarse = bound >= tau
+
+    # The partner window: the last layer's orders whose frequency can lie in the disc, given a residual of up to
+    # half a cell from the rounded anchor.
+    a = np.asarray(last.nominal, float).reshape(2, 2)
+    b = np.linalg.inv(a).T / (L / radii[used[-1]])  # front-plane reciprocal vectors (columns)
+    active = np.array(last.active_axes)
+    corners = np.array([[u, v] for u in (-0.5, 0.5) for v in (-0.5, 0.5)]) * active
+    residual = np.max(np.hypot(*(corners @ b.T).T))
+    reach = [int(math.ceil((radius + residual) * np.linalg.norm(a[:, j]) * (L / radii[used[-1]]))) + 1
+             if active[j] else 0 for j in range(2)]
+    grid = np.stack(np.meshgrid(np.arange(-reach[0], reach[0] + 1), np.arange(-reach[1], reach[1] + 1),
+                                indexing="ij"), axis=-1).reshape(-1, 2)
+    window = grid[np.hypot(*(grid @ b.T).T) <= radius + residual].astype(float)
+
+    # Pairs of combinations.
+    s, t = np.nonzero(bound[:, None] * bound[None, :] >= PAIR_RATIO * fine)
+    delta = (combo_orders[s] - combo_orders[t]).reshape(len(s), -1)
+    nonzero = np.any(delta != 0, axis=1)
+    first = np.argmax(delta != 0, axis=1)
+    positive = delta[np.arange(len(delta)), first] > 0
+    keep = nonzero & positive
+    s, t, delta = s[keep], t[keep], delta[keep]
+    pair_coarse = (coarse[s] & coarse[t]
+                   & (bound[s] * bound[t] >= PAIR_RATIO * tau))
+    deltas, pair_delta = np.unique(delta, axis=0, return_inverse=True)
+    deltas = deltas.reshape(len(deltas), len(fronts), 2)
+    layers = np.sum(np.any(deltas != 0, axis=2), axis=1)
+    span = window.max(axis=0) - window.min(axis=0) if len(window) else np.zeros(2)
+    half = tuple(int(x) + (1 if active[j] else 0) for j, x in enumerate(span))
+    sel = Selection(front=tuple(front), combo=combo, combo_orders=combo_orders, combo_coarse=coarse,
+                    window=window, pair_s=s, pair_t=t, pair_delta=pair_delta.ravel(), pair_coarse=pair_coarse,
+                    deltas=deltas, delta_layers=layers, half=half, tau=tau, bank=band, radius=radius, digest=key)
+    _memory.require_memory("visibility", sel.work_bytes(), f"the closed-form moiré ({sel.describe()})")
+    return sel
