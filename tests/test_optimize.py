@@ -180,3 +180,55 @@ def test_an_interrupted_run_leaves_no_partial_output(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         cli.main(["sweep", "--angles", "0:10:5", "--out", str(existing)])
     assert os.listdir(existing) == ["summary.json"] and (existing / "summary.json").read_text() == "previous"
+
+
+def test_projected_newton_ends_on_the_bound_where_the_constrained_minimum_lies():
+    """A convex quadratic whose unconstrained minimum lies outside the box: the constrained minimum (a brute-force
+    grid in numpy, then its KKT conditions) is on the face y0 = 1; the polish ends there, with a residual below
+    1e-3 and that bound active. An interior minimum is found with no bound active."""
+    from wavemoire.optimizer.optimize import projected_newton
+
+    a = np.array([[2.0, 0.6], [0.6, 1.0]])
+    centre = np.array([1.4, 0.3])
+
+    def value(y):
+        d = np.asarray(y) - centre
+        return 1.0 + d @ a @ d
+
+    def model(y):
+        d = np.asarray(y) - centre
+        return 1.0 + d @ a @ d, 2 * a @ d, 2 * a
+
+    g = np.linspace(0, 1, 2001)
+    yy = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1)
+    d = yy - centre
+    grid = 1.0 + np.einsum("...i,ij,...j->...", d, a, d)
+    ref = yy[np.unravel_index(np.argmin(grid), grid.shape)]
+    y, v, residual, active, iterates, stopped = projected_newton(model, value, np.array([0.2, 0.9]))
+    assert stopped == "optimal" and residual <= 1e-3
+    assert y[0] == 1.0 and list(active) == [1, 0]
+    assert np.all(np.abs(y - ref) <= 1e-3) and v <= grid.min() + 1e-12
+    grad = 2 * a @ (y - centre)
+    assert grad[0] < 0 and abs(grad[1]) <= 1e-3 * v  # KKT: pushing out of the upper face, stationary along it
+    inner = np.array([0.4, 0.7])
+    y, v, residual, active, _, stopped = projected_newton(
+        lambda q: (1.0 + (q - inner) @ a @ (q - inner), 2 * a @ (q - inner), 2 * a),
+        lambda q: 1.0 + (q - inner) @ a @ (q - inner), np.array([0.9, 0.1]))
+    assert stopped == "optimal" and np.allclose(y, inner, atol=1e-9) and not np.any(active)
+
+
+def test_the_optimum_reports_its_optimality_and_active_bounds():
+    """The ITO angle over [0.05, 0.3] rad: the design says why it stopped, its residual is at most 1e-3 (or it sits
+    on a bound with the gradient pushing outwards), and the summary carries both."""
+    scene = wm.default_scene()
+    design = wm.optimize(scene, ANGLE, [(0.05, 0.3)], **SETTINGS)
+    assert design.stopped == "optimal" and design.optimality <= 1e-3
+    for name, side in design.active:
+        assert name == ANGLE[0] and side in ("lower", "upper")
+        assert design.value[0] == (0.05 if side == "lower" else 0.3)
+    summary = design.summary()
+    assert summary["optimality"] == design.optimality and summary["stopped"] == "optimal"
+    assert len(summary["starts"]["optimality"]) == len(summary["starts"]["result"])
+    # No cell of a fine sweep of the same interval is lower than the optimum.
+    fine = np.linspace(0.05, 0.3, 51)
+    assert design.visibility_after <= wm.sweep(scene, **{ANGLE[0]: fine}).min() * (1 + 1e-6)

@@ -96,16 +96,19 @@ def test_lattice_spectrum_equals_the_render_of_two_gratings_on_a_periodic_window
 
 def test_lattice_spectrum_agrees_with_the_rendered_default_scene():
     """The paper's OLED under the ITO (pupil, thin film, 0.5 mm): the strongest components' contrasts and the
-    visibility from the closed form and from the rendered retina (Hann-windowed, 18.9 mm window)."""
-    scene = wm.default_scene()
-    retina = wm.render(scene)
+    visibility from the closed form at the render's band (an override, with its estimated error) and from the
+    rendered retina (Hann-windowed, 18.9 mm window)."""
+    default = wm.default_scene()
+    retina = wm.render(default)
+    scene = wm.Scene(default.layers, default.gaps, default.eye, default.distance, band=default.plan.band, rtol=1e-3)
     peaks = wm.moire_peaks(scene, count=6)
     for peak in peaks:
         measured = float(wm.moire_contrast(retina, jnp.asarray(peak.frequency)))
         print(f"{peak.period * 1e3:.3f} mm, {peak.cycles_per_degree:.2f} c/deg: theory {peak.contrast:.4e}, "
               f"render {measured:.4e}")
         assert abs(peak.contrast - measured) <= 0.1 * peak.contrast
-    v_theory = float(wm.visibility(scene))
+    with pytest.warns(wm.SamplingWarning, match="exceeds rtol"):  # the band leaves V ~40 % low
+        v_theory = float(wm.visibility(scene))
     v_retina = float(wm.visibility(scene, source="retina", count=16))
     print(f"visibility: theory {v_theory:.4f}, retina {v_retina:.4f}")
     assert abs(v_theory - v_retina) <= 0.06 * v_theory

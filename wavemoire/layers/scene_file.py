@@ -71,6 +71,7 @@ class Key:
 REQUIRED = object()
 RANGES = {"positive": ("> 0", lambda v: v > 0), "nonnegative": (">= 0", lambda v: v >= 0),
           "unit": ("in (0, 1]", lambda v: 0 < v <= 1), "closed_unit": ("in [0, 1]", lambda v: 0 <= v <= 1),
+          "rtol": ("in [1e-8, 0.5]", lambda v: 1e-8 <= v <= 0.5),
           "any": ("finite", lambda v: True)}
 
 LENGTH, ANGLE = "length", "angle"
@@ -88,7 +89,7 @@ SECTIONS = {
                "periodic": Key("bool", default=False), "band": Key("number", "frequency", "positive", None)},
     "render": {"route": Key("choice", default="auto", choices=("auto",) + ROUTES),
                "method": Key("choice", default="analytic", choices=METHODS),
-               "line_filter": Key("bool", default=False)},
+               "line_filter": Key("bool", default=False), "rtol": Key("number", None, "rtol", 1e-2)},
 }
 LAYER = {"name": Key("string", default=""), "emitter": Key("bool", default=False),
          "gap": Key("number", LENGTH, "nonnegative", None), "pattern": Key("table", default=REQUIRED),
@@ -302,7 +303,7 @@ def _scene_from(data: dict, source: str, base: Path | None = None) -> Scene:
                      coherence=light["coherence"], realizations=light["realizations"], window=win,
                      band=window["band"], view_angle=viewer["view_angle"],
                      route=None if options["route"] == "auto" else options["route"], method=options["method"],
-                     line_filter=LineFilter() if options["line_filter"] else None)
+                     line_filter=LineFilter() if options["line_filter"] else None, rtol=options["rtol"])
     except ValueError as err:
         r.fail("scene", str(err))
 
@@ -349,7 +350,7 @@ def _plain(value):
 def _module_dict(module) -> dict:
     out = {"type": type(module).__name__}
     for f in dataclasses.fields(module):
-        if f.name in ("nominal", "plan"):
+        if f.name in ("nominal", "plan", "closed_form"):
             continue
         out[f.name] = _plain(getattr(module, f.name))
     return out

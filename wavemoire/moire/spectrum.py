@@ -161,9 +161,9 @@ def lattice_spectrum(scene, *, fn: str = "visibility") -> Spectrum:
             layer = scene.layers[used[j]]
             orders = jnp.asarray(sel.front[j], rd)
             _, h = layer.coefficients(orders, lam, scale=L / radii[j])
-            coefficients.append(h[sel.combo[:, j]][:, None])
+            coefficients.append(h[sel.combo[:, j]][:, None].astype(cd))
         _, h_last = last.coefficients(jnp.reshape(partner, (-1, 2)), lam, channel=channel, scale=scale_w)
-        coefficients.append(jnp.reshape(h_last, (-1, nw)))
+        coefficients.append(jnp.reshape(h_last, (-1, nw)).astype(cd))
         for banded in variants:
             amp = _amplitude(scene, used, coefficients, front_g, g_last, total, projection, lam, radii, theta, phi,
                              sigma, cd, band if banded else None)
@@ -249,4 +249,4 @@ def _amplitude(scene, used, coefficients, front_g, g_last, total, projection, la
         amp = amp * 0.5 * jax.scipy.special.erfc((safe_sqrt(f2) - cutoff) / (math.sqrt(2) * sigma))
     d = jnp.reshape(eye.eye_length, ())
     w0 = 1 / L + 1 / d - 1 / jnp.reshape(eye.focal_length, ()) + jnp.reshape(eye.defocus(lam), ())
-    return amp * expi(jnp.pi * w0 * lam * L**2 * f2, cd)
+    return (amp * expi(jnp.pi * w0 * lam * L**2 * f2, cd)).astype(cd)

@@ -7,6 +7,11 @@
    ``x = lo + (hi - lo) sigmoid(u)`` (bounds by reparametrisation: every iterate is inside), ``throw=False`` so
    that a start that fails (a non-finite value, the step limit) is reported by its result code and does not end the
    batch.
+4. A polish of every start in the bounded coordinates themselves (the sigmoid's slope vanishes at a bound, so BFGS
+   stalls short of one): an active-set projected Newton method (Bertsekas 1982) in ``y = (x - lo) / (hi - lo)``
+   with the exact Hessian, a projected Armijo line search, and the first-order optimality residual
+   ``max_i |P g_i| / |V|`` (``P g`` the gradient with the components that push against an active bound removed)
+   as its stopping rule; it can end on a bound, and says why it stopped.
 
 The :class:`Design` keeps the optimum scene, the visibility before and after, every start's result and code, the
 coarse landscape and the best start's iterates.
@@ -28,7 +33,7 @@ from .. import _checks
 from .paths import parse_path
 from .sweep import sweep, widen
 
-__all__ = ["optimize", "Design", "result_name"]
+__all__ = ["optimize", "Design", "result_name", "projected_newton", "projected_gradient"]
 
 GRID_BUDGET = 512
 MAX_GRID = 64
@@ -54,8 +59,13 @@ class Design:
             of the optimistix result codes), ``steps`` ``(S,)``.
         best: index of the best start.
         landscape: the coarse sweep: ``axes`` (one array of cell centres per parameter) and ``visibility``.
-        trajectory: the best start's iterates ``(k, d)`` in parameter space, from its start.
-        seconds: ``{"sweep", "refine"}`` wall time.
+        trajectory: the best start's iterates ``(k, d)`` in parameter space, from its start (the BFGS iterates,
+            then the polish's).
+        optimality: the best start's first-order optimality residual (module docstring; ``<= tol`` at a
+            constrained stationary point); ``active``: the parameters on a bound there, with ``"lower"`` or
+            ``"upper"``; ``stopped``: why the polish stopped. Every start's are in ``starts`` too
+            (``"optimality"``, ``"stopped"``).
+        seconds: ``{"sweep", "refine", "polish"}`` wall time.
     """
 
     scene: object
@@ -68,6 +78,9 @@ class Design:
     best: int
     landscape: dict
     trajectory: np.ndarray
+    optimality: float = math.nan
+    active: tuple = ()
+    stopped: str = ""
     seconds: dict = field(default_factory=dict)
 
     @property
@@ -80,8 +93,9 @@ class Design:
         return {"params": list(self.params), "bounds": self.bounds.tolist(), "value": self.value.tolist(),
                 "visibility_before": self.visibility_before, "visibility_after": self.visibility_after,
                 "improvement": self.improvement, "best_start": self.best,
-                "starts": {k: (list(v) if k == "result" else np.asarray(v).tolist()) for k, v in self.starts.items()},
-                "landscape_minimum": float(np.min(self.landscape["visibility"])), "seconds": self.seconds}
+                "starts": {k: (list(v) if k in ("result", "stopped") else np.asarray(v).tolist()) for k, v in self.starts.items()},
+                "landscape_minimum": float(np.min(self.landscape["visibility"])), "optimality": self.optimality,
+                "active_bounds": [list(a) for a in self.active], "stopped": self.stopped, "seconds": self.seconds}
 
 
 def _check_bounds(fn, params, bounds):
@@ -156,6 +170,93 @@ def _step(scene, paths, options, lo, hi, y, state, solver):
     done, _ = solver.terminate(fn, y, scene, {}, state, frozenset())
     new_y, new_state, _ = solver.step(fn, y, scene, {}, state, frozenset())
     return done, new_y, new_state
+
+
+OPTIMALITY = 1e-3
+"""The polish stops at a first-order optimality residual at or below this."""
+POLISH_STEPS = 40
+
+
+@eqx.filter_jit
+def _bounded_model(scene, paths, options, lo, hi, y):
+    """``V``, its gradient and Hessian in the box coordinates ``y = (x - lo) / (hi - lo)``."""
+    f = _box_objective(paths, options, lo, hi)
+    value, grad = jax.value_and_grad(f)(y, scene)
+    return value, grad, jax.hessian(f)(y, scene)
+
+
+@eqx.filter_jit
+def _bounded_value(scene, paths, options, lo, hi, y):
+    return _box_objective(paths, options, lo, hi)(y, scene)
+
+
+def _box_objective(paths, options, lo, hi):
+    from ..moire.visibility import visibility
+
+    def f(y, scene):
+        x = lo + (hi - lo) * y
+        s = scene
+        for i, p in enumerate(paths):
+            s = p.set(s, x[i])
+        return visibility(s, **dict(options))
+
+    return f
+
+
+def projected_gradient(y: np.ndarray, grad: np.ndarray, eps: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
+    """The gradient on the box ``[0, 1]^d`` with the components that push against an active bound removed, and
+    the active set (``-1`` lower, ``+1`` upper, ``0`` free)."""
+    active = np.where((y <= eps) & (grad > 0), -1, np.where((y >= 1 - eps) & (grad < 0), 1, 0))
+    return np.where(active != 0, 0.0, grad), active
+
+
+def projected_newton(model, value, y0, *, tol: float = OPTIMALITY, steps: int = POLISH_STEPS):
+    """Minimise on the box ``[0, 1]^d`` from ``y0`` by an active-set projected Newton method (module docstring).
+
+    ``model(y) -> (v, g, H)``, ``value(y) -> v`` (host callables). Returns ``(y, v, residual, active, iterates,
+    stopped)``: ``residual = max |P g| / max(|v|, tiny)``, ``active`` as :func:`projected_gradient`, ``stopped``
+    one of ``"optimal"``, ``"step limit"``, ``"no descent"``, ``"non-finite"``.
+    """
+    y = np.clip(np.asarray(y0, float), 0.0, 1.0)
+    iterates = [y.copy()]
+    stopped = "step limit"
+    for _ in range(steps + 1):
+        v, g, h = (np.asarray(a, float) for a in model(y))
+        if not (np.isfinite(v) and np.all(np.isfinite(g))):
+            stopped = "non-finite"
+            break
+        pg, active = projected_gradient(y, g)
+        residual = float(np.max(np.abs(pg)) / max(abs(float(v)), 1e-300)) if pg.size else 0.0
+        if residual <= tol:
+            stopped = "optimal"
+            break
+        if len(iterates) > steps:
+            break
+        free = active == 0
+        d = np.zeros_like(y)
+        hf = h[np.ix_(free, free)]
+        try:
+            np.linalg.cholesky(hf)
+            d[free] = -np.linalg.solve(hf, g[free])
+        except np.linalg.LinAlgError:  # not convex here: a gradient step scaled by the Hessian's size
+            d[free] = -g[free] / max(float(np.max(np.abs(np.diag(hf)))) if hf.size else 0.0, float(np.max(np.abs(g))))
+        alpha, moved = 1.0, False
+        for _ in range(40):
+            trial = np.clip(y + alpha * d, 0.0, 1.0)
+            vt = float(value(trial))
+            if np.isfinite(vt) and vt <= float(v) + 1e-4 * float(g @ (trial - y)) and np.any(trial != y):
+                moved = True
+                break
+            alpha /= 2
+        if not moved:
+            stopped = "no descent"
+            break
+        y = trial
+        iterates.append(y.copy())
+    pg, active = projected_gradient(y, np.asarray(model(y)[1], float)) if stopped != "optimal" else (pg, active)
+    v = float(value(y))
+    residual = float(np.max(np.abs(pg)) / max(abs(v), 1e-300)) if pg.size else 0.0
+    return y, v, residual, active, np.array(iterates), stopped
 
 
 def _iterates(scene, paths, options, lo, hi, u0, solver, max_steps):
@@ -233,14 +334,36 @@ def optimize(scene, params, bounds, *, starts: int = 8, grid: int | None = None,
     best = int(np.argmin(finite))
     if not np.isfinite(finite[best]):
         raise ValueError(f"{fn}: every start failed ({[result_name(int(c)) for c in np.asarray(codes)]})")
+    # The polish of every start in the box coordinates (it can end on a bound).
+    width = b[:, 1] - b[:, 0]
+    polished = []
+    for j in range(len(x)):
+        if not np.isfinite(values[j]):
+            polished.append((np.clip((x[j] - b[:, 0]) / width, 0, 1), values[j], math.inf, np.zeros(d, int),
+                             np.zeros((0, d)), "non-finite"))
+            continue
+        polished.append(projected_newton(
+            lambda y: _bounded_model(scene, paths, opts, lo, hi, jnp.asarray(y, dtype)),
+            lambda y: _bounded_value(scene, paths, opts, lo, hi, jnp.asarray(y, dtype)),
+            (x[j] - b[:, 0]) / width))
+    t3 = time.perf_counter()
+    x = np.array([b[:, 0] + width * p[0] for p in polished])
+    values = np.array([p[1] for p in polished])
+    finite = np.where(np.isfinite(values), values, np.inf)
+    best = int(np.argmin(finite))
     trajectory = _iterates(scene, paths, opts, lo, hi, u0[best], solver, max_steps)
+    trajectory = np.concatenate([trajectory, b[:, 0] + width * polished[best][4]], axis=0)
     optimum = scene
     for i, p in enumerate(paths):
         optimum = p.set(optimum, x[best, i])
+    side = {-1: "lower", 1: "upper"}
+    active = tuple((params[i], side[int(a)]) for i, a in enumerate(polished[best][3]) if a != 0)
     return Design(scene=optimum, params=tuple(params), bounds=b, value=x[best], visibility_before=before,
                   visibility_after=float(values[best]),
                   starts={"x0": x0, "x": x, "visibility": values,
                           "result": tuple(result_name(int(c)) for c in np.asarray(codes)),
-                          "steps": np.asarray(steps)},
+                          "steps": np.asarray(steps), "optimality": np.array([p[2] for p in polished]),
+                          "stopped": tuple(p[5] for p in polished)},
                   best=best, landscape={"axes": axes, "visibility": landscape}, trajectory=trajectory,
-                  seconds={"sweep": t1 - t0, "refine": t2 - t1})
+                  optimality=float(polished[best][2]), active=active, stopped=polished[best][5],
+                  seconds={"sweep": t1 - t0, "refine": t2 - t1, "polish": t3 - t2})
