@@ -1,26 +1,20 @@
-"""Moiré visibility and ITO optimisation: the closed-form visibility against the rendered retina (error against run
-time), the landscape over the ITO angle and pitch, the optimisation of the paper's ITO on it, and sweeps against a
-loop.
+"""ITO optimisation on the converged closed form: the landscape over the ITO angle and pitch, the optimisation of
+the paper's ITO on it against a dense sweep of the same box, and sweeps against a loop.
 
 What is measured
 ----------------
-**1. Accuracy against time.** The reference for the closed-form lattice spectrum (``source="theory"``) is the
-render: the same scene rendered and its moiré components measured on the retina (``source="retina"``, the 16
-components the theory ranks highest, Hann window). Rows: the theory at bands of 2-7x the eye's cutoff (the
-harmonics kept; its own convergence against 8x), and the retina measurement on windows of 1/4, 1/2 and the whole
-window the planner chooses (leakage between neighbouring components falls with the window). Times: jitted calls,
-compile excluded, medians (``_bench.time_jit``); the value and, for the theory, value + gradient.
+**1. Optimisation.** ``wavemoire.optimize`` from the paper's ITO (138 x 70 µm, 0°) over px in [40, 200] µm, py in
+[30, 150] µm and the angle in [0, 45°], 8 starts, at the library's default (harmonics chosen by what reaches the
+eye, ``rtol = 1e-2``); the optimum re-evaluated at ``rtol = 1e-4``; its optimality residual, active bounds and why
+it stopped; the lowest cell of a dense 16³ sweep of the same box (cell centres), which the optimum must not exceed.
 
 **2. Landscape.** The default scene's visibility over the ITO angle (0-45°) and its pitch along x, at the optimum's
 pitch along y, and over the angle alone at 0.05° steps (smoothness), by ``wavemoire.sweep``.
 
-**3. Optimisation.** ``wavemoire.optimize`` from the paper's ITO (138 x 70 µm, 0°) over px in [40, 200] µm, py in
-[30, 150] µm and the angle in [0, 45°], 8 starts, at the default band (4 f_c) and at 6 f_c (converged); then the
-landscape around the optimum (9 cells a side at a quarter of the coarse step, the optimum on the centre cell), of
-which it must be a minimum within one step; each optimum is evaluated with more harmonics too.
-
-**4. Sweeps.** 32 viewing angles by ``sweep`` (one compiled, vmapped program) against a Python loop of jitted
+**3. Sweeps.** 32 viewing angles by ``sweep`` (one compiled, vmapped program) against a Python loop of jitted
 ``visibility`` calls (one compiled program called 32 times), and per evaluation.
+
+The closed form's error against time is ``benchmarks/accuracy.py``.
 """
 
 from __future__ import annotations
@@ -38,55 +32,11 @@ import numpy as np  # noqa: E402
 
 import wavemoire as wm  # noqa: E402
 from _bench import (  # noqa: E402
-    Report, fmt_e, fmt_time, output_dir, pyplot, save_plot, script_args, time_jit,
+    Report, fmt_e, output_dir, pyplot, save_plot, script_args,
 )
 
 PARAMS = ["layers[0].pattern.pitch[0]", "layers[0].pattern.pitch[1]", "layers[0].pattern.angle"]
 BOUNDS = [(40e-6, 200e-6), (30e-6, 150e-6), (0.0, np.pi / 4)]
-
-
-def _timed(fns, scene, repeats, budget):
-    """Median times of functions of the scene, its traced leaves as the jitted argument."""
-    params, static = eqx.partition(scene, eqx.is_inexact_array)
-    return time_jit([(lambda p, f=f: f(eqx.combine(p, static)), (params,)) for f in fns], repeats, budget)
-
-
-def _theory_timing(scene, repeats, budget):
-    return _timed([wm.visibility, eqx.filter_value_and_grad(lambda s: wm.visibility(s))], scene, repeats,
-                  budget)
-
-
-def part_accuracy(args, repeats, budget, report, data):
-    report.section("1. The closed-form visibility against the rendered retina")
-    base = wm.default_scene()
-    plan = base.plan
-    fc = plan.cutoff[0]
-    ref = float(wm.visibility(wm.Scene(base.layers, base.gaps, base.eye, base.distance, band=8 * fc)))
-    table = report.table(["method", "setting", "visibility", "rel. to reference", "time", "time with gradient"],
-                         "llrrrr")
-    rows = []
-    for factor in (2, 3, 4, 5, 6, 7):
-        scene = wm.Scene(base.layers, base.gaps, base.eye, base.distance, band=factor * fc)
-        v = float(wm.visibility(scene))
-        t, tg = _theory_timing(scene, repeats, budget)
-        table.add("theory", f"band {factor} f_c", f"{v:.5f}", fmt_e(abs(v - ref) / ref), fmt_time(t.median_s),
-                  fmt_time(tg.median_s))
-        rows.append(("theory", factor, abs(v - ref) / ref, t.median_s))
-    theory4 = float(wm.visibility(base))
-    for fraction in (0.25, 0.5, 1.0):
-        n = int(round(plan.shape[0] * fraction))
-        scene = wm.Scene(base.layers, base.gaps, base.eye, base.distance,
-                         window=wm.Window((n * plan.pitch, n * plan.pitch), plan.pitch))
-        v = float(wm.visibility(scene, source="retina"))
-        (t,) = _timed([lambda s: wm.visibility(s, source="retina")], scene, max(1, repeats // 2), budget)
-        table.add("retina", f"window {n * plan.pitch * 1e3:.2f} mm ({n}²)", f"{v:.5f}",
-                  fmt_e(abs(v - theory4) / theory4) + " vs theory", fmt_time(t.median_s), "")
-        rows.append(("retina", n * plan.pitch, abs(v - theory4) / theory4, t.median_s))
-    report.note(f"reference: the theory at band 8 f_c, V = {ref:.5f}; the retina rows are compared with the theory "
-                f"at the default band (4 f_c, V = {theory4:.5f}), the band the render also keeps. The 4.7 mm "
-                f"beat has fewer than 3 periods in the two smaller windows: it is faded out of the retina's measure there "
-                f"(a SamplingWarning), which is most of their difference.")
-    data["accuracy"] = rows
 
 
 def part_landscape(args, repeats, budget, report, data):
@@ -113,54 +63,44 @@ def part_landscape(args, repeats, budget, report, data):
     data["line"] = (fine, line)
 
 
-def _optimise(report, scene, label):
+def part_optimize(args, repeats, budget, report, data):
+    report.section("1. Optimising the paper's ITO")
+    base = wm.default_scene()
     t0 = time.perf_counter()
-    design = wm.optimize(scene, PARAMS, BOUNDS, starts=8)
+    design = wm.optimize(base, PARAMS, BOUNDS, starts=8)
     total = time.perf_counter() - t0
-    report.text(f"**{label}**")
-    table = report.table(["start", "px0 µm", "py0 µm", "angle0 °", "px µm", "py µm", "angle °", "V", "steps",
-                          "result"], "rrrrrrrrrl")
+    table = report.table(["start", "px0 µm", "py0 µm", "angle0 °", "px µm", "py µm", "angle °", "V", "BFGS steps",
+                          "BFGS result", "optimality", "polish"], "rrrrrrrrrlrl")
     scale = np.array([1e6, 1e6, 180 / np.pi])
     for i in range(len(design.starts["visibility"])):
         x0, x = design.starts["x0"][i] * scale, design.starts["x"][i] * scale
         table.add(i, *(f"{a:.2f}" for a in x0), *(f"{a:.2f}" for a in x), f"{design.starts['visibility'][i]:.4f}",
-                  int(design.starts["steps"][i]), design.starts["result"][i], flush=False)
-    # The swept landscape around the optimum: cells at a quarter of the coarse sweep's step, 9 a side, the optimum
-    # on the centre cell.
-    steps = [(hi - lo) / 32 for lo, hi in BOUNDS]
-    axes = [np.clip(x + s * np.arange(-4, 5), lo, hi) for x, s, (lo, hi) in zip(design.value, steps, BOUNDS)]
-    landscape = wm.sweep(design.scene, **dict(zip(PARAMS, axes)))
-    around = landscape[3:6, 3:6, 3:6]
-    ok = design.visibility_after <= around.min() * (1 + 1e-9)
+                  int(design.starts["steps"][i]), design.starts["result"][i],
+                  fmt_e(design.starts["optimality"][i]), design.starts["stopped"][i], flush=False)
+    tight = [wm.Scene(s.layers, s.gaps, s.eye, s.distance, rtol=1e-4) for s in (base, design.scene)]
+    v_tight = [float(wm.visibility(s)) for s in tight]
+    n = 16
+    axes = [lo + (np.arange(n) + 0.5) / n * (hi - lo) for lo, hi in BOUNDS]
+    t1 = time.perf_counter()
+    dense = wm.sweep(design.scene, **dict(zip(PARAMS, axes)))
+    t_dense = time.perf_counter() - t1
+    cell = np.unravel_index(np.argmin(dense), dense.shape)
+    active = ", ".join(f"{p} at its {side} bound" for p, side in design.active) or "none"
     report.text(f"V {design.visibility_before:.4f} -> {design.visibility_after:.4f} ({design.improvement:.1f}x lower) "
                 f"at px = {design.value[0] * 1e6:.2f} µm, py = {design.value[1] * 1e6:.2f} µm, angle = "
-                f"{np.degrees(design.value[2]):.2f}° (best start {design.best}); coarse sweep "
-                f"{design.seconds['sweep']:.1f} s, refinement {design.seconds['refine']:.1f} s, {total:.1f} s in all. "
-                f"Landscape around it (9³ cells, steps {', '.join(f'{s * c:.2f}' for s, c in zip(steps, scale))}): "
-                f"minimum {landscape.min():.4f}; the optimum is {'a' if ok else 'NOT a'} minimum within one step "
-                f"(lowest neighbour {around.min():.4f}).")
-    return design
-
-
-def part_optimize(args, repeats, budget, report, data):
-    report.section("3. Optimising the paper's ITO")
-    base = wm.default_scene()
-    fc = base.plan.cutoff[0]
-
-    def banded(s, factor):
-        return wm.Scene(s.layers, s.gaps, s.eye, s.distance, band=factor * fc)
-
-    quick = _optimise(report, base, "At the default band (harmonics to 4 f_c, as the render):")
-    v6 = [float(wm.visibility(banded(s, 6))) for s in (base, quick.scene)]
-    report.text(f"The same two designs with harmonics to 6 f_c (converged to 0.2 %, part 1): V {v6[0]:.4f} -> "
-                f"{v6[1]:.4f} ({v6[0] / v6[1]:.1f}x lower): at 4 f_c the optimiser exploits the truncation (small "
-                f"pitches push the ITO's harmonics above the band).")
-    design = _optimise(report, banded(base, 6), "With harmonics to 6 f_c (converged):")
-    v8 = [float(wm.visibility(banded(s, 8))) for s in (base, design.scene)]
-    report.text(f"Checked with harmonics to 8 f_c: V {v8[0]:.4f} -> {v8[1]:.4f} ({v8[0] / v8[1]:.1f}x lower).")
+                f"{np.degrees(design.value[2]):.2f}° (best start {design.best}); optimality residual "
+                f"{design.optimality:.1e} ({design.stopped}); active bounds: {active}. Coarse sweep "
+                f"{design.seconds['sweep']:.1f} s, BFGS {design.seconds['refine']:.1f} s, polish "
+                f"{design.seconds['polish']:.1f} s, {total:.1f} s in all.")
+    report.text(f"Re-evaluated at rtol 1e-4: V {v_tight[0]:.4f} -> {v_tight[1]:.4f} (the optimum's value "
+                f"{abs(v_tight[1] - design.visibility_after) / v_tight[1]:.1e} from the reported one). Dense 16³ sweep "
+                f"of the box ({dense.size} cells, {t_dense:.1f} s): lowest cell {dense.min():.4f} at px = "
+                f"{axes[0][cell[0]] * 1e6:.1f} µm, py = {axes[1][cell[1]] * 1e6:.1f} µm, angle = "
+                f"{np.degrees(axes[2][cell[2]]):.2f}°: the optimum is "
+                f"{'at or below' if design.visibility_after <= dense.min() else 'ABOVE'} it.")
     data["optimum"] = design.value
     data["design"] = design
-    data["retina"] = [np.asarray(wm.render(s).intensity[0]) for s in (banded(base, 6), design.scene)]
+    data["retina"] = [np.asarray(wm.render(s).intensity[0]) for s in (base, design.scene)]
 
 
 def part_sweep(args, repeats, budget, report, data):
@@ -181,22 +121,14 @@ def part_sweep(args, repeats, budget, report, data):
                 f"{np.max(np.abs(v - loop) / loop):.1e} (relative).")
 
 
-PARTS = {"accuracy": part_accuracy, "optimize": part_optimize, "landscape": part_landscape, "sweep": part_sweep}
+PARTS = {"optimize": part_optimize, "landscape": part_landscape, "sweep": part_sweep}
 # (the landscape is drawn at the optimum's pitch along y: "optimize" runs before it)
 
 
 def plot(data, path):
     plt = pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(15, 9))
-    ax = axes[0, 0]
-    for method, marker in (("theory", "o-"), ("retina", "s-")):
-        rows = [r for r in data.get("accuracy", []) if r[0] == method]
-        if rows:
-            ax.loglog([r[3] for r in rows], [max(r[2], 1e-16) for r in rows], marker, label=method)
-    ax.set_xlabel("time per evaluation (s)")
-    ax.set_ylabel("relative error of V")
-    ax.set_title("visibility: error against time")
-    ax.legend()
+    axes[0, 0].set_axis_off()
     if "landscape" in data:
         pxs, angles, land, py = data["landscape"]
         ax = axes[0, 1]
@@ -241,7 +173,7 @@ def main(argv=None) -> None:
     repeats = args.repeats or (3 if args.quick else 5)
     budget = args.budget or (3.0 if args.quick else 10.0)
     data: dict = {}
-    report = Report(output_dir(args), "optimize_ito", "Moiré visibility and ITO optimisation",
+    report = Report(output_dir(args), "optimize_ito", "ITO optimisation on the converged closed form",
                     plot=lambda p: plot(data, p), argv=argv)
     report.text("Times: medians, compile excluded, on a shared 2-core machine; see the docstring of "
                 "`benchmarks/optimize_ito.py` for the definitions.", flush=False)

@@ -74,32 +74,30 @@ def test_optimize_refusals():
 
 
 @pytest.mark.slow
-def test_optimising_pitch_and_angle_lowers_the_papers_visibility_tenfold():
-    """From the paper's ITO (138 x 70 µm, 0°): px, py and the angle within bounds, on the scene with harmonics to
-    6x the eye's cutoff (its visibility converged to 0.2 %: docs/visibility.md); the optimum is at least 10x less
-    visible, also with harmonics to 8x; no cell of the swept landscape within one step of it should be lower (see
-    the xfail below)."""
-    base = wm.default_scene()
-    fc = base.plan.cutoff[0]
-    scene = wm.Scene(base.layers, base.gaps, base.eye, base.distance, band=6 * fc)
+def test_the_readme_optimisation_reaches_the_constrained_optimum_of_the_converged_visibility():
+    """The README's optimisation (px 40-200 µm, py 30-150 µm, angle 0-45°, 8 starts) at the converged default: the
+    optimum is no higher than the lowest cell of a dense 16³ sweep of the same box, its visibility re-evaluated
+    with a 100x tighter tolerance is within 2e-2 of what the design reports, its optimality residual is at most
+    1e-3, and where the lowest cell lies on (the cell next to) a bound, the optimum is on that bound."""
+    scene = wm.default_scene()
     params, bounds = PITCH_ANGLE
     design = wm.optimize(scene, params, bounds, starts=8)
     print(f"V {design.visibility_before:.4f} -> {design.visibility_after:.4f} ({design.improvement:.1f}x) at "
-          f"{design.value}; results {design.starts['result']}")
-    assert design.improvement >= 10
-    finer = [wm.Scene(s.layers, s.gaps, s.eye, s.distance, band=8 * fc) for s in (scene, design.scene)]
-    v8 = [float(wm.visibility(s)) for s in finer]
-    assert v8[0] / v8[1] >= 10
-    # The landscape at the coarse sweep's steps, three cells a side centred on the optimum.
-    steps = [(hi - lo) / 8 for lo, hi in bounds]
-    axes = [np.clip(x + s * np.arange(-1, 2), lo, hi) for x, s, (lo, hi) in zip(design.value, steps, bounds)]
-    landscape = wm.sweep(design.scene, **dict(zip(params, axes)))
-    if design.visibility_after > landscape.min() * (1 + 1e-9):
-        # Measured (session 4): V 0.541 at px = 43.0 µm, 0.483 one step away on the px bound (40 µm). BFGS in
-        # sigmoid coordinates stalls short of a bound (the map's slope vanishes there): a known limitation, recorded
-        # here until the refinement can end on a bound (a projected step).
-        pytest.xfail(f"the optimum {design.visibility_after:.4f} is above a landscape cell one step away "
-                     f"({landscape.min():.4f}, on a bound)")
+          f"{design.value}; optimality {design.optimality:.2e} ({design.stopped}), active {design.active}; BFGS "
+          f"{design.starts['result']}")
+    n = 16
+    axes = [lo + (np.arange(n) + 0.5) / n * (hi - lo) for lo, hi in bounds]
+    dense = wm.sweep(scene, **dict(zip(params, axes)))
+    print(f"dense 16^3 sweep: lowest {dense.min():.4f} at cell {np.unravel_index(np.argmin(dense), dense.shape)}")
+    assert design.visibility_after <= dense.min()
+    tight = wm.Scene(design.scene.layers, design.scene.gaps, design.scene.eye, design.scene.distance, rtol=1e-4)
+    assert abs(float(wm.visibility(tight)) - design.visibility_after) <= 2e-2 * design.visibility_after
+    assert design.optimality <= 1e-3 and design.stopped == "optimal"
+    cell = np.unravel_index(np.argmin(dense), dense.shape)
+    for i, (name, (lo, hi)) in enumerate(zip(params, bounds)):
+        if cell[i] in (0, n - 1) and abs(design.value[i] - axes[i][cell[i]]) <= (hi - lo) / n:
+            side = "lower" if cell[i] == 0 else "upper"
+            assert (name, side) in design.active, (name, side, design.active)
 
 
 # --- The command line ------------------------------------------------------------------------------------------

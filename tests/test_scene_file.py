@@ -144,6 +144,13 @@ def test_render_without_arguments_writes_the_three_files(tmp_path, monkeypatch, 
     info = json.loads((out / "summary.json").read_text())
     assert info["scene"] == json.loads(json.dumps(scene_dict(scene)))
     assert info["plan"]["shape"] == [ny, nx] and info["seconds"] > 0
+    # The visibility with its error, as the library gives it; the render's band leaves V lower.
+    v, e = (float(x) for x in wm.visibility(scene, error=True))
+    report = info["visibility"]
+    assert report["visibility"] == pytest.approx(v, rel=1e-9) and report["error"] == pytest.approx(e, rel=1e-6)
+    assert 0 < report["error"] <= scene.rtol * v and len(report["components"]) == job.COMPONENTS
+    assert report["render_band"]["visibility"] < v - report["error"]
+    assert data["moire"].shape == (ny, nx) and abs(float(np.mean(data["moire"]))) < 1e-2
     predicted, measured = info["moire"]["predicted"], info["moire"]["measured"]
     bin_ = 1 / (nx * scene.plan.pitch)
     assert abs(1 / predicted["period"] - 1 / measured["period"]) <= bin_ * (1 + 1e-9)
@@ -168,6 +175,20 @@ def test_summary_predicts_the_two_grating_moire(tmp_path, p1, p2, theta):
     nx = info["plan"]["shape"][1]
     bin_ = 1 / (nx * info["plan"]["pitch"])
     assert abs(1 / info["moire"]["measured"]["period"] - 1 / period) <= np.sqrt(2) * bin_
+    # The eye-visible moiré image: its dominant period (the peak of its Hann-windowed spectrum, zero-padded 16x)
+    # is the closed-form period within 2 %, and the closed form's strongest component says the same.
+    data = np.load(tmp_path / "r" / "retina.npz")
+    moire, pitch = data["moire"], float(data["moire_pitch"])
+    ny, nx = moire.shape
+    w = np.outer(np.hanning(ny), np.hanning(nx))
+    spec = np.abs(np.fft.fft2(moire * w, s=(16 * ny, 16 * nx)))
+    ky, kx = np.meshgrid(np.fft.fftfreq(16 * ny) * 16 * ny, np.fft.fftfreq(16 * nx) * 16 * nx, indexing="ij")
+    spec[(np.abs(ky) < 32) & (np.abs(kx) < 32)] = 0  # DC and its leakage (2 bins)
+    i, j = np.unravel_index(np.argmax(spec), spec.shape)
+    measured = 1 / np.hypot(ky[i, j] / (16 * ny * pitch), kx[i, j] / (16 * nx * pitch))
+    assert abs(measured - period) <= 0.02 * period, (measured, period)
+    assert abs(info["visibility"]["components"][0]["period"] - period) <= 1e-9 * period
+    assert (tmp_path / "r" / "moire.png").is_file()
 
 
 @pytest.mark.parametrize("edit,key", [

@@ -39,6 +39,7 @@ from .layers.materials import Amplitude as Amplitude
 from .layers.materials import Phase as Phase
 from .layers.materials import ThinFilm as ThinFilm
 from .layers.measure import moire_contrast as moire_contrast
+from .layers.measure import moire_image as moire_image
 from .layers.measure import spectrum_peaks as spectrum_peaks
 from .layers.patterns import ITOMesh as ITOMesh
 from .layers.patterns import Lines as Lines
@@ -139,6 +140,7 @@ __all__ = [
     "render",
     "Retina",
     "moire_contrast",
+    "moire_image",
     "spectrum_peaks",
     "load_scene",
     "default_scene",

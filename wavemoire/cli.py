@@ -109,6 +109,16 @@ def _render(args) -> None:
         if m is not None:
             print(f"{what} moiré: period {m['period'] * 1e3:.4g} mm, orientation {m['orientation']:.4f} rad"
                   + (f", contrast {m['contrast']:.3e}" if "contrast" in m else ""))
+    report = info["visibility"]
+    if "skipped" in report:
+        print(f"visibility: not computed ({report['skipped']})")
+    else:
+        print(f"visibility {report['visibility']:.4g} ± {report['error']:.2g} (multiples of the detection threshold; "
+              f"rtol {report['rtol']:g}); the render's band gives {report['render_band']['visibility']:.4g}")
+        for c in report["components"]:
+            print(f"  moiré component: period {c['period'] * 1e3:.4g} mm, orientation {c['orientation']:.4f} rad, "
+                  f"{c['cycles_per_degree']:.3g} c/deg, contrast {c['contrast']:.3e} ± {c['contrast_error']:.1e}, "
+                  f"{c['visibility']:.3g} thresholds")
     print(f"rendered in {seconds:.1f} s; wrote {', '.join(str(p) for p in paths)}")
 
 

@@ -1,5 +1,6 @@
-"""The main job behind ``wavemoire render``: render a scene, measure its moiré, and write ``retina.npz``,
-``retina.png`` and ``summary.json`` into a folder, atomically (nothing is written until everything is computed; a new
+"""The main job behind ``wavemoire render``: render a scene, measure its moiré, weigh it (the closed-form
+visibility with its estimated error, where the scene has one), and write ``retina.npz``, ``retina.png``, ``moire.png``
+and ``summary.json`` into a folder, atomically (nothing is written until everything is computed; a new
 folder appears whole, by one rename; files in an existing folder are each replaced whole)."""
 
 from __future__ import annotations
@@ -16,9 +17,10 @@ from .measure import spectrum_peaks
 from .render import Retina, render
 from .scene_file import scene_dict
 
-__all__ = ["OUTPUTS", "run_render", "summary", "write_outputs", "check_output_dir"]
+__all__ = ["OUTPUTS", "run_render", "summary", "write_outputs", "check_output_dir", "closed_form_report"]
 
-OUTPUTS = ("retina.npz", "retina.png", "summary.json")
+OUTPUTS = ("retina.npz", "retina.png", "moire.png", "summary.json")
+COMPONENTS = 5
 
 
 def check_output_dir(path) -> Path:
@@ -41,8 +43,35 @@ def image(retina: Retina) -> np.ndarray:
     return srgb(intensity, retina.wavelengths)
 
 
+def closed_form_report(scene) -> dict:
+    """The scene's closed-form visibility (threshold multiples, Barten's CSF) with its estimated error, its
+    strongest components with theirs, and what the render's band leaves out of it; ``{"skipped": why}`` for a
+    scene the closed form does not describe."""
+    from ..moire.spectrum import check_scene
+    from ..moire.visibility import _theory, moire_peaks, visibility
+
+    try:
+        check_scene("render", scene)
+    except ValueError as err:
+        return {"skipped": str(err)}
+    value, error = (float(x) for x in visibility(scene, error=True))
+    banded, band_error = (float(x) for x in _theory(scene, "barten", 2.0, 100.0, 10.0, scene.plan.band))
+    return {
+        "visibility": value, "error": error, "rtol": scene.rtol,
+        "units": "multiples of the detection threshold (Barten 2003 CSF, 100 cd/m², 10°; V >= 1 is visible)",
+        "components": [{"period": p.period, "orientation": p.orientation, "frequency": list(p.frequency),
+                        "cycles_per_degree": p.cycles_per_degree, "contrast": p.contrast, "contrast_error": p.error,
+                        "visibility": p.visibility, "orders": [list(o) for o in p.orders]}
+                       for p in moire_peaks(scene, count=COMPONENTS)],
+        "render_band": {"band": scene.plan.band, "visibility": banded, "error": band_error,
+                        "note": "the render synthesises the layers to this band; its moiré contrasts are those of "
+                                "the band-limited stack, and 'error' is what the band leaves out of V"},
+    }
+
+
 def summary(scene, retina: Retina, seconds: float) -> dict:
-    """JSON-ready: the scene as loaded (SI), the plan, the run time, the predicted and measured moiré."""
+    """JSON-ready: the scene as loaded (SI), the plan, the run time, the predicted and measured moiré, and the
+    closed-form visibility with its estimated error (:func:`closed_form_report`)."""
     plan = retina.plan
     peaks = spectrum_peaks(retina)
 
@@ -67,6 +96,7 @@ def summary(scene, retina: Retina, seconds: float) -> dict:
             "measured_peaks": [peak(p) for p in peaks],
             "low_frequency_limit": plan.low_frequency,
         },
+        "visibility": closed_form_report(scene),
     }
 
 
@@ -81,18 +111,63 @@ def run_render(scene, *, key=None, progress: bool = True):
     return retina, time.perf_counter() - t0
 
 
+def moire_figure(retina: Retina, moire: np.ndarray, info: dict):
+    """The eye-visible moiré (percent of the mean) on the front layer's coordinates (mm), a diverging colormap
+    centred on zero, titled with the strongest component's period and orientation and the visibility."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ny, nx = moire.shape
+    p = retina.plan.pitch * 1e3
+    extent = [(-(nx // 2) - 0.5) * p, (nx - nx // 2 - 0.5) * p, (-(ny // 2) - 0.5) * p, (ny - ny // 2 - 0.5) * p]
+    # The colour scale from the inner 90 % (the window's edges darken over the light's spread across the gaps).
+    inner = moire[ny // 20: ny - ny // 20, nx // 20: nx - nx // 20]
+    limit = max(float(np.percentile(np.abs(inner), 99.5)) * 100, 1e-12)
+    fig, ax = plt.subplots(figsize=(6.4, 5.2))
+    im = ax.imshow(moire * 100, origin="lower", extent=extent, cmap="RdBu_r", vmin=-limit, vmax=limit)
+    fig.colorbar(im, ax=ax, label="moiré: intensity relative to the mean (%)")
+    ax.set_xlabel("x on the front layer (mm)")
+    ax.set_ylabel("y on the front layer (mm)")
+    report = info.get("visibility", {})
+    if report.get("components"):
+        c = report["components"][0]
+        title = (f"strongest moiré: period {c['period'] * 1e3:.3g} mm at {np.degrees(c['orientation']):.1f}°; "
+                 f"visibility {report['visibility']:.3g} ± {report['error']:.2g}")
+    elif info["moire"]["measured"]:
+        m = info["moire"]["measured"]
+        title = f"moiré: period {m['period'] * 1e3:.3g} mm at {np.degrees(m['orientation']):.1f}° (measured)"
+    else:
+        title = "moiré: none measured"
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
 def write_outputs(out, retina: Retina, info: dict) -> list[Path]:
-    """Write the three outputs into the folder ``out``, atomically (:func:`wavemoire._io.write_folder`)."""
+    """Write the four outputs into the folder ``out``, atomically (:func:`wavemoire._io.write_folder`)."""
     from skimage import io
 
     png = image(retina)
+    moire = np.asarray(retina.moire(), float)
+    fig = moire_figure(retina, moire, info)
 
     def npz(path):
         with open(path, "wb") as fh:
             np.savez(fh, intensity=np.asarray(retina.intensity), dx=float(retina.dx),
-                     wavelengths=np.asarray(retina.wavelengths))
+                     wavelengths=np.asarray(retina.wavelengths), moire=moire, moire_pitch=float(retina.plan.pitch))
+
+    def figure(path):
+        import matplotlib.pyplot as plt
+
+        try:
+            fig.savefig(path, format="png", dpi=110)
+        finally:
+            plt.close(fig)
 
     return write_folder(out, {"retina.npz": npz,
                               "retina.png": lambda path: io.imsave(path, png, check_contrast=False),
+                              "moire.png": figure,
                               "summary.json": lambda path: path.write_text(json.dumps(info, indent=2,
                                                                                        allow_nan=True) + "\n")})

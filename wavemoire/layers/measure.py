@@ -19,7 +19,7 @@ from .._numerics import expi
 from .._types import Array, Float
 from .render import Retina
 
-__all__ = ["moire_contrast", "spectrum_peaks", "Peak"]
+__all__ = ["moire_contrast", "moire_image", "spectrum_peaks", "Peak"]
 
 WINDOWS = ("hann", None)
 
@@ -60,6 +60,41 @@ def moire_contrast(retina: Retina, frequency, *, channel: int | None = None, win
     ex = wx * expi(2 * jnp.pi * f[0] * coords(nx, pitch), cd)
     weighted = ey @ image.astype(cd) @ ex
     return 2 * jnp.abs(weighted) / (wy @ image @ wx)
+
+
+def moire_image(retina: Retina, *, channel: int | None = None, cutoff: float | None = None
+                ) -> Float[Array, "ny nx"]:
+    """The eye-visible moiré: the retinal intensity's low-frequency part relative to its mean, ``I_low / <I> - 1``,
+    on the front layer's coordinates (upright: the eye's inversion undone; sample ``(i, j)`` at
+    ``((i - ny//2) p, (j - nx//2) p)`` with ``p = retina.plan.pitch``).
+
+    ``cutoff`` (front-plane cycles/m; default the plan's low-frequency limit, half the finest layer's fundamental):
+    frequencies below ``0.8 cutoff`` are kept, a raised cosine to zero at ``cutoff`` (the layers' own structure,
+    the pixels, lies above it); the window's even extension is filtered, so its edges do not ring. Jittable and
+    differentiable.
+    """
+    fn = "moire_image"
+    image = _channels(fn, retina, channel)
+    ny, nx = image.shape
+    # Sample j of the retina sees the front-plane point -x_j: j -> (n - j) mod n on even grids, n - 1 - j on odd.
+    image = jnp.roll(image[::-1, ::-1], (1 - ny % 2, 1 - nx % 2), axis=(0, 1))
+    f_max = retina.plan.low_frequency if cutoff is None else cutoff
+    if not (isinstance(f_max, int | float) and 0 < f_max < float("inf")):
+        raise ValueError(f"{fn}: cutoff must be a finite number > 0 (cycles/m); got {cutoff!r}")
+    from .patterns import taper
+
+    pitch = retina.plan.pitch
+    # The window is a piece of a panel, not a period of it: filter its even extension (mirrored copies, as a
+    # cosine transform does), so the window's edges are not joined to each other and do not ring.
+    even = jnp.concatenate([image, image[::-1]], axis=0)
+    even = jnp.concatenate([even, even[:, ::-1]], axis=1)
+    fy = jnp.fft.fftfreq(2 * ny, pitch).astype(image.dtype)
+    fx = jnp.fft.rfftfreq(2 * nx, pitch).astype(image.dtype)
+    f = jnp.sqrt(fy[:, None] ** 2 + fx[None, :] ** 2)
+    spectrum = jnp.fft.rfft2(even)
+    mean = jnp.mean(image)
+    low = jnp.fft.irfft2(spectrum * taper(f, f_max), s=(2 * ny, 2 * nx))[:ny, :nx]
+    return low / mean - 1
 
 
 @dataclass(frozen=True)

@@ -61,6 +61,13 @@ class Retina(eqx.Module):
     wavelengths: tuple[float, ...] = eqx.field(static=True)
     plan: Plan = eqx.field(static=True)
 
+    def moire(self, channel: int | None = None) -> Float[Array, "ny nx"]:
+        """The eye-visible moiré relative to the mean, upright on the front layer's coordinates (pitch
+        ``plan.pitch``): :func:`~wavemoire.moire_image`."""
+        from .measure import moire_image
+
+        return moire_image(self, channel=channel)
+
 
 def _pattern(scene, plan, k, channel=None):
     radius = scene.radii()[k]

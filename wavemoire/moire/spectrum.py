@@ -102,8 +102,9 @@ jax.tree_util.register_dataclass(Spectrum, data_fields=["component", "finer", "c
                                                         "orders"], meta_fields=[])
 
 
-def lattice_spectrum(scene, *, fn: str = "visibility") -> Spectrum:
-    """The moiré components of the scene's coherent retinal intensity (module docstring), as a :class:`Spectrum`."""
+def lattice_spectrum(scene, *, fn: str = "visibility", band: float | None = None) -> Spectrum:
+    """The moiré components of the scene's coherent retinal intensity (module docstring), as a :class:`Spectrum`;
+    ``band`` (cycles/m) overrides ``scene.band`` (e.g. the render's, to see what its band leaves out)."""
     check_scene(fn, scene)
     sel = selection(scene)
     plan = scene.plan
@@ -145,11 +146,12 @@ def lattice_spectrum(scene, *, fn: str = "visibility") -> Spectrum:
     total = f_front[:, None] + g_last  # (K, W, 2) layer frame
 
     # A band override tapers the harmonics as the render does; without a pupil the render's band is the model.
-    band = scene.band if scene.band is not None else (plan.band if scene.eye.pupil_diameter is None else None)
+    band = band if band is not None else scene.band
+    band = band if band is not None else (plan.band if scene.eye.pupil_diameter is None else None)
     variants = [False] + ([True] if band is not None else [])
     sums = {v: [0.0, 0.0, 0.0, 0.0] for v in variants}  # reported, finer components; reported, finer DC
     pair_index = _pair_index(sel, anchor, f_delta, anchor_of)
-    coarse_pairs = jnp.asarray(sel.pair_coarse)
+    extra_offset = jnp.asarray(np.where(sel.pair_coarse, 0, sel.components).astype(np.int32))[:, None, None]
     coarse_combos = jnp.asarray(sel.combo_coarse)
     for i, emitters in enumerate(plan.emitters):
         if not emitters:
@@ -168,9 +170,10 @@ def lattice_spectrum(scene, *, fn: str = "visibility") -> Spectrum:
             amp = _amplitude(scene, used, coefficients, front_g, g_last, total, projection, lam, radii, theta, phi,
                              sigma, cd, band if banded else None)
             prod = amp[sel.pair_s][:, :, None] * jnp.conj(amp[sel.pair_t])[:, None, :]  # (Q, W, W)
-            finer = jnp.zeros(sel.components, cd).at[pair_index].add(prod)
-            reported = jnp.zeros(sel.components, cd).at[pair_index].add(
-                jnp.where(coarse_pairs[:, None, None], prod, 0))
+            # One scatter for both levels: the pairs only in the finer level go to a second half.
+            both = jnp.zeros(2 * sel.components, cd).at[pair_index + extra_offset].add(prod)
+            reported = both[: sel.components]
+            finer = reported + both[sel.components:]
             power = jnp.abs(amp) ** 2
             acc = sums[banded]
             acc[0], acc[1] = acc[0] + reported, acc[1] + finer

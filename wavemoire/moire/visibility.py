@@ -83,8 +83,8 @@ def _pooled(component, moire, s, beta):
 
 
 @eqx.filter_jit
-def _theory(scene, csf_name, beta, luminance, field):
-    spec = lattice_spectrum(scene)
+def _theory(scene, csf_name, beta, luminance, field, band=None):
+    spec = lattice_spectrum(scene, band=band)
     _, s = _weights(scene, spec.frequency, csf_name, luminance, field)
     value = _pooled(spec.component, spec.moire, s, beta)
     error = ERROR_FACTOR * jnp.abs(value - _pooled(spec.finer, spec.moire, s, beta))
