@@ -54,12 +54,7 @@ def _scenes():
 
 
 def _with(scene, **changes):
-    args = dict(layers=scene.layers, gaps=scene.gaps, eye=scene.eye, distance=scene.distance,
-                wavelengths=scene.wavelengths, coherence=scene.coherence, realizations=scene.realizations,
-                window=scene.window, band=scene.band, view_angle=tuple(np.asarray(scene.view_angle)),
-                rtol=scene.rtol)
-    args.update(changes)
-    return wm.Scene(**args)
+    return scene.rebuilt(**changes)
 
 
 def _timed(fns, scene, repeats, budget):

@@ -209,6 +209,11 @@ def test_a_band_override_reports_what_it_leaves_out_and_warns():
     v, _ = (float(x) for x in wm.visibility(base, error=True))
     assert 0.3 < (v - v4) / v < 0.5
     assert abs(v - v4) / 2 <= e4 <= 2 * abs(v - v4)
+    # The render's plan says the same of its own band (4 f_c by default).
+    report = base.plan.moire_error()
+    assert report["band"] == pytest.approx(4 * FC, rel=1e-9)
+    assert report["visibility"] == pytest.approx(v4, rel=1e-9) and report["converged"] == pytest.approx(v, rel=1e-9)
+    assert report["error"] == pytest.approx(e4, rel=1e-9)
 
 
 def test_the_estimate_shrinks_with_rtol_and_a_traced_scene_keeps_its_selection():

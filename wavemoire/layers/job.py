@@ -48,14 +48,14 @@ def closed_form_report(scene) -> dict:
     strongest components with theirs, and what the render's band leaves out of it; ``{"skipped": why}`` for a
     scene the closed form does not describe."""
     from ..moire.spectrum import check_scene
-    from ..moire.visibility import _theory, moire_peaks, visibility
+    from ..moire.visibility import moire_peaks, visibility
 
     try:
         check_scene("render", scene)
     except ValueError as err:
         return {"skipped": str(err)}
     value, error = (float(x) for x in visibility(scene, error=True))
-    banded, band_error = (float(x) for x in _theory(scene, "barten", 2.0, 100.0, 10.0, scene.plan.band))
+    band = scene.plan.moire_error()
     return {
         "visibility": value, "error": error, "rtol": scene.rtol,
         "units": "multiples of the detection threshold (Barten 2003 CSF, 100 cd/m², 10°; V >= 1 is visible)",
@@ -63,7 +63,7 @@ def closed_form_report(scene) -> dict:
                         "cycles_per_degree": p.cycles_per_degree, "contrast": p.contrast, "contrast_error": p.error,
                         "visibility": p.visibility, "orders": [list(o) for o in p.orders]}
                        for p in moire_peaks(scene, count=COMPONENTS)],
-        "render_band": {"band": scene.plan.band, "visibility": banded, "error": band_error,
+        "render_band": {"band": band["band"], "visibility": band["visibility"], "error": band["error"],
                         "note": "the render synthesises the layers to this band; its moiré contrasts are those of "
                                 "the band-limited stack, and 'error' is what the band leaves out of V"},
     }

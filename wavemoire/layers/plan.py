@@ -103,6 +103,27 @@ class Plan:
     computed: tuple[str, ...]
     skipped: tuple[str, ...]
 
+    def moire_error(self) -> dict:
+        """What this plan's band leaves out of the moiré, from the closed form (for a coherent flat stack):
+        ``{"band", "visibility"`` (at the band, as the render synthesises the layers), ``"converged"`` (the scene's
+        visibility to its ``rtol``), ``"error"`` (their difference, the render's estimated truncation error),
+        ``"converged_error"`` (the converged figure's own estimate)``}``; ``{"skipped": why}`` where the closed form
+        does not describe the scene. Evaluated on demand (a compiled closed form, about a second the first time)."""
+        scene = getattr(self, "_scene", lambda: None)()
+        if scene is None:
+            raise ValueError("Plan.moire_error: the scene this plan was made for no longer exists")
+        from ..moire.spectrum import check_scene
+        from ..moire.visibility import _theory
+
+        try:
+            check_scene("Plan.moire_error", scene)
+        except ValueError as err:
+            return {"skipped": str(err)}
+        banded, error = (float(x) for x in _theory(scene, "barten", 2.0, 100.0, 10.0, self.band))
+        converged, own = (float(x) for x in _theory(scene, "barten", 2.0, 100.0, 10.0, None))
+        return {"band": self.band, "visibility": banded, "converged": converged, "error": error,
+                "converged_error": own}
+
     def as_dict(self) -> dict:
         """JSON-ready."""
         out = asdict(self)
@@ -384,6 +405,9 @@ def plan_render(scene) -> Plan:
         skipped.append("random-phase realizations (coherent: one field)")
     if D is None:
         skipped.append("pupil: none (every frequency on the grid passes)")
+    else:
+        computed.append(f"harmonics to {band / fc:.3g}x the eye's cutoff in the render; the closed-form moiré keeps "
+                        f"what reaches the eye, to rtol {scene.rtol:g} (Plan.moire_error: what this band leaves out)")
     if not scene.eye.chromatic:
         skipped.append("chromatic defocus: eye.chromatic is False")
     for k in used:

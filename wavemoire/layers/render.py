@@ -68,6 +68,10 @@ class Retina(eqx.Module):
 
         return moire_image(self, channel=channel)
 
+    def moire_error(self) -> dict:
+        """The estimated truncation error of this render's moiré from its band (:meth:`Plan.moire_error`)."""
+        return self.plan.moire_error()
+
 
 def _pattern(scene, plan, k, channel=None):
     radius = scene.radii()[k]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import weakref
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -181,20 +182,41 @@ class Scene(eqx.Module):
         from .plan import plan_render
 
         self.plan = plan_render(self)
+        object.__setattr__(self.plan, "_scene", weakref.ref(self))  # for Plan.moire_error (not a field)
         self.closed_form = None
         self.closed_form = self._holder()
 
-    def _holder(self):
+    def _holder(self, variants=()):
         from ..moire.selection import Holder
 
-        return Holder(self)
+        return Holder(self, variants)
 
-    def reselected(self) -> "Scene":
-        """This scene with its closed-form selection made anew from its values (after its patterns were widened by
-        :meth:`~wavemoire.layers.patterns.Pattern.covering`)."""
+    def rebuilt(self, **changes) -> "Scene":
+        """A new scene from this one's current (concrete) values and choices, with ``changes`` (constructor
+        arguments) applied: planned and selected anew for its own parameters (e.g. an optimum found by changing
+        leaves with ``eqx.tree_at``, whose plan was made for the starting values)."""
+        args = dict(layers=self.layers, gaps=self.gaps, eye=self.eye, distance=self.distance,
+                    wavelengths=self.wavelengths, coherence=self.coherence, realizations=self.realizations,
+                    window=self.window, band=self.band, view_angle=self.view_angle, route=self.route,
+                    method=self.method, line_filter=self.line_filter, rtol=self.rtol)
+        unknown = sorted(set(changes) - set(args))
+        if unknown:
+            raise ValueError(f"Scene.rebuilt: unknown arguments {unknown}; allowed: {sorted(args)}")
+        args.update(changes)
+        return Scene(**args)
+
+    def reselected(self, variants=(), *, rtol: float | None = None) -> "Scene":
+        """This scene (concrete) with its closed-form selection made anew from its values (after its patterns were
+        widened by :meth:`~wavemoire.layers.patterns.Pattern.covering`, or at an optimum), to serve also the
+        concrete ``variants`` (scenes of the same structure whose parameters a sweep or an optimisation will visit),
+        to ``rtol`` if given. The plan (grid, band, window) is kept."""
         out = copy.copy(self)
+        if rtol is not None:
+            if not (isinstance(rtol, int | float) and 1e-8 <= rtol <= 0.5):
+                raise ValueError(f"Scene.reselected: rtol must be a number in [1e-8, 0.5]; got {rtol!r}")
+            object.__setattr__(out, "rtol", float(rtol))
         object.__setattr__(out, "closed_form", None)
-        object.__setattr__(out, "closed_form", out._holder())
+        object.__setattr__(out, "closed_form", out._holder(variants))
         return out
 
     def _nominal(self, fn) -> dict:

@@ -124,23 +124,30 @@ def selection(scene) -> Selection:
     """The scene's :class:`Selection` (built from its concrete values on first use, then cached)."""
     holder = scene.closed_form
     if holder.value is None:
-        source = holder.scene if holder.scene is not None else scene
         key = holder.key
         if key not in _CACHE:
             if len(_CACHE) > 64:
                 _CACHE.pop(next(iter(_CACHE)))
             with jax.ensure_compile_time_eval():  # host-side work on concrete values, even inside a trace
-                _CACHE[key] = _build(source, key)
+                _CACHE[key] = _build([holder.scene, *holder.variants], key)
         holder.value = _CACHE[key]
     return holder.value
 
 
 class Holder:
-    """A scene's lazily built selection, kept in a static field (hashed by the scene's content)."""
+    """A scene's lazily built selection, kept in a static field (hashed by the scene's content).
 
-    def __init__(self, scene):
+    ``variants``: concrete scenes of the same structure whose parameters a sweep or an optimisation will visit
+    (:func:`~wavemoire.optimizer.sweep.widen`): the selection then keeps what any of them needs (each
+    coefficient bound the largest over them, the pupil disc the widest)."""
+
+    def __init__(self, scene, variants=()):
         self.scene = scene
-        self.key = _concrete_key(scene)
+        self.variants = tuple(variants)
+        h = hashlib.sha256(_concrete_key(scene).encode())
+        for v in self.variants:
+            h.update(_concrete_key(v).encode())
+        self.key = h.hexdigest()
         self.value = None
 
     def __hash__(self):
@@ -173,26 +180,42 @@ def _bank(scene, k, band, scale):
     return orders, g, mags
 
 
-def _build(scene, key) -> Selection:
+def _geometry(scene):
+    """``(L, radii, radius, band)`` of one scene: distances to the layers, the pupil disc's radius in the layer
+    frame (with its margin) and the bank's band (cycles/m)."""
     plan = scene.plan
     used = list(plan.layers)
-    nom = scene.nominal
-    L = nom["distance"]
-    radii = L + np.concatenate([[0.0], np.cumsum(nom["gaps"])])
+    values = {"distance": scene.distance, "gaps": scene.gaps, "pupil": scene.eye.pupil_diameter,
+              "theta": scene.view_angle[0]}
+    v = {k: None if x is None else np.asarray(x, float) for k, x in values.items()}
+    L = float(v["distance"])
+    radii = L + np.concatenate([[0.0], np.cumsum(v["gaps"])])
     lam = min(scene.wavelengths[i] for i, e in enumerate(plan.emitters) if e)
-    theta = nom["view_angle"][0]
-    tau = scene.rtol * TAU_PER_RTOL
-    if nom["pupil_diameter"] is None:  # every combination of the band-limited harmonics reaches the retina
+    theta = float(v["theta"])
+    if v["pupil"] is None:  # every combination of the band-limited harmonics reaches the retina
         limit = scene.band if scene.band is not None else plan.band
         band = 1.05 * limit / min(L / r for r in radii[: len(used)])
-        radius = len(used) * band / math.cos(theta)
-    else:
-        fc = nom["pupil_diameter"] / (2 * lam * L)
-        radius = (fc + MARGIN / min(plan.window)) / math.cos(theta)
-        band = BANK_FACTOR * fc
+        return L, radii, len(used) * band / math.cos(theta), band
+    fc = float(v["pupil"]) / (2 * lam * L)
+    return L, radii, (fc + MARGIN / min(plan.window)) / math.cos(theta), BANK_FACTOR * fc
+
+
+def _build(scenes, key) -> Selection:
+    scene = scenes[0]
+    plan = scene.plan
+    used = list(plan.layers)
+    tau = scene.rtol * TAU_PER_RTOL
+    geometry = [_geometry(s) for s in scenes]
+    L, radii, _, band = geometry[0]
+    radius = max(g[2] for g in geometry)
     for _ in range(12):
         try:
-            banks = [_bank(scene, k, band, L / radii[k]) for k in used]
+            banks = []
+            for k in used:
+                orders, g, mag = _bank(scene, k, band, L / radii[k])
+                for other, (Lo, ro, _, _) in zip(scenes[1:], geometry[1:]):
+                    mag = np.maximum(mag, _bank(other, k, band, Lo / ro[k])[2])
+                banks.append((orders, g, mag))
             break
         except ValueError:
             band /= 2

@@ -174,7 +174,7 @@ def lattice_spectrum(scene, *, fn: str = "visibility", band: float | None = None
             both = jnp.zeros(2 * sel.components, cd).at[pair_index + extra_offset].add(prod)
             reported = both[: sel.components]
             finer = reported + both[sel.components:]
-            power = jnp.abs(amp) ** 2
+            power = jnp.real(amp) ** 2 + jnp.imag(amp) ** 2  # smooth at amp = 0 (|z| is not)
             acc = sums[banded]
             acc[0], acc[1] = acc[0] + reported, acc[1] + finer
             acc[2] = acc[2] + jnp.sum(jnp.where(coarse_combos[:, None], power, 0))

@@ -12,6 +12,11 @@
    with the exact Hessian, a projected Armijo line search, and the first-order optimality residual
    ``max_i |P g_i| / |V|`` (``P g`` the gradient with the components that push against an active bound removed)
    as its stopping rule; it can end on a bound, and says why it stopped.
+5. The best polished start is polished once more on the scene planned and selected anew at its own parameters
+   (:meth:`~wavemoire.Scene.rebuilt`: its window, hence the pupil edge's spread, and its harmonics; the sweep and
+   the refinement share the starting scene's plan and one selection made to serve the whole box), to a tolerance
+   scaled to its visibility (the truncation error is absolute: a design 10x less visible needs
+   a 10x tighter tolerance for the same relative accuracy); its visibility and estimated error are reported.
 
 The :class:`Design` keeps the optimum scene, the visibility before and after, every start's result and code, the
 coarse landscape and the best start's iterates.
@@ -35,7 +40,7 @@ from .sweep import sweep, widen
 
 __all__ = ["optimize", "Design", "result_name", "projected_newton", "projected_gradient"]
 
-GRID_BUDGET = 512
+GRID_BUDGET = 4096
 MAX_GRID = 64
 
 
@@ -64,7 +69,8 @@ class Design:
         optimality: the best start's first-order optimality residual (module docstring; ``<= tol`` at a
             constrained stationary point); ``active``: the parameters on a bound there, with ``"lower"`` or
             ``"upper"``; ``stopped``: why the polish stopped. Every start's are in ``starts`` too
-            (``"optimality"``, ``"stopped"``).
+            (``"optimality"``, ``"stopped"``). ``error``: the estimated truncation error of ``visibility_after``
+            (the optimum's own selection; ``scene.rtol`` says to what tolerance it was made).
         seconds: ``{"sweep", "refine", "polish"}`` wall time.
     """
 
@@ -81,6 +87,7 @@ class Design:
     optimality: float = math.nan
     active: tuple = ()
     stopped: str = ""
+    error: float = math.nan
     seconds: dict = field(default_factory=dict)
 
     @property
@@ -95,7 +102,8 @@ class Design:
                 "improvement": self.improvement, "best_start": self.best,
                 "starts": {k: (list(v) if k in ("result", "stopped") else np.asarray(v).tolist()) for k, v in self.starts.items()},
                 "landscape_minimum": float(np.min(self.landscape["visibility"])), "optimality": self.optimality,
-                "active_bounds": [list(a) for a in self.active], "stopped": self.stopped, "seconds": self.seconds}
+                "active_bounds": [list(a) for a in self.active], "stopped": self.stopped,
+                "visibility_error": self.error, "rtol": self.scene.rtol, "seconds": self.seconds}
 
 
 def _check_bounds(fn, params, bounds):
@@ -236,10 +244,14 @@ def projected_newton(model, value, y0, *, tol: float = OPTIMALITY, steps: int = 
         d = np.zeros_like(y)
         hf = h[np.ix_(free, free)]
         try:
+            if not np.all(np.isfinite(hf)):
+                raise np.linalg.LinAlgError("non-finite Hessian")
             np.linalg.cholesky(hf)
             d[free] = -np.linalg.solve(hf, g[free])
         except np.linalg.LinAlgError:  # not convex here: a gradient step scaled by the Hessian's size
-            d[free] = -g[free] / max(float(np.max(np.abs(np.diag(hf)))) if hf.size else 0.0, float(np.max(np.abs(g))))
+            diag = np.abs(np.diag(hf))
+            scale = float(np.max(diag[np.isfinite(diag)])) if np.any(np.isfinite(diag)) else 0.0
+            d[free] = -g[free] / max(scale, float(np.max(np.abs(g))))
         alpha, moved = 1.0, False
         for _ in range(40):
             trial = np.clip(y + alpha * d, 0.0, 1.0)
@@ -314,7 +326,7 @@ def optimize(scene, params, bounds, *, starts: int = 8, grid: int | None = None,
                          f"got {options['source']!r}")
 
     axes = [lo + (np.arange(n) + 0.5) / n * (hi - lo) for lo, hi in b]
-    scene = widen(scene, [(p, np.array([hi])) for p, (_, hi) in zip(paths, b)])
+    scene = widen(scene, [(p, a) for p, a in zip(paths, axes)])
     before = float(visibility(scene, **options))
     t0 = time.perf_counter()
     landscape = sweep(scene, options=options, progress=progress, **{p.text: a for p, a in zip(paths, axes)})
@@ -346,16 +358,32 @@ def optimize(scene, params, bounds, *, starts: int = 8, grid: int | None = None,
             lambda y: _bounded_model(scene, paths, opts, lo, hi, jnp.asarray(y, dtype)),
             lambda y: _bounded_value(scene, paths, opts, lo, hi, jnp.asarray(y, dtype)),
             (x[j] - b[:, 0]) / width))
-    t3 = time.perf_counter()
     x = np.array([b[:, 0] + width * p[0] for p in polished])
     values = np.array([p[1] for p in polished])
     finite = np.where(np.isfinite(values), values, np.inf)
     best = int(np.argmin(finite))
     trajectory = _iterates(scene, paths, opts, lo, hi, u0[best], solver, max_steps)
     trajectory = np.concatenate([trajectory, b[:, 0] + width * polished[best][4]], axis=0)
+    # The best start once more, on a selection made at its own parameters, to a tolerance scaled to its value.
     optimum = scene
     for i, p in enumerate(paths):
         optimum = p.set(optimum, x[best, i])
+    local_rtol = max(1e-4, min(scene.rtol, scene.rtol * float(values[best]) / max(before, 1e-300)))
+    local = optimum.rebuilt(rtol=local_rtol)
+    final = projected_newton(
+        lambda y: _bounded_model(local, paths, opts, lo, hi, jnp.asarray(y, dtype)),
+        lambda y: _bounded_value(local, paths, opts, lo, hi, jnp.asarray(y, dtype)),
+        (x[best] - b[:, 0]) / width)
+    polished[best] = final
+    x[best] = b[:, 0] + width * final[0]
+    values[best] = final[1]
+    trajectory = np.concatenate([trajectory, b[:, 0] + width * final[4]], axis=0)
+    t3 = time.perf_counter()
+    optimum = local
+    for i, p in enumerate(paths):
+        optimum = p.set(optimum, x[best, i])
+    error = float(visibility(optimum, error=True, **{k: v for k, v in options.items() if k != "source"})[1]) \
+        if options.get("source", "theory") == "theory" else math.nan
     side = {-1: "lower", 1: "upper"}
     active = tuple((params[i], side[int(a)]) for i, a in enumerate(polished[best][3]) if a != 0)
     return Design(scene=optimum, params=tuple(params), bounds=b, value=x[best], visibility_before=before,
@@ -365,5 +393,5 @@ def optimize(scene, params, bounds, *, starts: int = 8, grid: int | None = None,
                           "steps": np.asarray(steps), "optimality": np.array([p[2] for p in polished]),
                           "stopped": tuple(p[5] for p in polished)},
                   best=best, landscape={"axes": axes, "visibility": landscape}, trajectory=trajectory,
-                  optimality=float(polished[best][2]), active=active, stopped=polished[best][5],
+                  optimality=float(polished[best][2]), active=active, stopped=polished[best][5], error=error,
                   seconds={"sweep": t1 - t0, "refine": t2 - t1, "polish": t3 - t2})

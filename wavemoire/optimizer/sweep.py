@@ -11,6 +11,7 @@ gathered to the host (``process_allgather`` when several processes share the mes
 from __future__ import annotations
 
 import collections
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -73,9 +74,16 @@ def _axis(fn, scene, name, values):
     return path, v
 
 
+VARIANTS = 27
+"""Most parameter points a widened scene's closed-form selection is made to serve."""
+
+
 def widen(scene, specs):
-    """The scene with the harmonics of every pattern whose pitch an axis moves widened to cover the largest pitch
-    (:meth:`~wavemoire.layers.patterns.Pattern.covering`; the set of harmonics is fixed when a pattern is made)."""
+    """The scene prepared for the parameter values ``specs`` (``[(Path, values (n, *leaf)), ...]``) will give it:
+    the harmonics of every pattern whose pitch an axis moves widened to cover the largest pitch
+    (:meth:`~wavemoire.layers.patterns.Pattern.covering`; the set of harmonics is fixed when a pattern is made), and
+    the closed-form selection made to serve a grid of points over the axes' ranges (up to ``VARIANTS``; each
+    coefficient bound the largest over them), since which harmonics matter moves with the parameters."""
     for path, values in specs:
         steps = path.steps
         if len(steps) < 2 or steps[-1] != ("attr", "pitch") or steps[-2] != ("attr", "pattern"):
@@ -88,8 +96,23 @@ def widen(scene, specs):
             largest = np.maximum(largest, v.max(axis=0))
         else:
             largest[path.element] = max(largest[path.element], float(v.max()))
-        scene = eqx.tree_at(where.leaf, scene, pattern.covering(largest)).reselected()
-    return scene
+        scene = eqx.tree_at(where.leaf, scene, pattern.covering(largest))
+    if not specs:
+        return scene
+    per_axis = max(2, int(VARIANTS ** (1 / len(specs))))
+    points = []
+    for path, values in specs:
+        v = np.asarray(values, float).reshape(len(values), -1)
+        picks = np.unique(np.linspace(0, len(v) - 1, min(per_axis, len(v))).round().astype(int))
+        order = np.argsort(v[:, 0], kind="stable")  # spread over the range of the first component
+        points.append([(path, v[order[i]]) for i in picks])
+    variants = []
+    for combo in itertools.product(*points):
+        s = scene
+        for path, value in combo:
+            s = path.set(s, value.reshape(np.shape(path.get(s))))
+        variants.append(s)
+    return scene.reselected(variants)
 
 
 def _per_evaluation_bytes(scene, quantity) -> float:
