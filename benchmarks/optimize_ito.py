@@ -111,10 +111,16 @@ def part_sweep(args, repeats, budget, report, data):
     t0 = time.perf_counter()
     v = wm.sweep(scene, view_angle=theta)
     t_sweep = time.perf_counter() - t0
+    # The loop evaluates the same function: the scene as the sweep prepares it (one selection for the 32 angles).
+    from wavemoire.optimizer.paths import parse_path
+    from wavemoire.optimizer.sweep import widen
+
+    angles = np.stack([theta, np.zeros_like(theta)], axis=-1)
+    same = widen(scene, [(parse_path("sweep", scene, "view_angle"), angles)])
     one = eqx.filter_jit(lambda s, a: wm.visibility(eqx.tree_at(lambda q: q.view_angle, s, a)))
-    one(scene, jnp.asarray([0.0, 0.0])).block_until_ready()
+    one(same, jnp.asarray([0.0, 0.0])).block_until_ready()
     t0 = time.perf_counter()
-    loop = np.array([float(one(scene, jnp.asarray([t, 0.0]))) for t in theta])
+    loop = np.array([float(one(same, jnp.asarray([t, 0.0]))) for t in theta])
     t_loop = time.perf_counter() - t0
     report.text(f"sweep {t_sweep * 1e3:.0f} ms ({t_sweep / 32 * 1e3:.1f} ms per angle), loop of jitted calls "
                 f"{t_loop * 1e3:.0f} ms: ratio {t_sweep / t_loop:.2f}; largest difference "

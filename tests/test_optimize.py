@@ -55,7 +55,10 @@ def test_optimising_the_ito_angle_ends_at_the_landscape_minimum():
           f"fine landscape min {landscape.min():.4f} at {fine[np.argmin(landscape)]:.4f}; starts "
           f"{design.starts['result']}")
     assert ok
-    assert design.visibility_after <= landscape.min() * (1 + 1e-3)  # the global minimum of the fine sweep
+    # The global minimum of the fine sweep, up to the tolerance that ranks nearly equal minima (the converged V
+    # ripples: minima 0.03 rad apart within 0.2 % of each other; the coarse stage ranks them at the starting
+    # scene's rtol).
+    assert design.visibility_after <= landscape.min() * (1 + scene.rtol)
     assert design.visibility_after < design.visibility_before
     assert design.trajectory.shape[1] == 1 and np.all((design.trajectory >= 0) & (design.trajectory <= 0.8))
     # The optimum scene holds the optimum, and its visibility is the one reported.
@@ -102,7 +105,7 @@ def test_the_readme_optimisation_reaches_the_constrained_optimum_of_the_converge
     dense = wm.sweep(scene, **dict(zip(params, axes)))
     print(f"dense 16^3 sweep: lowest {dense.min():.4f} at cell {np.unravel_index(np.argmin(dense), dense.shape)}")
     assert design.visibility_after <= dense.min()
-    tight = wm.Scene(design.scene.layers, design.scene.gaps, design.scene.eye, design.scene.distance, rtol=1e-4)
+    tight = design.scene.reselected(rtol=1e-4)  # the same plan (window), 100x tighter
     assert abs(float(wm.visibility(tight)) - design.visibility_after) <= 2e-2 * design.visibility_after
     assert design.optimality <= 1e-3 and design.stopped == "optimal"
     # Where the dense sweep's lowest cell lies next to a bound, the bound face there is no lower than the optimum
@@ -146,10 +149,10 @@ def test_optimize_command_on_the_default_scene(tmp_path, capsys):
     assert sorted(os.listdir(out)) == sorted(job.OPTIMIZE_OUTPUTS)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["visibility_after"] < summary["visibility_before"]
-    # An independent evaluation of the design (a scene made at it, a 10x tighter tolerance) agrees with the report
-    # within 2e-2, and the reported error is within a factor 3 of the difference or below 1e-3 of V.
+    # An independent evaluation of the design (a selection made at it, a 10x tighter tolerance) agrees with the
+    # report within 2e-2.
     optimum = eqx.tree_at(lambda s: s.layers[0].pattern.angle, wm.default_scene(),
-                          jnp.asarray(summary["value"][0])).rebuilt(rtol=1e-3)
+                          jnp.asarray(summary["value"][0])).reselected(rtol=1e-3)
     check = float(wm.visibility(optimum))
     assert check == pytest.approx(summary["visibility_after"], rel=2e-2)
     assert summary["optimality"] <= 1e-3 and summary["stopped"] == "optimal" and summary["visibility_error"] > 0

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import wavemoire as wm
+from wavemoire.optimizer.paths import parse_path
 from wavemoire.optimizer import sweep as sweep_module
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,9 +39,15 @@ def test_a_sweep_of_32_viewing_angles_compiles_once_and_equals_a_loop():
     v, info = wm.sweep(scene, view_angle=angles, chunk=8, info=True)  # four chunks, one program
     assert sweep_module.TRACES["visibility"] - before == 1 and info.chunks == 4
     assert v.shape == (32,)
-    loop = np.array([float(wm.visibility(eqx.tree_at(lambda s: s.view_angle, scene, jnp.asarray([t, PHI]))))
+    # The loop evaluates the scene as the sweep prepares it (one selection of harmonics serving every angle) ...
+    same = sweep_module.widen(scene, [(parse_path("test", scene, "view_angle"), angles)])
+    loop = np.array([float(wm.visibility(eqx.tree_at(lambda s: s.view_angle, same, jnp.asarray([t, PHI]))))
                      for t in THETA])
     np.testing.assert_allclose(v, loop, rtol=1e-6)
+    # ... and the scene's own selection, made at θ = 0, agrees within its tolerance.
+    plain = np.array([float(wm.visibility(eqx.tree_at(lambda s: s.view_angle, scene, jnp.asarray([t, PHI]))))
+                      for t in THETA[::8]])
+    np.testing.assert_allclose(v[::8], plain, rtol=scene.rtol)
     assert np.ptp(v) > 0.01 * np.mean(v)  # the viewing angle matters
     # Axes combine as an outer product, their shapes leading; θ alone keeps the scene's azimuth.
     focus = np.array([0.25, 0.3])
@@ -48,10 +55,11 @@ def test_a_sweep_of_32_viewing_angles_compiles_once_and_equals_a_loop():
     assert grid.shape == (3, 2)
     ref = float(wm.visibility(eqx.tree_at(lambda s: (s.view_angle, s.eye.focus_distance), scene,
                                           (jnp.asarray([THETA[2], 0.0]), jnp.asarray(0.25)))))
-    assert abs(grid[2, 0] - ref) <= 1e-6 * ref
+    assert abs(grid[2, 0] - ref) <= scene.rtol * ref
     peaks = wm.sweep(scene, quantity="peaks", focus=focus)
     assert peaks["frequency"].shape == (2, 8, 2) and peaks["visibility"].shape == (2, 8)
-    listed = wm.moire_peaks(eqx.tree_at(lambda s: s.eye.focus_distance, scene, jnp.asarray(0.25)))
+    same = sweep_module.widen(scene, [(parse_path("test", scene, "focus"), focus)])
+    listed = wm.moire_peaks(eqx.tree_at(lambda s: s.eye.focus_distance, same, jnp.asarray(0.25)))
     np.testing.assert_allclose(peaks["visibility"][0], [p.visibility for p in listed], rtol=1e-6)
 
 

@@ -108,19 +108,22 @@ class Plan:
         ``{"band", "visibility"`` (at the band, as the render synthesises the layers), ``"converged"`` (the scene's
         visibility to its ``rtol``), ``"error"`` (their difference, the render's estimated truncation error),
         ``"converged_error"`` (the converged figure's own estimate)``}``; ``{"skipped": why}`` where the closed form
-        does not describe the scene. Evaluated on demand (a compiled closed form, about a second the first time)."""
+        does not describe the scene. The scene is the one the plan was made for (a scene changed since by
+        ``eqx.tree_at`` shares the plan: use ``visibility(scene, band=scene.plan.band, error=True)`` for it).
+        Evaluated on demand (a compiled closed form, about a second the first time)."""
         scene = getattr(self, "_scene", lambda: None)()
         if scene is None:
             raise ValueError("Plan.moire_error: the scene this plan was made for no longer exists")
         from ..moire.spectrum import check_scene
-        from ..moire.visibility import _theory
+        from ..moire.visibility import visibility
 
         try:
             check_scene("Plan.moire_error", scene)
         except ValueError as err:
             return {"skipped": str(err)}
-        banded, error = (float(x) for x in _theory(scene, "barten", 2.0, 100.0, 10.0, self.band))
-        converged, own = (float(x) for x in _theory(scene, "barten", 2.0, 100.0, 10.0, None))
+        banded, error = (float(x) for x in visibility(scene, band=self.band, error=True))
+        converged, own = (float(x) for x in visibility(scene.rebuilt(band=None) if scene.band is not None else scene,
+                                                       error=True))
         return {"band": self.band, "visibility": banded, "converged": converged, "error": error,
                 "converged_error": own}
 

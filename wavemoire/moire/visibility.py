@@ -107,7 +107,7 @@ def _measured_frequencies(fn, scene, count, csf_name, luminance, field):
 
 
 def visibility(scene, *, csf: str = "barten", beta: float = 2.0, luminance: float = 100.0, field: float = 10.0,
-               source: str = "theory", count: int = 16, key=None, error: bool = False):
+               source: str = "theory", count: int = 16, key=None, error: bool = False, band: float | None = None):
     """The CSF-weighted visibility ``V`` of a scene's moiré (module docstring); a scalar, differentiable in every
     traced leaf of the scene (pattern pitch, angle, offset, gaps, distance, the eye's focus, the viewing angle).
 
@@ -125,6 +125,9 @@ def visibility(scene, *, csf: str = "barten", beta: float = 2.0, luminance: floa
         error: also return the estimated truncation error of ``V`` (``source="theory"``): ``(V, error)``. The
             harmonics kept follow ``scene.rtol``; with ``Scene(band=...)`` the error includes what the band leaves
             out, and a :class:`~wavemoire.SamplingWarning` says when it exceeds ``rtol``.
+        band: evaluate at this band instead (cycles/m, ``source="theory"``): harmonics tapered as the render
+            synthesises them, e.g. ``scene.plan.band`` for the moiré the render shows; the error is then what the
+            band leaves out (no warning).
 
     Jit with ``eqx.filter_jit``; the frequencies weighed move with the traced parameters (the set of components is
     fixed when the scene is built).
@@ -134,11 +137,17 @@ def visibility(scene, *, csf: str = "barten", beta: float = 2.0, luminance: floa
     _checks.method(fn, "source", source, SOURCES)
     if not isinstance(error, bool):
         raise ValueError(f"{fn}: error must be True or False; got {error!r}")
+    if band is not None and not (isinstance(band, int | float) and 0 < band < float("inf")):
+        raise ValueError(f"{fn}: band must be None or a finite number > 0 (cycles/m); got {band!r}")
     if source == "theory":
         check_scene(fn, scene)
-        value, estimate = _theory(scene, csf, float(beta), float(luminance), float(field))
-        _warn_band(fn, scene, value, estimate)
+        value, estimate = _theory(scene, csf, float(beta), float(luminance), float(field),
+                                  None if band is None else float(band))
+        if band is None:
+            _warn_band(fn, scene, value, estimate)
         return (value, estimate) if error else value
+    if band is not None:
+        raise ValueError(f"{fn}: band is for source='theory' (the render's band is the scene's)")
     if error:
         raise ValueError(f"{fn}: error=True is for source='theory' (the retina's measurement error is its "
                          f"sampling: docs/visibility.md)")

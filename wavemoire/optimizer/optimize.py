@@ -12,10 +12,10 @@
    with the exact Hessian, a projected Armijo line search, and the first-order optimality residual
    ``max_i |P g_i| / |V|`` (``P g`` the gradient with the components that push against an active bound removed)
    as its stopping rule; it can end on a bound, and says why it stopped.
-5. The best polished start is polished once more on the scene planned and selected anew at its own parameters
-   (:meth:`~wavemoire.Scene.rebuilt`: its window, hence the pupil edge's spread, and its harmonics; the sweep and
-   the refinement share the starting scene's plan and one selection made to serve the whole box), to a tolerance
-   scaled to its visibility (the truncation error is absolute: a design 10x less visible needs
+5. The best polished start is polished once more on a selection of harmonics made at its own parameters
+   (:meth:`~wavemoire.Scene.reselected`; the plan, hence the window and the pupil edge's spread ``1/W``, stays the
+   starting scene's, so that every stage minimises the same function; the sweep and the refinement share one
+   selection made to serve the whole box), to a tolerance scaled to its visibility (the truncation error is absolute: a design 10x less visible needs
    a 10x tighter tolerance for the same relative accuracy); its visibility and estimated error are reported.
 
 The :class:`Design` keeps the optimum scene, the visibility before and after, every start's result and code, the
@@ -369,7 +369,7 @@ def optimize(scene, params, bounds, *, starts: int = 8, grid: int | None = None,
     for i, p in enumerate(paths):
         optimum = p.set(optimum, x[best, i])
     local_rtol = max(1e-4, min(scene.rtol, scene.rtol * float(values[best]) / max(before, 1e-300)))
-    local = optimum.rebuilt(rtol=local_rtol)
+    local = optimum.reselected(rtol=local_rtol)
     final = projected_newton(
         lambda y: _bounded_model(local, paths, opts, lo, hi, jnp.asarray(y, dtype)),
         lambda y: _bounded_value(local, paths, opts, lo, hi, jnp.asarray(y, dtype)),

@@ -119,13 +119,11 @@ def _per_evaluation_bytes(scene, quantity) -> float:
     plan = scene.plan
     if quantity == "retina":
         return _memory.grid_bytes(plan.shape, 1, 16, 14 + 3 * len(plan.layers))
-    # The lattice spectrum: a handful of padded order-combination arrays (estimated from the orders' box).
-    total = 1.0
-    for k in plan.layers:
-        orders = scene.layers[k].pattern.band_orders(plan.band)
-        for a in range(2):
-            total *= 2 * (orders[:, a].max() - orders[:, a].min() + 1)
-    return 16 * 8 * total
+    from ..moire.selection import selection  # the closed form's pair products (its own estimate)
+    from ..moire.spectrum import check_scene
+
+    check_scene("sweep", scene)
+    return selection(scene).work_bytes()
 
 
 def _quantity(scene, quantity, options):
