@@ -77,12 +77,12 @@ def part_optimize(args, repeats, budget, report, data):
         table.add(i, *(f"{a:.2f}" for a in x0), *(f"{a:.2f}" for a in x), f"{design.starts['visibility'][i]:.4f}",
                   int(design.starts["steps"][i]), design.starts["result"][i],
                   fmt_e(design.starts["optimality"][i]), design.starts["stopped"][i], flush=False)
-    tight = [wm.Scene(s.layers, s.gaps, s.eye, s.distance, rtol=1e-4) for s in (base, design.scene)]
+    tight = [s.reselected(rtol=1e-4) for s in (base, design.scene)]  # the same plan (window), 100x tighter
     v_tight = [float(wm.visibility(s)) for s in tight]
     n = 16
     axes = [lo + (np.arange(n) + 0.5) / n * (hi - lo) for lo, hi in BOUNDS]
     t1 = time.perf_counter()
-    dense = wm.sweep(design.scene, **dict(zip(PARAMS, axes)))
+    dense = wm.sweep(base, **dict(zip(PARAMS, axes)))
     t_dense = time.perf_counter() - t1
     cell = np.unravel_index(np.argmin(dense), dense.shape)
     active = ", ".join(f"{p} at its {side} bound" for p, side in design.active) or "none"
