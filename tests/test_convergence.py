@@ -108,21 +108,22 @@ def _brute_force(front, back, window, theta=0.0, count=5):
     fij = f[i, j]
     amp = (h0[i] * h1[j] * np.exp(1j * phase) * 0.5 * erfc((fij - FC) / (np.sqrt(2) * sigma))
            * np.exp(1j * np.pi * w0 * LAM * L**2 * fij**2))
-    orders = np.concatenate([o0[i], o1[j]], axis=1)
+    orders = np.concatenate([o0[i], o1[j]], axis=1).astype(np.int64)
     fe = f_eye[i, j]
-    dm = (orders[:, None, :] - orders[None, :, :]).reshape(-1, 4)
-    moire = np.any(dm[:, :2] != 0, axis=1) & np.any(dm[:, 2:] != 0, axis=1)
-    first = np.argmax(dm != 0, axis=1)
-    moire &= dm[np.arange(len(dm)), first] > 0
-    prod = (amp[:, None] * amp[None, :].conj()).ravel()[moire]
-    freq = (fe[:, None, :] - fe[None, :, :]).reshape(-1, 2)[moire]
-    key = dm[moire] + 10_000
-    key = ((key[:, 0] * 20_000 + key[:, 1]) * 20_000 + key[:, 2]) * 20_000 + key[:, 3]
-    unique, inverse = np.unique(key, return_inverse=True)
+    # Order differences m = o_s - o_t encoded linearly, most significant axis first (|m_a| < K/2): the code of a
+    # difference is the difference of the codes, and its sign is the sign of m's first nonzero axis.
+    k = np.int64(4096)
+    enc0 = orders[:, 0] * k + orders[:, 1]
+    enc1 = orders[:, 2] * k + orders[:, 3]
+    key = ((enc0 * k * k + enc1)[:, None] - (enc0 * k * k + enc1)[None, :]).ravel()
+    moire = ((enc0[:, None] != enc0[None, :]) & (enc1[:, None] != enc1[None, :])).ravel() & (key > 0)
+    where = np.nonzero(moire)[0]
+    prod = (amp[:, None] * amp[None, :].conj()).ravel()[where]
+    unique, first, inverse = np.unique(key[where], return_index=True, return_inverse=True)
     comp = np.zeros(len(unique), complex)
     np.add.at(comp, inverse.ravel(), prod)
-    fu = np.zeros((len(unique), 2))
-    fu[inverse.ravel()] = freq
+    s_idx, t_idx = np.divmod(where[first], len(amp))
+    fu = fe[s_idx] - fe[t_idx]
     contrast = 2 * np.abs(comp) / np.sum(np.abs(amp) ** 2)
     s = _barten(np.hypot(fu[:, 0], fu[:, 1]) * L * np.pi / 180)
     top = np.argsort(-s * contrast)[:count]
