@@ -413,6 +413,15 @@ class Report:
         self.status = status
         self.flush(plot=True)
 
+    def run(self, names: Sequence[str], call: Callable[[str], None], *, plot: bool = False) -> None:
+        """Run the named parts in order (``call(name)``) inside this report: the status line says which part is
+        under way before each (and the plot is redrawn between parts with ``plot``), and which ran at the end."""
+        with self:
+            for i, name in enumerate(names):
+                self.flush(progress=f"{i} of {len(names)} parts done, now {name}", plot=plot and i > 0)
+                call(name)
+            self.progress = f"parts: {', '.join(names)}"
+
     def written(self) -> str:
         return str(self.path) + (f" and {self.plot_path}" if self.plot_fn is not None else "")
 

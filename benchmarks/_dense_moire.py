@@ -6,17 +6,16 @@ intensity's autocorrelation by one zero-padded FFT (the comparator "an explicit 
 
 from __future__ import annotations
 
-import math
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from wavemoire import _memory
 from wavemoire._fft import fast_length
-from wavemoire._numerics import direction_cosine_root, expi, safe_sqrt
+from wavemoire._numerics import safe_sqrt
 from wavemoire.moire.csf import contrast_sensitivity, cycles_per_degree
+from wavemoire.moire.spectrum import eye_transfer, gap_transfer
 from wavemoire.retina.view import view_rotation
 
 
@@ -107,23 +106,12 @@ def _combine(scene, used, layers, lam, radii, theta, phi, sigma, cd):
         behind = behind + expand(layers[j][1], j)
         k = used[j - 1]
         z = scene.gaps[k] * L**2 / (radii[k] * radii[used[j]])
-        # 2π z (w(s0 + G) - w(s0)) as -2π (z/λ) λ² (2 s0·G + |G|²) / (sqrt(1 - λ²|s0 + G|²) + cos θ): the large
-        # phase k z is never formed and subtracted (float32 keeps its accuracy; docs/precision.md).
-        lead = lam**2 * jnp.sum(behind * (2 * carrier + behind), axis=-1)
-        root, propagating = direction_cosine_root(lam**2 * jnp.sum((carrier + behind) ** 2, axis=-1))
-        phase = -2 * jnp.pi * (z / lam) * lead / (root + root0)
-        amp = amp * jnp.where(propagating, expi(phase, cd), 0)  # evanescent orders do not reach the front
+        amp = amp * gap_transfer(behind, carrier, root0, lam, z, cd)
     f_eye = 0.0
     for j in range(n):
         f_eye = f_eye + expand(layers[j][2], j)
     f2 = jnp.sum(f_eye**2, axis=-1)
-    eye = scene.eye
-    if eye.pupil_diameter is not None:
-        cutoff = jnp.reshape(eye.pupil_diameter, ()) / (2 * lam * L)
-        amp = amp * 0.5 * jax.scipy.special.erfc((safe_sqrt(f2) - cutoff) / (math.sqrt(2) * sigma))
-    d = jnp.reshape(eye.eye_length, ())
-    w0 = 1 / L + 1 / d - 1 / jnp.reshape(eye.focal_length, ()) + jnp.reshape(eye.defocus(lam), ())
-    return amp * expi(jnp.pi * w0 * lam * L**2 * f2, cd)
+    return amp * eye_transfer(scene, f2, lam, sigma, cd)
 
 
 def _moire_indices(shapes, padded):

@@ -638,11 +638,7 @@ def main(argv=None) -> None:
         f"of up to {repeats} calls (x = calls timed; fewer when a group would exceed {budget:g} s), spread = "
         f"(max - min) / median, on a shared 2-core machine: compare ratios, not absolute times. See the docstring "
         f"of `benchmarks/curved_surface.py` for the definitions.", flush=False)
-    with report:
-        for i, part in enumerate(args.parts):
-            report.flush(progress=f"{i} of {len(args.parts)} parts done, now {part}", plot=i > 0)
-            PARTS[part](cfg, sc, repeats, budget, report, data)
-        report.progress = f"parts: {', '.join(args.parts)}"
+    report.run(args.parts, lambda part: PARTS[part](cfg, sc, repeats, budget, report, data), plot=True)
     print(f"\nwrote {report.written()}")
 
 

@@ -172,11 +172,7 @@ def main(argv=None) -> None:
     report.text("Times: medians of up to the given repeats, timed in alternation (`_bench.time_jit`), compile "
                 "excluded; spread = (max - min) / median, on a shared 2-core machine: compare ratios. See the "
                 "docstring of `benchmarks/layers.py` for the definitions.", flush=False)
-    with report:
-        for i, part in enumerate(args.parts):
-            report.flush(progress=f"{i} of {len(args.parts)} parts done, now {part}")
-            PARTS[part](args, repeats, budget, report, data)
-        report.progress = f"parts: {', '.join(args.parts)}"
+    report.run(args.parts, lambda part: PARTS[part](args, repeats, budget, report, data))
     print(f"\nwrote {report.written()}")
 
 

@@ -183,11 +183,7 @@ def main(argv=None) -> None:
                     plot=lambda p: plot(data, p), argv=argv)
     report.text("Times: medians, compile excluded, on a shared 2-core machine; see the docstring of "
                 "`benchmarks/optimize_ito.py` for the definitions.", flush=False)
-    with report:
-        for i, part in enumerate(args.parts):
-            report.flush(progress=f"{i} of {len(args.parts)} parts done, now {part}")
-            PARTS[part](args, repeats, budget, report, data)
-        report.progress = f"parts: {', '.join(args.parts)}"
+    report.run(args.parts, lambda part: PARTS[part](args, repeats, budget, report, data))
     print(f"\nwrote {report.written()}")
 
 

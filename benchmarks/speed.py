@@ -474,11 +474,7 @@ def main(argv=None) -> None:
         f"fewer when a group would exceed {budget:g} s); spread = (max - min) / median. Only the ratios are meant "
         "to be compared: the machine is shared, so absolute times vary from run to run. See the docstring of "
         "`benchmarks/speed.py` for the exact forms.", flush=False)
-    with report:
-        for i, part in enumerate(args.parts):
-            report.flush(progress=f"{i} of {len(args.parts)} parts done, now {part}", plot=i > 0)
-            PARTS[part](sizes, repeats, budget, report, rows)
-        report.progress = f"parts: {', '.join(args.parts)}"
+    report.run(args.parts, lambda part: PARTS[part](sizes, repeats, budget, report, rows), plot=True)
     print(report.render())
     print(f"wrote {report.written()}")
 

@@ -67,22 +67,22 @@ class Layer(eqx.Module):
         emitted field's coefficients (``channel`` for a multi-colour emitter), or the transmittance's
         ``t_bare δ_G0 + (t - t_bare) c_G`` (area mixing; to first order for a :class:`~wavemoire.Phase`)."""
         g, c = self.pattern.band_limited(band, scale=scale, channel=channel if self.emitter else None)
-        if self.emitter:
-            return g, c
-        t, tb = self.material.transmission(wavelength), self.material.bare(wavelength)
-        dc = jnp.argmin(jnp.sum(g**2, axis=-1))
-        return g, ((t - tb) * c).at[dc].add(tb)
+        dc = jnp.arange(g.shape[0]) == jnp.argmin(jnp.sum(g**2, axis=-1))
+        return g, self._mixed(c, dc, wavelength)
 
     def coefficients(self, orders, wavelength, *, channel: str | None = None, scale=1.0):
         """The layer's series at integer lattice orders ``(K, 2)`` (static or traced), unbanded: ``(G / scale, h)``
         with ``h`` mixed as in :meth:`series` (the DC where the orders are ``(0, 0)``)."""
         g, c = self.pattern.coefficients(orders, channel=channel if self.emitter else None)
-        g = g / scale
+        return g / scale, self._mixed(c, jnp.all(orders == 0, axis=-1), wavelength)
+
+    def _mixed(self, c, dc, wavelength):
+        """The emitted field's coefficients ``c``, or the transmittance's ``t_bare δ + (t - t_bare) c`` (``dc``
+        marks the DC harmonic)."""
         if self.emitter:
-            return g, c
+            return c
         t, tb = self.material.transmission(wavelength), self.material.bare(wavelength)
-        dc = jnp.all(orders == 0, axis=-1)
-        return g, (t - tb) * c + jnp.where(dc, tb, 0)
+        return (t - tb) * c + jnp.where(dc, tb, 0)
 
     @property
     def transmits(self) -> bool:

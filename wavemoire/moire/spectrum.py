@@ -49,7 +49,7 @@ from ..layers.patterns import taper
 from ..retina.view import view_rotation
 from .selection import selection
 
-__all__ = ["lattice_spectrum", "check_scene", "Spectrum"]
+__all__ = ["lattice_spectrum", "check_scene", "Spectrum", "gap_transfer", "eye_transfer"]
 
 
 def check_scene(fn: str, scene) -> None:
@@ -219,6 +219,36 @@ def _components(sel, f_delta, anchor_of, recip_w, projection, rd):
             jnp.reshape(orders, (u * n0 * n1, -1)))
 
 
+def gap_transfer(behind, carrier, root0, lam, z, cd):
+    """The angular-spectrum transfer across a gap ``z`` (front-plane coordinates) of components ``behind`` (cycles/m,
+    layer frame) riding on the oblique carrier ``carrier`` (``root0 = cos θ``), relative to the carrier's own:
+    ``2π z (w(s0 + G) - w(s0))`` written as ``-2π (z/λ) λ² (2 s0·G + |G|²) / (sqrt(1 - λ²|s0 + G|²) + cos θ)``, so the
+    large phase ``k z`` is never formed and subtracted (float32 keeps its accuracy; docs/precision.md); evanescent
+    components do not reach the front (0)."""
+    lead = lam**2 * jnp.sum(behind * (2 * carrier + behind), axis=-1)
+    root, propagating = direction_cosine_root(lam**2 * jnp.sum((carrier + behind) ** 2, axis=-1))
+    phase = -2 * jnp.pi * (z / lam) * lead / (root + root0)
+    return jnp.where(propagating, expi(phase, cd), 0)
+
+
+def eye_transfer(scene, f2, lam, sigma, cd):
+    """The eye's coherent transfer at front-plane ``|F|² = f2`` (eye frame): the pupil, its edge spread over
+    ``sigma`` (erfc), and the residual defocus phase ``π W λ L² |F|²``."""
+    L = scene.distance
+    eye = scene.eye
+    out = expi(jnp.pi * _residual_defocus(scene, lam) * lam * L**2 * f2, cd)
+    if eye.pupil_diameter is None:
+        return out
+    cutoff = jnp.reshape(eye.pupil_diameter, ()) / (2 * lam * L)
+    return out * 0.5 * jax.scipy.special.erfc((safe_sqrt(f2) - cutoff) / (math.sqrt(2) * sigma))
+
+
+def _residual_defocus(scene, lam):
+    eye = scene.eye
+    d = jnp.reshape(eye.eye_length, ())
+    return 1 / scene.distance + 1 / d - 1 / jnp.reshape(eye.focal_length, ()) + jnp.reshape(eye.defocus(lam), ())
+
+
 def _amplitude(scene, used, coefficients, front_g, g_last, total, projection, lam, radii, theta, phi, sigma, cd,
                band):
     """``A`` of every front combination and partner order ``(K, W)`` (module docstring)."""
@@ -239,17 +269,6 @@ def _amplitude(scene, used, coefficients, front_g, g_last, total, projection, la
             behind = behind + front_g[j][:, None]
         k = used[j - 1]
         z = scene.gaps[k] * L**2 / (radii[j - 1] * radii[j])
-        # 2π z (w(s0 + G) - w(s0)) as -2π (z/λ) λ² (2 s0·G + |G|²) / (sqrt(1 - λ²|s0 + G|²) + cos θ): the large
-        # phase k z is never formed and subtracted (float32 keeps its accuracy; docs/precision.md).
-        lead = lam**2 * jnp.sum(behind * (2 * carrier + behind), axis=-1)
-        root, propagating = direction_cosine_root(lam**2 * jnp.sum((carrier + behind) ** 2, axis=-1))
-        phase = -2 * jnp.pi * (z / lam) * lead / (root + root0)
-        amp = amp * jnp.where(propagating, expi(phase, cd), 0)  # evanescent orders do not reach the front
+        amp = amp * gap_transfer(behind, carrier, root0, lam, z, cd)
     f2 = jnp.sum((total @ projection.T) ** 2, axis=-1)
-    eye = scene.eye
-    if eye.pupil_diameter is not None:
-        cutoff = jnp.reshape(eye.pupil_diameter, ()) / (2 * lam * L)
-        amp = amp * 0.5 * jax.scipy.special.erfc((safe_sqrt(f2) - cutoff) / (math.sqrt(2) * sigma))
-    d = jnp.reshape(eye.eye_length, ())
-    w0 = 1 / L + 1 / d - 1 / jnp.reshape(eye.focal_length, ()) + jnp.reshape(eye.defocus(lam), ())
-    return (amp * expi(jnp.pi * w0 * lam * L**2 * f2, cd)).astype(cd)
+    return (amp * eye_transfer(scene, f2, lam, sigma, cd)).astype(cd)

@@ -382,8 +382,7 @@ def optimize(scene, params, bounds, *, starts: int = 8, grid: int | None = None,
     optimum = local
     for i, p in enumerate(paths):
         optimum = p.set(optimum, x[best, i])
-    error = float(visibility(optimum, error=True, **{k: v for k, v in options.items() if k != "source"})[1]) \
-        if options.get("source", "theory") == "theory" else math.nan
+    error = float(visibility(optimum, error=True, **options)[1])  # options' source is "theory" (checked above)
     side = {-1: "lower", 1: "upper"}
     active = tuple((params[i], side[int(a)]) for i, a in enumerate(polished[best][3]) if a != 0)
     return Design(scene=optimum, params=tuple(params), bounds=b, value=x[best], visibility_before=before,
