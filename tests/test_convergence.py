@@ -85,10 +85,11 @@ def _barten(u, lum=100.0, x0=10.0):
     return np.where(u > 0, num / den, 0.0)
 
 
-def _brute_force(front, back, window, theta=0.0, count=5):
-    """Visibility and the strongest components' contrasts of a flat two-layer stack (module docstring).
-    ``front`` is (orders, G, coefficients) of the transmittance, ``back`` of the emitted field (front plane,
-    the layer frame); ``theta`` a viewing angle in the x-z plane (first order, as the library models it)."""
+def _plane_waves(front, back, window, theta=0.0):
+    """The front-plane field's plane waves of a flat two-layer stack that reach the eye: amplitudes (with the gap's
+    transfer and the pupil), eye-frame frequencies ``(P, 2)`` and the layers' orders ``(P, 4)``. ``front`` is
+    (orders, G, coefficients) of the transmittance, ``back`` of the emitted field (front plane, the layer frame);
+    ``theta`` a viewing angle in the x-z plane (first order, as the library models it)."""
     o0, g0, h0 = front
     o1, g1, h1 = back
     sigma = 1 / window
@@ -108,8 +109,13 @@ def _brute_force(front, back, window, theta=0.0, count=5):
     fij = f[i, j]
     amp = (h0[i] * h1[j] * np.exp(1j * phase) * 0.5 * erfc((fij - FC) / (np.sqrt(2) * sigma))
            * np.exp(1j * np.pi * w0 * LAM * L**2 * fij**2))
-    orders = np.concatenate([o0[i], o1[j]], axis=1).astype(np.int64)
-    fe = f_eye[i, j]
+    return amp, f_eye[i, j], np.concatenate([o0[i], o1[j]], axis=1).astype(np.int64)
+
+
+def _brute_force(front, back, window, theta=0.0, count=5):
+    """Visibility and the strongest components' contrasts of a flat two-layer stack (module docstring), from
+    :func:`_plane_waves`."""
+    amp, fe, orders = _plane_waves(front, back, window, theta)
     # Order differences m = o_s - o_t encoded linearly, most significant axis first (|m_a| < K/2): the code of a
     # difference is the difference of the codes, and its sign is the sign of m's first nonzero axis.
     k = np.int64(4096)
@@ -138,7 +144,7 @@ def _ito_scene(angle=0.0, kind="rect", view=0.0):
     return wm.Scene([ito, oled], GAP, eye, L, view_angle=(view, 0.0))
 
 
-def _ito_reference(scene, angle=0.0, kind="rect", view=0.0, count=5):
+def _ito_reference(scene, angle=0.0, kind="rect", view=0.0, count=5, waves=False):
     band = 10 * FC / math.cos(view)
     t, tb = _film()
     if kind == "rect":
@@ -148,6 +154,8 @@ def _ito_reference(scene, angle=0.0, kind="rect", view=0.0, count=5):
     h0 = (t - tb) * c0 + np.where(np.all(o0 == 0, axis=1), tb, 0)
     scale = L / (L + GAP / math.cos(view))
     back = _rect_series((162e-6, 174e-6), (40e-6, 40e-6), 0.0, band, scale)
+    if waves:
+        return _plane_waves((o0, g0, h0), back, min(scene.plan.window), theta=view)
     return _brute_force((o0, g0, h0), back, min(scene.plan.window), theta=view, count=count)
 
 
@@ -210,8 +218,8 @@ def test_a_band_override_reports_what_it_leaves_out_and_warns():
     v, _ = (float(x) for x in wm.visibility(base, error=True))
     assert 0.3 < (v - v4) / v < 0.5
     assert abs(v - v4) / 2 <= e4 <= 2 * abs(v - v4)
-    # The render's plan says the same of its own band (4 f_c by default).
-    report = base.plan.moire_error()
+    # The plane route's plan says the same of its own band (4 f_c by default).
+    report = base.rebuilt(route="plane").plan.moire_error()
     assert report["band"] == pytest.approx(4 * FC, rel=1e-9)
     assert report["visibility"] == pytest.approx(v4, rel=1e-9) and report["converged"] == pytest.approx(v, rel=1e-9)
     assert report["error"] == pytest.approx(e4, rel=1e-9)
@@ -229,3 +237,49 @@ def test_the_estimate_shrinks_with_rtol_and_a_traced_scene_keeps_its_selection()
     p = jnp.asarray([120e-6, 80e-6])
     assert float(f(base, p)) == pytest.approx(float(wm.visibility(eqx.tree_at(
         lambda q: q.layers[0].pattern.pitch, base, p))), rel=1e-10)
+
+
+def _upright(plan):
+    """Front-plane coordinates (y, x) of the samples of an upright image on the plan's grid (m)."""
+    ny, nx = plan.shape
+    return (np.arange(ny) - ny // 2) * plan.pitch, (np.arange(nx) - nx // 2) * plan.pitch
+
+
+def test_the_default_render_is_the_converged_field_with_exact_edges():
+    """The default render (the lattice route) against the brute force's plane waves to 10 f_c: the retinal
+    intensity at 200 samples (retina sample j sees the front-plane point -x_j, magnified d/L), and the moiré image
+    everywhere, its edges included, against the brute force's low-frequency pairs (the infinite panel's moiré)."""
+    scene = _ito_scene()
+    plan = scene.plan
+    assert plan.route == "lattice" and plan.margin > 0
+    retina = wm.render(scene)
+    amp, fe, _ = _ito_reference(scene, waves=True)
+    rng = np.random.default_rng(0)
+    ny, nx = plan.shape
+    iy, ix = rng.integers(0, ny, 200), rng.integers(0, nx, 200)
+    y, x = -(iy - ny // 2) * plan.pitch, -(ix - nx // 2) * plan.pitch
+    field = np.exp(2j * np.pi * (np.outer(x, fe[:, 0]) + np.outer(y, fe[:, 1]))) @ amp
+    expected = (L / EYE) ** 2 * np.abs(field) ** 2
+    got = np.asarray(retina.intensity[0], float)[iy, ix]
+    assert np.linalg.norm(got - expected) <= 1e-2 * np.linalg.norm(expected)
+
+    # The moiré: pairs of plane waves closer than the cutoff, tapered as the filter does, relative to the mean.
+    cutoff = plan.low_frequency
+    d = fe[:, None, :] - fe[None, :, :]
+    s, t = np.nonzero(np.hypot(d[..., 0], d[..., 1]) < cutoff)
+    df = d[s, t]
+    r = np.clip((np.hypot(df[:, 0], df[:, 1]) / cutoff - 0.8) / 0.2, 0, 1)
+    weight = amp[s] * amp[t].conj() * 0.5 * (1 + np.cos(np.pi * r))
+    yy, xx = _upright(plan)
+    low = np.real((np.exp(2j * np.pi * np.outer(yy, df[:, 1])) * weight) @ np.exp(2j * np.pi * np.outer(df[:, 0], xx)))
+    expected = low / np.sum(np.abs(amp) ** 2) - 1
+    residual = np.asarray(retina.moire(), float) - expected
+    # The image holds every component below the cutoff, unweighted by the eye's CSF: its weak ones (the beat's 4th
+    # harmonic at 835 cycles/m) converge more slowly than V in both computations (8.7 % rms here).
+    assert np.std(residual) <= 0.12 * np.std(expected)
+    assert np.max(np.abs(residual)) <= 0.15 * np.max(np.abs(expected))
+    # No edge effect: the outer tenth of the image is as good as its inside.
+    b = ny // 10
+    edge = np.ones(residual.shape, bool)
+    edge[b:-b, b:-b] = False
+    assert np.sqrt(np.mean(residual[edge] ** 2)) <= 1.25 * np.sqrt(np.mean(residual[~edge] ** 2))

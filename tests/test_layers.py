@@ -462,6 +462,15 @@ def test_a_tile_is_the_same_region_of_a_larger_window():
     err = rel_l2(tile.intensity[0], theirs)
     print(f"a periodic tile off the axis against one larger window: rel. L2 {err:.1e}")
     assert err <= 1e-10
+    # The lattice route images the infinite panel (no wrap-around): a window moved off the axis sees the same
+    # points as one on it where they overlap (tile sample (a, b) is on-axis sample (a - cy, b - cx)). The same window
+    # size, so the same pupil-edge spread over 1/W.
+    lattice = dict(route="lattice", band=None)
+    axis = wm.render(wm.Scene(layers, 0.5e-3, eye(), L, window=wm.Window((n * dx, n * dx), dx), **lattice))
+    moved = wm.render(wm.Scene(layers, 0.5e-3, eye(), L, **lattice,
+                               window=wm.Window((n * dx, n * dx), dx, center=(cy * dx, cx * dx))))
+    err = rel_l2(moved.intensity[0, cy:, cx:], axis.intensity[0, : n - cy, : n - cx])
+    assert err <= 1e-5, err  # float32 phases
     from wavemoire.layers.render import retina_coordinates
 
     ty, tx = retina_coordinates(tile)

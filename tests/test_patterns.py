@@ -167,7 +167,7 @@ def test_plan_leaves_out_what_the_scene_does_not_need():
     oled = wm.Layer(wm.PenTile(channels=("green",)), emitter=True)  # opaque backplane
     hidden = wm.Layer(wm.Lines(80e-6), wm.Amplitude(0.5))
     scene = wm.Scene([wm.Layer(wm.ITOMesh(), wm.ThinFilm(50e-9, 1.9)), oled, hidden], [0.0, 1e-3], eye(), 0.3,
-                     wavelengths=wm.RGB_WAVELENGTHS)
+                     wavelengths=wm.RGB_WAVELENGTHS, route="plane")
     plan = scene.plan
     assert plan.layers == (0, 1)
     text = "\n".join(plan.skipped)
@@ -197,6 +197,17 @@ def test_plan_refuses_wrong_sampling_and_warns_about_coarse():
         wm.Scene(layers, 5e-4, eye(), 0.3, window=wm.Window((0.3, 0.3), 5e-6))
     with pytest.raises(ValueError, match="no emitter emits at any"):
         wm.Scene([wm.Layer(wm.PenTile(channels=("red",)), emitter=True)], [], eye(), 0.3)
+    # The lattice route on a given grid: a pitch that undersamples the retinal intensity warns; a scene the closed
+    # form does not describe is refused, naming the route.
+    with pytest.warns(wm.SamplingWarning, match="below its Nyquist rate"):
+        wm.Scene(layers, 5e-4, eye(), 0.3, window=wm.Window((2e-3, 2e-3), 60e-6), route="lattice")
+    with pytest.raises(ValueError, match="route='lattice': it is for coherent scenes"):
+        wm.Scene(layers, 5e-4, eye(), 0.3, coherence="partial", route="lattice")
+    with pytest.raises(ValueError, match="route='lattice': it needs a pupil"):
+        wm.Scene(layers, 5e-4, wm.Eye(None, 0.3), 0.3, window=wm.Window((2e-3, 2e-3), 5e-6), route="lattice")
+    with pytest.raises(ValueError, match="route='lattice': it takes one emitter"):
+        wm.Scene([wm.Layer(wm.Lines(90e-6), wm.Amplitude(1.0), emitter=True), layers[1]], 5e-4, eye(), 0.3,
+                 route="lattice")
 
 
 def test_chosen_window_holds_whole_beat_periods_and_resolves_the_pupil():
@@ -205,6 +216,13 @@ def test_chosen_window_holds_whole_beat_periods_and_resolves_the_pupil():
     slow = max(b.period for b in plan.beats if b.amplitude >= 0.25 * plan.beats[0].amplitude)
     assert plan.window_chosen and plan.window[0] >= 4 * slow
     fc = 3e-3 / (2 * 532e-9 * 0.3)
+    # The default (lattice) route samples the retinal intensity (band 2 f_c) at 1.5x its Nyquist rate, with a
+    # margin of 8 periods of the moiré filter's cutoff for the moiré image.
+    assert plan.route == "lattice" and np.isclose(1 / plan.pitch, 6 * fc)
+    assert plan.margin * plan.pitch >= 8 / plan.low_frequency > (plan.margin - 1) * plan.pitch
+    # The plane route keeps harmonics to 4 f_c, its pitch folds no product of two layers into the pupil, and the
+    # eye's transform on its grid is sampled as it needs.
+    plan = scene.rebuilt(route="plane").plan
     assert np.isclose(plan.band, 4 * fc) and np.isclose(1 / plan.pitch, 2 * plan.band + fc)
     report = wm.eye_sampling(plan.shape, plan.pitch, 532e-9, 0.3, wm.DEFAULT_EYE_LENGTH,
                              wm.eye_focal_length(0.3, wm.DEFAULT_EYE_LENGTH), 3e-3)

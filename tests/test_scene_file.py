@@ -149,7 +149,9 @@ def test_render_without_arguments_writes_the_three_files(tmp_path, monkeypatch, 
     report = info["visibility"]
     assert report["visibility"] == pytest.approx(v, rel=1e-9) and report["error"] == pytest.approx(e, rel=1e-6)
     assert 0 < report["error"] <= scene.rtol * v and len(report["components"]) == job.COMPONENTS
-    assert report["render_band"]["visibility"] < v - report["error"]
+    # The default render is the lattice route: the closed form's own field, converged (not a band).
+    assert report["render"]["route"] == "lattice" and report["render"]["band"] is None
+    assert report["render"]["visibility"] == pytest.approx(v, rel=1e-6)
     assert data["moire"].shape == (ny, nx) and abs(float(np.mean(data["moire"]))) < 1e-2
     predicted, measured = info["moire"]["predicted"], info["moire"]["measured"]
     bin_ = 1 / (nx * scene.plan.pitch)

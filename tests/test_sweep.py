@@ -88,7 +88,7 @@ def test_sweep_refusals():
     with pytest.raises(ValueError, match="quantity"):
         wm.sweep(scene, quantity="colour", focus=np.array([0.3]))
     with pytest.raises(ValueError, match="route='surface'"):
-        wm.sweep(scene, quantity="retina", view_angle=np.array([0.1]))
+        wm.sweep(scene.rebuilt(route="plane"), quantity="retina", view_angle=np.array([0.1]))
 
 
 # --- Devices and hosts -----------------------------------------------------------------------------------------

@@ -96,11 +96,21 @@ def test_lattice_spectrum_equals_the_render_of_two_gratings_on_a_periodic_window
 
 def test_lattice_spectrum_agrees_with_the_rendered_default_scene():
     """The paper's OLED under the ITO (pupil, thin film, 0.5 mm): the strongest components' contrasts and the
-    visibility from the closed form at the render's band (an override, with its estimated error) and from the
-    rendered retina (Hann-windowed, 18.9 mm window)."""
+    visibility from the closed form and from the rendered retina (Hann-windowed, 19 mm window): the default
+    (lattice) render against the converged closed form, the plane route's render against the closed form at its
+    band (an override, with its estimated error)."""
     default = wm.default_scene()
+    assert default.plan.route == "lattice"
     retina = wm.render(default)
-    scene = wm.Scene(default.layers, default.gaps, default.eye, default.distance, band=default.plan.band, rtol=1e-3)
+    for peak in wm.moire_peaks(default, count=10):
+        measured = float(wm.moire_contrast(retina, jnp.asarray(peak.frequency)))
+        assert abs(peak.contrast - measured) <= 0.05 * peak.contrast, (peak.contrast, measured)
+    v, v_retina = float(wm.visibility(default)), float(wm.visibility(default, source="retina", count=16))
+    assert abs(v - v_retina) <= 0.03 * v, (v, v_retina)
+
+    plane = default.rebuilt(route="plane")
+    retina = wm.render(plane)
+    scene = wm.Scene(default.layers, default.gaps, default.eye, default.distance, band=plane.plan.band, rtol=1e-3)
     peaks = wm.moire_peaks(scene, count=6)
     for peak in peaks:
         measured = float(wm.moire_contrast(retina, jnp.asarray(peak.frequency)))

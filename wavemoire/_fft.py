@@ -11,7 +11,9 @@ no faster than one native multi-axis ``fft2`` + ``ifft2`` at N >= 2048 (benchmar
 from __future__ import annotations
 
 import jax.numpy as jnp
-from jaxtyping import Array, Complex
+from jaxtyping import Array, Complex, Float
+
+from ._numerics import taper
 
 
 def padded_fft2(u: Complex[Array, "... ny nx"], shape: tuple[int, int]) -> Complex[Array, "... my mx"]:
@@ -36,3 +38,20 @@ def fast_length(n: int) -> int:
         if k == 1:
             return m
         m += 1
+
+
+def lowpass(image: Float[Array, "ny nx"], pitch: float, cutoff: float, *, even: bool = True
+            ) -> Float[Array, "ny nx"]:
+    """``image`` with frequencies below ``0.8 cutoff`` kept and a raised cosine to zero at ``cutoff`` (cycles per
+    unit of ``pitch``). ``even``: filter the even extension (mirrored copies, as a cosine transform does), for a
+    window that is a piece of something larger (its edges are not joined to each other); else circularly."""
+    ny, nx = image.shape
+    work = image
+    if even:
+        work = jnp.concatenate([image, image[::-1]], axis=0)
+        work = jnp.concatenate([work, work[:, ::-1]], axis=1)
+    my, mx = work.shape
+    fy = jnp.fft.fftfreq(my, pitch).astype(image.dtype)
+    fx = jnp.fft.rfftfreq(mx, pitch).astype(image.dtype)
+    f = jnp.sqrt(fy[:, None] ** 2 + fx[None, :] ** 2)
+    return jnp.fft.irfft2(jnp.fft.rfft2(work) * taper(f, cutoff), s=(my, mx))[:ny, :nx]

@@ -26,6 +26,7 @@ __all__ = [
     "expi",
     "materialize",
     "materialize_when_differentiated",
+    "taper",
 ]
 
 
@@ -197,3 +198,9 @@ def _expi_jvp(dtype, primals, tangents):
     (phase,), (dphase,) = primals, tangents
     e = _expi(phase, dtype)
     return e, e * lax.complex(jnp.zeros_like(dphase), dphase).astype(dtype)
+
+
+def taper(f, band):
+    """Smooth band-limit weight: 1 below ``0.8 band``, 0 above ``band``, a raised cosine between (C¹)."""
+    t = jnp.clip((f / band - 0.8) / 0.2, 0.0, 1.0)
+    return 0.5 * (1 + jnp.cos(jnp.pi * t))

@@ -114,7 +114,9 @@ def _render(args) -> None:
         print(f"visibility: not computed ({report['skipped']})")
     else:
         print(f"visibility {report['visibility']:.4g} ± {report['error']:.2g} (multiples of the detection threshold; "
-              f"rtol {report['rtol']:g}); the render's band gives {report['render_band']['visibility']:.4g}")
+              f"rtol {report['rtol']:g}); " + (f"the render ({report['render']['route']} route) is the same field"
+                                                 if report["render"]["band"] is None else
+                                                 f"the render's band gives {report['render']['visibility']:.4g}"))
         for c in report["components"]:
             print(f"  moiré component: period {c['period'] * 1e3:.4g} mm, orientation {c['orientation']:.4f} rad, "
                   f"{c['cycles_per_degree']:.3g} c/deg, contrast {c['contrast']:.3e} ± {c['contrast_error']:.1e}, "

@@ -45,7 +45,7 @@ def image(retina: Retina) -> np.ndarray:
 
 def closed_form_report(scene) -> dict:
     """The scene's closed-form visibility (threshold multiples, Barten's CSF) with its estimated error, its
-    strongest components with theirs, and what the render's band leaves out of it; ``{"skipped": why}`` for a
+    strongest components with theirs, and what the render leaves out of it (:meth:`~wavemoire.Plan.moire_error`); ``{"skipped": why}`` for a
     scene the closed form does not describe."""
     from ..moire.spectrum import check_scene
     from ..moire.visibility import moire_peaks, visibility
@@ -55,7 +55,7 @@ def closed_form_report(scene) -> dict:
     except ValueError as err:
         return {"skipped": str(err)}
     value, error = (float(x) for x in visibility(scene, error=True))
-    band = scene.plan.moire_error()
+    rendered = scene.plan.moire_error()
     return {
         "visibility": value, "error": error, "rtol": scene.rtol,
         "units": "multiples of the detection threshold (Barten 2003 CSF, 100 cd/m², 10°; V >= 1 is visible)",
@@ -63,9 +63,12 @@ def closed_form_report(scene) -> dict:
                         "cycles_per_degree": p.cycles_per_degree, "contrast": p.contrast, "contrast_error": p.error,
                         "visibility": p.visibility, "orders": [list(o) for o in p.orders]}
                        for p in moire_peaks(scene, count=COMPONENTS)],
-        "render_band": {"band": band["band"], "visibility": band["visibility"], "error": band["error"],
-                        "note": "the render synthesises the layers to this band; its moiré contrasts are those of "
-                                "the band-limited stack, and 'error' is what the band leaves out of V"},
+        "render": {"route": rendered["route"], "band": rendered["band"], "visibility": rendered["visibility"],
+                   "error": rendered["error"],
+                   "note": "the lattice route's image is the closed form's field (its moiré is the converged one, "
+                           "'error' the closed form's estimate)" if rendered["band"] is None else
+                           "the render synthesises the layers to this band; its moiré contrasts are those of the "
+                           "band-limited stack, and 'error' is what the band leaves out of V"},
     }
 
 

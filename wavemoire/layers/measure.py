@@ -2,9 +2,10 @@
 the spectral peaks (host-side). Frequencies are front-plane cycles/m: the retina's sample ``j`` sees the front-plane
 point ``-x_j`` (the eye inverts and scales by ``d/L``), and a real intensity's contrast is the same at ``±f``.
 
-Contrast at ``f``: ``C(f) = 2 |Σ w I exp(-i2π f·x)| / Σ w I`` with a window ``w``: ``"hann"`` (separable, smooth
-leakage, the peak within one bin of the true frequency) or ``None`` (rectangular: exact at whole-period bins of a
-periodic image).
+Contrast at ``f``: ``C(f) = 2 |Σ w (I - Ī) exp(-i2π f·x)| / Σ w I`` with a window ``w`` and ``Ī`` the image's
+``w``-weighted mean (so that the mean's leakage is not counted: a Hann window's transform is 1e-2 of its peak 4 bins
+away): ``"hann"`` (separable, smooth leakage, the peak within one bin of the true frequency) or ``None``
+(rectangular: exact at whole-period bins of a periodic image).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from dataclasses import dataclass
 import jax.numpy as jnp
 import numpy as np
 
+from .._fft import lowpass
 from .._grid import coords
 from .._numerics import expi
 from .._types import Array, Float
@@ -59,42 +61,40 @@ def moire_contrast(retina: Retina, frequency, *, channel: int | None = None, win
     ey = wy * expi(2 * jnp.pi * f[1] * coords(ny, pitch), cd)
     ex = wx * expi(2 * jnp.pi * f[0] * coords(nx, pitch), cd)
     weighted = ey @ image.astype(cd) @ ex
-    return 2 * jnp.abs(weighted) / (wy @ image @ wx)
+    total = wy @ image @ wx
+    # Less the window's transform of the weighted mean: the mean's leakage (a Hann window's sidelobes near DC, 1e-2
+    # at 4 bins) is not a component of the image. Nothing changes at whole bins, where that transform is zero.
+    leak = total / (jnp.sum(wy) * jnp.sum(wx)) * jnp.sum(ey) * jnp.sum(ex)
+    return 2 * jnp.abs(weighted - leak) / total
 
 
 def moire_image(retina: Retina, *, channel: int | None = None, cutoff: float | None = None
                 ) -> Float[Array, "ny nx"]:
-    """The eye-visible moiré: the retinal intensity's low-frequency part relative to its mean, ``I_low / <I> - 1``,
+    """The eye-visible moiré: the retinal intensity's low-frequency part relative to its mean, ``I_low / <I_low> - 1``,
     on the front layer's coordinates (upright: the eye's inversion undone; sample ``(i, j)`` at
     ``((i - ny//2) p, (j - nx//2) p)`` with ``p = retina.plan.pitch``).
 
     ``cutoff`` (front-plane cycles/m; default the plan's low-frequency limit, half the finest layer's fundamental):
     frequencies below ``0.8 cutoff`` are kept, a raised cosine to zero at ``cutoff`` (the layers' own structure,
-    the pixels, lies above it); the window's even extension is filtered, so its edges do not ring. Jittable and
-    differentiable.
+    the pixels, lies above it). At the default cutoff a lattice-route retina carries its low-frequency part filtered
+    on a wider window (``Retina.low``: the panel goes on past the window, so the edges are exact); otherwise the
+    window's even extension is filtered (its edges are not joined to each other, but a pattern cut by the edge
+    leaves a band of about ``8 / cutoff`` at the edges that is not the panel's). Jittable and differentiable.
     """
     fn = "moire_image"
     image = _channels(fn, retina, channel)
-    ny, nx = image.shape
-    # Sample j of the retina sees the front-plane point -x_j: j -> (n - j) mod n on even grids, n - 1 - j on odd.
-    image = jnp.roll(image[::-1, ::-1], (1 - ny % 2, 1 - nx % 2), axis=(0, 1))
     f_max = retina.plan.low_frequency if cutoff is None else cutoff
     if not (isinstance(f_max, int | float) and 0 < f_max < float("inf")):
         raise ValueError(f"{fn}: cutoff must be a finite number > 0 (cycles/m); got {cutoff!r}")
-    from .patterns import taper
-
-    pitch = retina.plan.pitch
-    # The window is a piece of a panel, not a period of it: filter its even extension (mirrored copies, as a
-    # cosine transform does), so the window's edges are not joined to each other and do not ring.
-    even = jnp.concatenate([image, image[::-1]], axis=0)
-    even = jnp.concatenate([even, even[:, ::-1]], axis=1)
-    fy = jnp.fft.fftfreq(2 * ny, pitch).astype(image.dtype)
-    fx = jnp.fft.rfftfreq(2 * nx, pitch).astype(image.dtype)
-    f = jnp.sqrt(fy[:, None] ** 2 + fx[None, :] ** 2)
-    spectrum = jnp.fft.rfft2(even)
-    mean = jnp.mean(image)
-    low = jnp.fft.irfft2(spectrum * taper(f, f_max), s=(2 * ny, 2 * nx))[:ny, :nx]
-    return low / mean - 1
+    if cutoff is None and retina.low is not None:
+        low = retina.low[channel] if channel is not None else jnp.sum(retina.low, axis=0)
+    else:
+        low = lowpass(image, retina.plan.pitch, f_max)
+    # Sample j of the retina sees the front-plane point -x_j: j -> (n - j) mod n on even grids, n - 1 - j on odd.
+    ny, nx = image.shape
+    low = jnp.roll(low[::-1, ::-1], (1 - ny % 2, 1 - nx % 2), axis=(0, 1))
+    # Relative to the low part's mean: the image's own mean holds the pixels' average over periods the window cuts.
+    return low / jnp.mean(low) - 1
 
 
 @dataclass(frozen=True)

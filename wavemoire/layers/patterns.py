@@ -31,20 +31,14 @@ import numpy as np
 
 from .. import _checks, _memory
 from .._grid import coords
-from .._numerics import expi, safe_sqrt, sinc
+from .._numerics import expi, safe_sqrt, sinc, taper
 from .._types import Array, Complex, Float, Param, PitchLike, PointLike, Shape2
 from ..facets.texture import FourierTexture
 from ..facets.triangle import triangle_spectrum
 
-__all__ = ["Pattern", "Lines", "PenTile", "ITOMesh", "COLOURS", "taper"]
+__all__ = ["Pattern", "Lines", "PenTile", "ITOMesh", "COLOURS"]
 
 COLOURS = ("red", "green", "blue")
-
-
-def taper(f, band):
-    """Smooth band-limit weight: 1 below ``0.8 band``, 0 above ``band``, a raised cosine between (C¹)."""
-    t = jnp.clip((f / band - 0.8) / 0.2, 0.0, 1.0)
-    return 0.5 * (1 + jnp.cos(jnp.pi * t))
 
 
 def _rotation(angle):

@@ -41,6 +41,13 @@ BAND_FACTOR = 4.0
 WINDOW_PERIODS = 4
 """Periods of the strongest predicted beat in a window the planner chooses."""
 MIN_WINDOW_PSF = 32
+LATTICE_SAMPLING = 6.0
+"""The lattice route's front-plane sampling rate, in multiples of the eye's cutoff: 1.5x the Nyquist rate of the
+retinal intensity (band ``2 f_c``)."""
+LATTICE_MARGIN = 8.0
+"""The lattice route synthesises this many periods of the moiré filter's cutoff past every edge of the window, so
+that the moiré image is filtered there without edge effects (``Retina.low``; measured in the tests: 2 % of the
+default stack's moiré contrast at 7.3 periods)."""
 MAX_SAMPLES = 4096
 WORK_BUDGET = 1.0e9  # bytes of work arrays per batch of partial-coherence realizations
 
@@ -59,7 +66,8 @@ class Plan:
         shape: front-plane (and retina) samples ``(ny, nx)``.
         pitch: front-plane sample pitch (m).
         retina_pitch: retina sample pitch ``pitch d / L`` (m).
-        band: highest pattern harmonic kept (cycles/m, front plane).
+        band: highest pattern harmonic kept (cycles/m, front plane) by the plane and surface routes; on the lattice
+            route (harmonics chosen by what reaches the eye) the band the predicted beats were found in.
         cutoff: the eye's coherent cutoff ``D/(2λL)`` per wavelength (``None`` without a pupil).
         window: ``(height, width)`` of the front-plane window (m); ``window_chosen``: by the planner.
         layers: indices of the layers rendered (front to back).
@@ -68,7 +76,7 @@ class Plan:
         propagate: per gap between rendered layers, whether the field is propagated across it (not for zero gaps).
         periodic: gaps propagated circularly (a periodic window) rather than with zero padding.
         origin: ``(y, x)`` (m) of the window's centre sample on the front plane (a tile; ``(0, 0)`` on the axis).
-        route: ``"plane"`` or ``"surface"`` (see :class:`~wavemoire.Scene`).
+        route: ``"lattice"``, ``"plane"`` or ``"surface"`` (see :class:`~wavemoire.Scene`).
         flat_sizes: on the surface route, per layer, the ``(height, width)`` (m) of the flat rectangle a flat layer
             is given (``None`` for a layer with its own surface).
         surface_uv: for the sampled methods, each curved layer's UVs as built (flattened; the texture is sampled
@@ -76,6 +84,7 @@ class Plan:
         beats: the strongest predicted moiré beats (front plane), strongest first.
         low_frequency: beats below this (half the smallest layer fundamental) are moiré, not the layers' own
             structure.
+        margin: samples synthesised past each edge of the window for the moiré image (lattice route; else 0).
         realizations, batch: partial-coherence realizations and how many run at once.
         computed, skipped: what is computed, and what is left out and why (one line each).
     """
@@ -97,6 +106,7 @@ class Plan:
     surface_uv: tuple[tuple[float, ...] | None, ...]
     beats: tuple[Beat, ...]
     low_frequency: float
+    margin: int
     coherence: str
     realizations: int
     batch: int
@@ -105,9 +115,10 @@ class Plan:
 
     def moire_error(self) -> dict:
         """What this plan's band leaves out of the moiré, from the closed form (for a coherent flat stack):
-        ``{"band", "visibility"`` (at the band, as the render synthesises the layers), ``"converged"`` (the scene's
-        visibility to its ``rtol``), ``"error"`` (their difference, the render's estimated truncation error),
-        ``"converged_error"`` (the converged figure's own estimate)``}``; ``{"skipped": why}`` where the closed form
+        ``{"route", "band", "visibility"`` (at the band, as the render synthesises the layers), ``"converged"`` (the
+        scene's visibility to its ``rtol``), ``"error"`` (their difference, the render's estimated truncation error),
+        ``"converged_error"`` (the converged figure's own estimate)``}``; on the lattice route (the closed form's
+        own field) ``band`` is ``None`` and ``error`` the closed form's estimate; ``{"skipped": why}`` where the closed form
         does not describe the scene. The scene is the one the plan was made for (a scene changed since by
         ``eqx.tree_at`` shares the plan: use ``visibility(scene, band=scene.plan.band, error=True)`` for it).
         Evaluated on demand (a compiled closed form, about a second the first time)."""
@@ -121,10 +132,14 @@ class Plan:
             check_scene("Plan.moire_error", scene)
         except ValueError as err:
             return {"skipped": str(err)}
+        if self.route == "lattice":  # the render is the closed form's field: its error is the closed form's own
+            value, error = (float(x) for x in visibility(scene, error=True))
+            return {"route": "lattice", "band": None, "visibility": value, "converged": value, "error": error,
+                    "converged_error": error}
         banded, error = (float(x) for x in visibility(scene, band=self.band, error=True))
         converged, own = (float(x) for x in visibility(scene.rebuilt(band=None) if scene.band is not None else scene,
                                                        error=True))
-        return {"band": self.band, "visibility": banded, "converged": converged, "error": error,
+        return {"route": self.route, "band": self.band, "visibility": banded, "converged": converged, "error": error,
                 "converged_error": own}
 
     def as_dict(self) -> dict:
@@ -137,7 +152,9 @@ class Plan:
         lines = [f"front-plane grid {self.shape[0]} x {self.shape[1]} at {self.pitch * 1e6:.3f} um "
                  f"({self.window[0] * 1e3:.3f} x {self.window[1] * 1e3:.3f} mm, "
                  f"{'chosen by the planner' if self.window_chosen else 'given'}), retina pitch "
-                 f"{self.retina_pitch * 1e6:.4f} um, harmonics to {self.band * 1e-3:.3f} cycles/mm"]
+                 f"{self.retina_pitch * 1e6:.4f} um, " + ("harmonics chosen by what reaches the eye (lattice route)"
+                                                          if self.route == "lattice" else
+                                                          f"harmonics to {self.band * 1e-3:.3f} cycles/mm")]
         lines += [f"computed: {c}" for c in self.computed] + [f"skipped: {s}" for s in self.skipped]
         return "\n".join(lines)
 
@@ -204,6 +221,31 @@ def _surface_sizes(fn, scene, used, window, radii, L):
     return tuple(sizes)
 
 
+def _auto_route(scene, used, curved, tilted) -> str:
+    """The route a scene gets by default: the surface route for curved or tilted layers; the lattice route where the
+    closed form describes the stack (coherent, one emitter behind transmitting layers, a pupil) and the sampling is
+    left to the planner (no band, no window given: a given grid is the plane route's); else the plane route."""
+    if curved or tilted:
+        return "surface"
+    emitting = [k for k in used if scene.layers[k].emitter]
+    lattice = (scene.coherence == "coherent" and len(used) >= 2 and emitting == [used[-1]]
+               and scene.nominal["pupil_diameter"] is not None and scene.band is None and scene.window is None)
+    return "lattice" if lattice else "plane"
+
+
+def _check_lattice(fn, scene, used, curved) -> None:
+    """Refuse a lattice route the closed form cannot give."""
+    emitting = [k for k in used if scene.layers[k].emitter]
+    why = ("curved layers have no single lattice frequency" if curved else
+           f"it is for coherent scenes (got {scene.coherence!r})" if scene.coherence != "coherent" else
+           "it needs two layers the light crosses" if len(used) < 2 else
+           f"it takes one emitter behind transmitting layers (emitters here: {emitting})" if emitting != [used[-1]]
+           else "it needs a pupil (without one every combination of harmonics reaches the retina)"
+           if scene.nominal["pupil_diameter"] is None else None)
+    if why:
+        raise ValueError(f"{fn}: route='lattice': {why}; use route='plane' or 'surface' (or None)")
+
+
 def _fundamental(g):
     norm = np.linalg.norm(g, axis=1)
     norm = norm[norm > 0]
@@ -265,12 +307,24 @@ def plan_render(scene) -> Plan:
     cut = [None if D is None else D / (2 * wl * L) for wl in lam]
     fc = None if D is None else max(cut[i] for i in lit)
     nf = max(n, 2)
+    curved = [k for k in used if scene.layers[k].surface is not None]
+    tilted = nom["view_angle"][0] != 0.0
+    route = scene.route or _auto_route(scene, used, curved, tilted)
+    if route == "lattice":
+        _check_lattice(fn, scene, used, curved)
     if scene.window is None:
         if D is None:
             raise ValueError(f"{fn}: window: a scene without a pupil (eye.pupil_diameter=None) passes every "
                              f"frequency, so the planner cannot choose the sampling; give Scene(window=Window(...))")
         band = scene.band if scene.band is not None else BAND_FACTOR * fc
-        pitch = 1.0 / (nf * band + fc)
+        pitch = 1.0 / (LATTICE_SAMPLING * fc if route == "lattice" else nf * band + fc)
+    elif route == "lattice":
+        pitch = scene.window.pitch
+        band = scene.band if scene.band is not None else BAND_FACTOR * fc
+        if 1.0 / pitch < 4 * fc:
+            warn(f"{fn}: window.pitch {pitch:.4g} m samples the retinal intensity (band 2x the eye's cutoff "
+                 f"{fc:.4g} cycles/m) below its Nyquist rate: the samples are exact, the images and the measured "
+                 f"moiré alias; a pitch <= {1 / (4 * fc):.4g} m does not", stacklevel=3)
     else:
         pitch = scene.window.pitch
         nyquist = 0.5 / pitch
@@ -339,10 +393,6 @@ def plan_render(scene) -> Plan:
                      f"periods): it wraps with a seam at the window's edges", stacklevel=3)
         computed.append("periodic window: gaps propagated circularly")
 
-    # The route: the plane route for flat layers facing the eye, the surface route for curved or tilted ones.
-    curved = [k for k in used if scene.layers[k].surface is not None]
-    tilted = nom["view_angle"][0] != 0.0
-    route = scene.route or ("surface" if curved or tilted else "plane")
     flat_sizes = tuple(None for _ in scene.layers)
     surface_uv = tuple(None for _ in scene.layers)
     if route == "plane" and (curved or tilted):
@@ -354,7 +404,15 @@ def plan_render(scene) -> Plan:
                          f"(an off-axis center) are for flat stacks (route='plane')")
     if origin != (0.0, 0.0):
         computed.append(f"a tile centred at ({origin[0] * 1e3:.4g}, {origin[1] * 1e3:.4g}) mm on the front plane")
-    if route == "surface":
+    if route == "lattice":
+        computed.append(f"lattice route: the retinal image synthesised from the plane waves that reach the eye, "
+                        f"harmonics chosen by the closed form to rtol {scene.rtol:g} (Plan.moire_error: its "
+                        f"estimated error)")
+        skipped.append("the eye's transform and the gaps' propagation on a grid: each plane wave's transfer is "
+                       "applied exactly (lattice route)")
+        skipped.append("window edges: the lattice route images an infinite panel (no wrap-around)")
+        skipped.append("line-defect filter: flat layers have no facet edges")
+    elif route == "surface":
         if scene.coherence != "coherent":
             raise ValueError(f"{fn}: coherence: the surface route (curved or tilted layers) renders coherently, the "
                              f"paper's model; {scene.coherence!r} is for flat stacks (route='plane')")
@@ -379,7 +437,7 @@ def plan_render(scene) -> Plan:
         skipped.append("line-defect filter: flat layers have no facet edges")
 
     # The eye's sampling on this grid (in its own frame: no object-side chirp is formed).
-    for i in lit:
+    for i in lit if route != "lattice" else ():
         wl = float(lam[i])
         f = 1.0 / (1.0 / nom["focus_distance"] + 1.0 / nom["eye_length"])
         dw = float(np.asarray(scene.eye.defocus(wl)))
@@ -408,7 +466,7 @@ def plan_render(scene) -> Plan:
         skipped.append("random-phase realizations (coherent: one field)")
     if D is None:
         skipped.append("pupil: none (every frequency on the grid passes)")
-    else:
+    elif route != "lattice":
         computed.append(f"harmonics to {band / fc:.3g}x the eye's cutoff in the render; the closed-form moiré keeps "
                         f"what reaches the eye, to rtol {scene.rtol:g} (Plan.moire_error: what this band leaves out)")
     if not scene.eye.chromatic:
@@ -416,6 +474,10 @@ def plan_render(scene) -> Plan:
     for k in used:
         layer = scene.layers[k]
         role = "emits" if layer.emitter else "transmits"
+        if route == "lattice":
+            computed.append(f"layer {k}: {type(layer.pattern).__name__} {role}, its lattice series (the orders the "
+                            f"closed form selects)")
+            continue
         how = ("band-limited synthesis" if route == "plane" else
                "a Fourier texture on its " + ("surface" if layer.surface is not None else "flat rectangle"))
         computed.append(f"layer {k}: {type(layer.pattern).__name__} {role}, harmonics to {band * 1e-3:.4g} "
@@ -423,7 +485,12 @@ def plan_render(scene) -> Plan:
 
     # Memory: the work arrays of one channel (complex, (6 + 3 layers) grids, asm's 4x padded pair) per realization.
     itemsize = 16 if np.asarray(scene.distance).dtype == np.float64 else 8
-    per = _memory.grid_bytes(shape, 1, itemsize, 14 + 3 * n)
+    margin = int(math.ceil(LATTICE_MARGIN / (low * pitch))) if route == "lattice" else 0
+    if margin:
+        computed.append(f"the moiré image filtered on the window widened by {margin} samples a side (the panel "
+                        f"goes on past it: no edge effects)")
+    work = (shape[0] + 2 * margin, shape[1] + 2 * margin)
+    per = _memory.grid_bytes(work, 1, itemsize, 6 if route == "lattice" else 14 + 3 * n)
     batch = 1
     if scene.coherence == "partial":
         batch = int(max(1, min(scene.realizations, WORK_BUDGET // per)))
@@ -433,6 +500,6 @@ def plan_render(scene) -> Plan:
                 / L), band=float(band), cutoff=tuple(cut), window=window, window_chosen=scene.window is None,
                 layers=tuple(used), emitters=tuple(emitters), propagate=propagate, periodic=periodic, route=route,
                 origin=origin, flat_sizes=flat_sizes, surface_uv=surface_uv, beats=beats,
-                low_frequency=float(low), coherence=scene.coherence, realizations=scene.realizations
+                low_frequency=float(low), margin=margin, coherence=scene.coherence, realizations=scene.realizations
                 if scene.coherence == "partial" else 1, batch=batch, computed=tuple(computed),
                 skipped=tuple(skipped))

@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._fft import lowpass
 from .._types import Array, Float
 from ..eye.cdfr import cdfr, icdfr
 from ..eye.model import Eye
@@ -54,12 +55,16 @@ class Retina(eqx.Module):
         dx: retina pitch (m).
         wavelengths: the channels (m).
         plan: the :class:`~wavemoire.Plan`: what was computed and what was left out, and why.
+        low: the lattice route's low-frequency part of ``intensity`` (below ``plan.low_frequency``, as
+            :func:`~wavemoire.moire_image` filters it), filtered on a window ``plan.margin`` samples wider a side so
+            that its edges are those of the panel; ``None`` on the other routes.
     """
 
     intensity: Float[Array, "c ny nx"]
     dx: Float[Array, ""]
     wavelengths: tuple[float, ...] = eqx.field(static=True)
     plan: Plan = eqx.field(static=True)
+    low: Float[Array, "c ny nx"] | None = None
 
     def moire(self, channel: int | None = None) -> Float[Array, "ny nx"]:
         """The eye-visible moiré relative to the mean, upright on the front layer's coordinates (pitch
@@ -211,6 +216,12 @@ def _surface_front_field(scene, plan, lam, lam_index):
 @eqx.filter_jit
 def _channel(scene, plan, lam_index, key):
     lam = jnp.asarray(scene.wavelengths[lam_index], jnp.result_type(scene.distance))
+    if plan.route == "lattice":
+        from ..moire.synthesis import lattice_intensity
+
+        wide = lattice_intensity(scene, plan, lam_index, plan.margin)
+        inner = (slice(plan.margin, plan.margin + plan.shape[0]), slice(plan.margin, plan.margin + plan.shape[1]))
+        return wide[inner], lowpass(wide, plan.pitch, plan.low_frequency, even=False)[inner]
     if plan.route == "surface":
         return jnp.abs(_eye(scene, plan, _surface_front_field(scene, plan, lam, lam_index), lam)[0]) ** 2
     sources = _emitted(scene, plan, lam_index)
@@ -240,10 +251,13 @@ def render(scene, *, key: jax.Array | None = None, progress=None) -> Retina:
         channels.append(_channel(scene, plan, i, jax.random.fold_in(key, i)) if plan.emitters[i] else None)
         if progress is not None:
             progress(i)
-    zero = jnp.zeros(plan.shape, next(c for c in channels if c is not None).dtype)
-    intensity = jnp.stack([zero if c is None else c for c in channels])
+    lattice = plan.route == "lattice"
+    lit = next(c for c in channels if c is not None)
+    zero = jnp.zeros(plan.shape, (lit[0] if lattice else lit).dtype)
+    intensity = jnp.stack([zero if c is None else c[0] if lattice else c for c in channels])
+    low = jnp.stack([zero if c is None else c[1] for c in channels]) if lattice else None
     d_retina = plan.pitch * jnp.reshape(scene.eye.eye_length, ()) / scene.distance
-    return Retina(intensity, d_retina, tuple(scene.wavelengths), plan)
+    return Retina(intensity, d_retina, tuple(scene.wavelengths), plan, low)
 
 
 def retina_coordinates(retina: Retina) -> tuple[np.ndarray, np.ndarray]:

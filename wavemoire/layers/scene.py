@@ -19,7 +19,7 @@ from .layer import Layer
 __all__ = ["Scene", "Window", "COHERENCE", "ROUTES"]
 
 COHERENCE = ("coherent", "partial", "incoherent")
-ROUTES = ("plane", "surface")
+ROUTES = ("lattice", "plane", "surface")
 
 
 class _Frozen(dict):
@@ -90,10 +90,15 @@ class Scene(eqx.Module):
             (4x the eye's object-side cutoff ``D/(2λL)``).
         view_angle: ``(θ, φ)`` (rad): the eye at polar angle ``θ`` about the front layer's centre, azimuth ``φ``
             (traced; as :func:`~wavemoire.retina_field`).
-        route: ``"plane"`` (flat layers facing the eye: each carried across its gap by angular-spectrum propagation),
-            ``"surface"`` (each layer's retinal image, :func:`~wavemoire.retina_field`, brought back to the front plane
-            by :func:`~wavemoire.icdfr`: the paper's composition, for curved or tilted layers), or ``None``: the plane
-            route unless a layer has a surface or the scene a viewing angle. Static.
+        route: ``"lattice"`` (flat periodic layers: the retinal image synthesised from the plane waves that reach the
+            eye, harmonics chosen by the closed form to ``rtol``: converged, an infinite panel, no window edges;
+            :mod:`wavemoire.moire.synthesis`), ``"plane"`` (flat layers facing the eye, band-limited to ``band``: each
+            carried across its gap by angular-spectrum propagation, the eye on the window's grid), ``"surface"`` (each
+            layer's retinal image, :func:`~wavemoire.retina_field`, brought back to the front plane by
+            :func:`~wavemoire.icdfr`: the paper's composition, for curved or tilted layers), or ``None``: the surface
+            route for curved or tilted layers, the lattice route where the closed form describes the stack (coherent,
+            one emitter behind transmitting layers, a pupil) and the planner chooses the sampling (no ``band`` and no
+            ``window`` given: a given grid is the plane route's), else the plane route. Static.
         method, line_filter: the surface route's facet method (``"analytic"``, ``"nufft"``, ``"fft"``) and
             line-defect filter (static).
         rtol: the relative accuracy asked of the closed-form moiré (:func:`~wavemoire.visibility`,

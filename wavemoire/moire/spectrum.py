@@ -44,12 +44,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._numerics import direction_cosine_root, expi, safe_sqrt
-from ..layers.patterns import taper
+from .._numerics import direction_cosine_root, expi, safe_sqrt, taper
 from ..retina.view import view_rotation
 from .selection import selection
 
-__all__ = ["lattice_spectrum", "check_scene", "Spectrum", "gap_transfer", "eye_transfer"]
+__all__ = ["lattice_spectrum", "check_scene", "Spectrum", "Lattice", "lattice", "channel_amplitude", "gap_transfer",
+           "eye_transfer"]
 
 
 def check_scene(fn: str, scene) -> None:
@@ -106,6 +106,68 @@ def lattice_spectrum(scene, *, fn: str = "visibility", band: float | None = None
     """The moiré components of the scene's coherent retinal intensity (module docstring), as a :class:`Spectrum`;
     ``band`` (cycles/m) overrides ``scene.band`` (e.g. the render's, to see what its band leaves out)."""
     check_scene(fn, scene)
+    lat = lattice(scene)
+    sel = lat.sel
+    # A band override tapers the harmonics as the render does; without a pupil the render's band is the model.
+    band = band if band is not None else scene.band
+    band = band if band is not None else (scene.plan.band if scene.eye.pupil_diameter is None else None)
+    variants = [False] + ([True] if band is not None else [])
+    sums = {v: [0.0, 0.0, 0.0, 0.0] for v in variants}  # reported, finer components; reported, finer DC
+    pair_index = _pair_index(sel, lat.anchor, lat.f_delta, lat.anchor_of)
+    extra_offset = jnp.asarray(np.where(sel.pair_coarse, 0, sel.components).astype(np.int32))[:, None, None]
+    coarse_combos = jnp.asarray(sel.combo_coarse)
+    for i in lat.channels:
+        for banded in variants:
+            amp = channel_amplitude(scene, lat, i, band if banded else None)
+            prod = amp[sel.pair_s][:, :, None] * jnp.conj(amp[sel.pair_t])[:, None, :]  # (Q, W, W)
+            # One scatter for both levels: the pairs only in the finer level go to a second half.
+            both = jnp.zeros(2 * sel.components, lat.cd).at[pair_index + extra_offset].add(prod)
+            reported = both[: sel.components]
+            finer = reported + both[sel.components:]
+            power = jnp.real(amp) ** 2 + jnp.imag(amp) ** 2  # smooth at amp = 0 (|z| is not)
+            acc = sums[banded]
+            acc[0], acc[1] = acc[0] + reported, acc[1] + finer
+            acc[2] = acc[2] + jnp.sum(jnp.where(coarse_combos[:, None], power, 0))
+            acc[3] = acc[3] + jnp.sum(power)
+
+    frequency, moire, orders = _components(sel, lat.f_delta, lat.anchor_of, lat.recip_w, lat.projection, lat.rd)
+    reported = sums[False][0] / sums[False][2]
+    finer = sums[False][1] / sums[False][3]
+    if band is None:
+        return Spectrum(reported, finer, None, frequency, moire, orders)
+    return Spectrum(sums[True][0] / sums[True][2], sums[True][1] / sums[True][3], finer, frequency, moire, orders)
+
+
+@dataclass(frozen=True)
+class Lattice:
+    """The plane-wave components of a scene's front-plane field (traced geometry shared by every channel): the
+    selection ``sel``, the front combinations' frequencies ``f_front`` ``(K, 2)`` and per layer ``front_g``, the
+    last layer's partner orders ``partner`` ``(K, W, 2)`` and frequencies ``g_last``, their sums ``total`` (layer
+    frame; ``total @ projection.T`` in the eye's), the order differences' ``f_delta`` ``(U, 2)``, the lit
+    ``channels`` and the constants of the geometry."""
+
+    sel: object
+    used: list
+    rd: object
+    cd: object
+    radii: jax.Array
+    projection: jax.Array
+    sigma: float
+    recip_w: jax.Array
+    scale_w: jax.Array
+    front_g: list
+    f_front: jax.Array
+    f_delta: jax.Array
+    anchor: jax.Array
+    partner: jax.Array
+    g_last: jax.Array
+    total: jax.Array
+    channels: tuple
+    anchor_of: object
+
+
+def lattice(scene) -> Lattice:
+    """The scene's :class:`Lattice` (its :func:`~wavemoire.moire.selection.selection` with the traced geometry)."""
     sel = selection(scene)
     plan = scene.plan
     used = list(plan.layers)
@@ -118,14 +180,12 @@ def lattice_spectrum(scene, *, fn: str = "visibility", band: float | None = None
     radii = L + depth / jnp.cos(theta)  # along the line of sight
     rot = view_rotation(theta, phi)
     projection = jnp.linalg.inv(rot[:2, :2]).T  # layer frame -> eye frame: G_eye = P^-T G
-    sigma = 1.0 / min(plan.window)
     last = scene.layers[used[-1]]
     scale_w = L / radii[n - 1]
     lattice_w = last.pattern.lattice() * scale_w  # the last layer's lattice vectors on the front plane (columns)
     recip_w = last.pattern.reciprocal() / scale_w
     active = jnp.asarray(np.array(last.pattern.active_axes, float), rd)
     window = jnp.asarray(sel.window, rd)
-    nw = window.shape[0]
 
     def anchor_of(f_front):
         return jax.lax.stop_gradient(jnp.round(-(f_front @ lattice_w)) * active[None])
@@ -144,48 +204,32 @@ def lattice_spectrum(scene, *, fn: str = "visibility", band: float | None = None
     partner = anchor[:, None, :] + window[None]  # (K, W, 2) the last layer's orders
     g_last = partner @ recip_w.T
     total = f_front[:, None] + g_last  # (K, W, 2) layer frame
+    channels = tuple(i for i, emitters in enumerate(plan.emitters) if emitters)
+    return Lattice(sel=sel, used=used, rd=rd, cd=cd, radii=radii, projection=projection,
+                   sigma=1.0 / min(plan.window), recip_w=recip_w, scale_w=scale_w, front_g=front_g, f_front=f_front,
+                   f_delta=f_delta, anchor=anchor, partner=partner, g_last=g_last, total=total, channels=channels,
+                   anchor_of=anchor_of)
 
-    # A band override tapers the harmonics as the render does; without a pupil the render's band is the model.
-    band = band if band is not None else scene.band
-    band = band if band is not None else (plan.band if scene.eye.pupil_diameter is None else None)
-    variants = [False] + ([True] if band is not None else [])
-    sums = {v: [0.0, 0.0, 0.0, 0.0] for v in variants}  # reported, finer components; reported, finer DC
-    pair_index = _pair_index(sel, anchor, f_delta, anchor_of)
-    extra_offset = jnp.asarray(np.where(sel.pair_coarse, 0, sel.components).astype(np.int32))[:, None, None]
-    coarse_combos = jnp.asarray(sel.combo_coarse)
-    for i, emitters in enumerate(plan.emitters):
-        if not emitters:
-            continue
-        lam = jnp.asarray(scene.wavelengths[i], rd)
-        channel = dict(emitters).get(used[-1])
-        coefficients = []
-        for j in range(n - 1):
-            layer = scene.layers[used[j]]
-            orders = jnp.asarray(sel.front[j], rd)
-            _, h = layer.coefficients(orders, lam, scale=L / radii[j])
-            coefficients.append(h[sel.combo[:, j]][:, None].astype(cd))
-        _, h_last = last.coefficients(jnp.reshape(partner, (-1, 2)), lam, channel=channel, scale=scale_w)
-        coefficients.append(jnp.reshape(h_last, (-1, nw)).astype(cd))
-        for banded in variants:
-            amp = _amplitude(scene, used, coefficients, front_g, g_last, total, projection, lam, radii, theta, phi,
-                             sigma, cd, band if banded else None)
-            prod = amp[sel.pair_s][:, :, None] * jnp.conj(amp[sel.pair_t])[:, None, :]  # (Q, W, W)
-            # One scatter for both levels: the pairs only in the finer level go to a second half.
-            both = jnp.zeros(2 * sel.components, cd).at[pair_index + extra_offset].add(prod)
-            reported = both[: sel.components]
-            finer = reported + both[sel.components:]
-            power = jnp.real(amp) ** 2 + jnp.imag(amp) ** 2  # smooth at amp = 0 (|z| is not)
-            acc = sums[banded]
-            acc[0], acc[1] = acc[0] + reported, acc[1] + finer
-            acc[2] = acc[2] + jnp.sum(jnp.where(coarse_combos[:, None], power, 0))
-            acc[3] = acc[3] + jnp.sum(power)
 
-    frequency, moire, orders = _components(sel, f_delta, anchor_of, recip_w, projection, rd)
-    reported = sums[False][0] / sums[False][2]
-    finer = sums[False][1] / sums[False][3]
-    if band is None:
-        return Spectrum(reported, finer, None, frequency, moire, orders)
-    return Spectrum(sums[True][0] / sums[True][2], sums[True][1] / sums[True][3], finer, frequency, moire, orders)
+def channel_amplitude(scene, lat: Lattice, i: int, band: float | None = None) -> jax.Array:
+    """``A`` ``(K, W)`` of every plane-wave component of the front-plane field at wavelength ``i`` (module
+    docstring): the layers' coefficients (tapered at ``band`` when given), the gaps' transfer and the eye's."""
+    sel, used, rd, cd = lat.sel, lat.used, lat.rd, lat.cd
+    n = len(used)
+    L = scene.distance
+    lam = jnp.asarray(scene.wavelengths[i], rd)
+    last = scene.layers[used[-1]]
+    channel = dict(scene.plan.emitters[i]).get(used[-1])
+    coefficients = []
+    for j in range(n - 1):
+        layer = scene.layers[used[j]]
+        orders = jnp.asarray(sel.front[j], rd)
+        _, h = layer.coefficients(orders, lam, scale=L / lat.radii[j])
+        coefficients.append(h[sel.combo[:, j]][:, None].astype(cd))
+    _, h_last = last.coefficients(jnp.reshape(lat.partner, (-1, 2)), lam, channel=channel, scale=lat.scale_w)
+    coefficients.append(jnp.reshape(h_last, (-1, len(sel.window))).astype(cd))
+    return _amplitude(scene, used, coefficients, lat.front_g, lat.g_last, lat.total, lat.projection, lam,
+                      lat.radii, scene.view_angle[0], scene.view_angle[1], lat.sigma, cd, band)
 
 
 def _box(sel):
