@@ -13,9 +13,11 @@ medians, alternated with the baseline). The baseline in the same run: the dense 
 (every order combination to a fixed band of 4 f_c, one zero-padded FFT over the order axes;
 ``benchmarks/_dense_moire.py``), and its error at 4 and 6 f_c.
 
-**2. The render** (default stack): rows over the band (2-6 f_c) on the grid of a reference render at 8 f_c (its
-pitch, half the planner's window: the retina image's relative L2 error against it), over the band at the planner's
-pitch for it (the planner's window), and over the window (1/2 and 2x the planner's); for every row the largest
+**2. The render** (default stack): the plane route over the band (2-6 f_c) on the grid of a reference render at
+8 f_c (its pitch, half the planner's window: the retina image's relative L2 error against it), over the band at the
+planner's pitch for it (the planner's window), and over the window (1/2 and 2x the planner's); the lattice route
+(the default: the plane waves the closed form selects, synthesised on the planner's window) over ``rtol``; for
+every row the largest
 relative error of the five strongest moiré contrasts measured on the retina (Hann window) and of the visibility
 measured on it (``source="retina"``), both against the converged closed form (``rtol = 1e-4``). Partial coherence: the default stack with K = 4, 16, 64 random-phase realizations, the retina's
 relative L2 error against K = 256.
@@ -148,12 +150,21 @@ def part_render(args, repeats, budget, report, data):
 
     for factor in (2, 3, 4, 6):
         row(f"band {factor} f_c, reference grid", _with(base, window=grid, band=factor * fc), True)
+    plane = _with(base, route="plane")
     for factor in (3, 4, 6):
-        row(f"band {factor} f_c, its own pitch" + (" (default)" if factor == 4 else ""),
+        row(f"plane route, band {factor} f_c, its own pitch" + (" (the former default)" if factor == 4 else ""),
             _with(base, band=factor * fc), False)
     for scale in (0.5, 2.0):
-        w = wm.Window((size[0] * scale, size[1] * scale), base.plan.pitch)
-        row(f"window x{scale:g}, default band", _with(base, window=w), False)
+        w = wm.Window((size[0] * scale, size[1] * scale), plane.plan.pitch)
+        row(f"plane route, window x{scale:g}, band 4 f_c", _with(base, window=w), False)
+    for rtol in (3e-2, 1e-2, 3e-3):
+        row(f"lattice route, rtol {rtol:g}" + (" (default)" if rtol == 1e-2 else ""), _with(base, rtol=rtol), False)
+    timing = {r["setting"]: r["time"] for r in rows}
+    lattice = timing["lattice route, rtol 0.01 (default)"]
+    former = timing["plane route, band 4 f_c, its own pitch (the former default)"]
+    report.note(f"the default render (lattice route, converged to rtol 1e-2) takes {lattice / former:.2f}x the former "
+                f"default (plane route at 4 f_c) in this run")
+    data["render_ratio"] = lattice / former
     report.note(f"image reference: band 8 f_c at {fine_pitch * 1e6:.2f} µm on half the planner's window; contrasts and V "
                 f"against the converged closed form (V = {converged:.5f})")
     # Partial coherence: the average over K realizations against K = 256 (same window).

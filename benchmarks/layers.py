@@ -3,8 +3,9 @@ partial (K = 4, 16, 64) / incoherent renders, with the partial average's error a
 
 What is measured
 ----------------
-**1. The default scene** (``wm.default_scene()``: the paper's OLED under ITO at 0.3 m, the plane route, the window
-the planner chooses). ``render``: one call of ``eqx.filter_jit(lambda s: wm.render(s).intensity)`` (compile
+**1. The default scene on the plane route** (``wm.default_scene().rebuilt(route="plane")``: the paper's OLED under
+ITO at 0.3 m, the window the planner chooses for the plane route; the default lattice route is measured in
+``accuracy.py``). ``render``: one call of ``eqx.filter_jit(lambda s: wm.render(s).intensity)`` (compile
 excluded, warm-up, ``block_until_ready``) with every scene leaf traced. ``FFTs``: the transforms that render cannot
 avoid, on random arrays of the same sizes, jitted: the gap's angular-spectrum pair on the 2x zero-padded grid
 (``fft2`` + ``ifft2`` of ``2N x 2N``) and the eye's two centred DFTs (two ``fft2`` of ``N x N``). ``render / FFTs``
@@ -52,7 +53,7 @@ def intensity_of(scene, key=None):
 def part_default(args, repeats, budget, report, data):
     report.section("1. The default scene against the FFTs it needs")
     t0 = time.perf_counter()
-    scene = wm.default_scene()
+    scene = wm.default_scene().rebuilt(route="plane")
     plan_s = time.perf_counter() - t0
     plan = scene.plan
     ny, nx = plan.shape
@@ -83,7 +84,7 @@ def part_default(args, repeats, budget, report, data):
                         (lambda p: raster(p, 1), (params,))], repeats, budget)
     render_t, fft_t, ito_t, oled_t = timings
     table = report.table(["call", "time", "spread", "x", "/ FFTs", "XLA peak MiB"], "lrrrrr")
-    for name, t in (("render (default scene)", render_t), ("FFTs it needs", fft_t), ("rasterize ITO", ito_t),
+    for name, t in (("render (default scene, plane route)", render_t), ("FFTs it needs", fft_t), ("rasterize ITO", ito_t),
                     ("rasterize OLED", oled_t)):
         table.add(name, fmt_time(t), fmt_spread(t), t.repeats, f"{t.median_s / fft_t.median_s:.2f}",
                   fmt_mib(t.peak_bytes))

@@ -218,8 +218,11 @@ def test_a_band_override_reports_what_it_leaves_out_and_warns():
     v, _ = (float(x) for x in wm.visibility(base, error=True))
     assert 0.3 < (v - v4) / v < 0.5
     assert abs(v - v4) / 2 <= e4 <= 2 * abs(v - v4)
-    # The plane route's plan says the same of its own band (4 f_c by default).
-    report = base.rebuilt(route="plane").plan.moire_error()
+    # The plane route's plan says the same of its own band (4 f_c by default; its window, so its pupil-edge spread
+    # 1/W, is its own).
+    plane = base.rebuilt(route="plane")
+    v = float(wm.visibility(plane))
+    report = plane.plan.moire_error()
     assert report["band"] == pytest.approx(4 * FC, rel=1e-9)
     assert report["visibility"] == pytest.approx(v4, rel=1e-9) and report["converged"] == pytest.approx(v, rel=1e-9)
     assert report["error"] == pytest.approx(e4, rel=1e-9)
@@ -270,16 +273,20 @@ def test_the_default_render_is_the_converged_field_with_exact_edges():
     df = d[s, t]
     r = np.clip((np.hypot(df[:, 0], df[:, 1]) / cutoff - 0.8) / 0.2, 0, 1)
     weight = amp[s] * amp[t].conj() * 0.5 * (1 + np.cos(np.pi * r))
-    yy, xx = _upright(plan)
+    # Pairs at the same frequency summed first (to 1e-3 cycles/m); every third sample of the image, edges included.
+    df, inverse = np.unique(np.round(df, 3), axis=0, return_inverse=True)
+    weight = np.bincount(inverse.ravel(), weight.real, len(df)) + 1j * np.bincount(inverse.ravel(), weight.imag, len(df))
+    rows, cols = np.r_[0: ny: 3, ny - 1], np.r_[0: nx: 3, nx - 1]
+    yy, xx = (c[i] for c, i in zip(_upright(plan), (rows, cols)))
     low = np.real((np.exp(2j * np.pi * np.outer(yy, df[:, 1])) * weight) @ np.exp(2j * np.pi * np.outer(df[:, 0], xx)))
     expected = low / np.sum(np.abs(amp) ** 2) - 1
-    residual = np.asarray(retina.moire(), float) - expected
+    residual = np.asarray(retina.moire(), float)[np.ix_(rows, cols)] - expected
     # The image holds every component below the cutoff, unweighted by the eye's CSF: its weak ones (the beat's 4th
     # harmonic at 835 cycles/m) converge more slowly than V in both computations (8.7 % rms here).
     assert np.std(residual) <= 0.12 * np.std(expected)
     assert np.max(np.abs(residual)) <= 0.15 * np.max(np.abs(expected))
     # No edge effect: the outer tenth of the image is as good as its inside.
-    b = ny // 10
+    b = len(rows) // 10
     edge = np.ones(residual.shape, bool)
     edge[b:-b, b:-b] = False
     assert np.sqrt(np.mean(residual[edge] ** 2)) <= 1.25 * np.sqrt(np.mean(residual[~edge] ** 2))

@@ -303,10 +303,10 @@ GRAD_WINDOW = wm.Window((1.0e-3, 2.0e-3), 8e-6)
 FREQ = (1 / 138e-6 - 1 / 162e-6, 0.0)
 
 
-def contrast_of(pitch_x, angle, offset_x, dtype=jnp.float64):
+def contrast_of(pitch_x, angle, offset_x, dtype=jnp.float64, route="plane"):
     ito = wm.ITOMesh((pitch_x, 70e-6), angle=angle, offset=(offset_x, 0.0))
     scene = wm.Scene([wm.Layer(ito, wm.ThinFilm(50e-9, 1.9)), wm.Layer(wm.PenTile(), emitter=True)], 0.5e-3, eye(),
-                     L, window=GRAD_WINDOW)
+                     L, window=GRAD_WINDOW, route=route)
     if dtype == jnp.float32:
         scene = jax.tree_util.tree_map(lambda a: a.astype(jnp.float32) if eqx.is_inexact_array(a) else a, scene)
     return scene
@@ -316,9 +316,10 @@ def _contrast(scene):
     return wm.moire_contrast(wm.render(scene), jnp.asarray(FREQ, scene.distance.dtype))
 
 
-def test_moire_contrast_gradients_agree_with_finite_differences_in_float64_and_float32():
+@pytest.mark.parametrize("route", ["plane", "lattice"])
+def test_moire_contrast_gradients_agree_with_finite_differences_in_float64_and_float32(route):
     base = [138e-6, 0.02, 11e-6]
-    scene = contrast_of(*base)
+    scene = contrast_of(*base, route=route)
     grad = eqx.filter_grad(_contrast)(scene)  # one reverse pass for every leaf
     pattern = grad.layers[0].pattern
     analytic = {"pitch": float(pattern.pitch[0]), "angle": float(pattern.angle), "offset": float(pattern.offset[0])}
@@ -343,13 +344,14 @@ def test_moire_contrast_gradients_agree_with_finite_differences_in_float64_and_f
     _, jvp = eqx.filter_jvp(_contrast, (scene,), (tangent,))
     assert abs(float(jvp) - fd_pitch) <= 1e-4 * abs(fd_pitch)
     # float32: the reverse-mode gradient against the float64 finite difference.
-    g32 = eqx.filter_grad(_contrast)(contrast_of(*base, dtype=jnp.float32)).layers[0].pattern.pitch[0]
+    g32 = eqx.filter_grad(_contrast)(contrast_of(*base, dtype=jnp.float32, route=route)).layers[0].pattern.pitch[0]
     print(f"float32 d contrast / d pitch {float(g32):.5e} vs float64 FD {fd_pitch:.5e}")
     assert abs(float(g32) - fd_pitch) <= 1e-3 * abs(fd_pitch)
 
 
-def test_render_jits_once_and_vmaps_over_focus():
-    scene = contrast_of(138e-6, 0.0, 0.0)
+@pytest.mark.parametrize("route", ["plane", "lattice"])
+def test_render_jits_once_and_vmaps_over_focus(route):
+    scene = contrast_of(138e-6, 0.0, 0.0, route=route)
     eager = _contrast(scene)
 
     @eqx.filter_jit
