@@ -1,11 +1,12 @@
-"""``sweep``: a scene evaluated over a grid of parameter values in one jit-compiled, vmapped program, sharded over
-every JAX device (and host), in chunks that bound memory.
+"""``sweep``: a scene evaluated over a grid of parameter values in one jit-compiled program, sharded over every JAX
+device (and host), in chunks that bound memory.
 
 The axes are combined as an outer product in the order given; the result has their shapes leading. Each chunk of
 the flattened grid is laid out along a one-axis device mesh (``Mesh(jax.devices(), ("batch",))``, ``NamedSharding``
-of the batch axis; the scene replicated), evaluated by the same compiled program (the last chunk padded), and
-gathered to the host (``process_allgather`` when several processes share the mesh, after
-``jax.distributed.initialize()``).
+of the batch axis; the scene replicated, the chunk vmapped), evaluated by the same compiled program (the last chunk
+padded), and gathered to the host (``process_allgather`` when several processes share the mesh, after
+``jax.distributed.initialize()``). On one device a chunk is mapped a batch at a time instead (``lax.map``: the memory of
+``batch`` evaluations; a CPU runs a large vmapped batch of the closed form no faster than a loop of calls).
 """
 
 from __future__ import annotations
@@ -28,6 +29,10 @@ __all__ = ["sweep", "widen", "SweepInfo", "QUANTITIES", "TRACES"]
 
 QUANTITIES = ("visibility", "peaks", "retina")
 CHUNK_BUDGET = 1.0e9  # bytes of work arrays evaluated at once
+CHUNK_ITEMS = 256
+"""Evaluations per compiled call on one device (the progress bar's step; the memory is ``batch``'s)."""
+CPU_BATCH = 4
+"""Evaluations vmapped at once on a CPU (``lax.map``'s batch; measured fastest in ``benchmarks/optimize_ito.py``)."""
 TRACES: collections.Counter = collections.Counter()
 """How often each quantity's batched program was traced (a trace is a compilation; tests read it)."""
 
@@ -140,7 +145,9 @@ def _quantity(scene, quantity, options):
 
 
 @eqx.filter_jit
-def _evaluate(scene, paths: tuple[Path, ...], quantity: str, options: tuple, values):
+def _evaluate(scene, paths: tuple[Path, ...], quantity: str, options: tuple, values, batch: int | None):
+    """The chunk's evaluations: vmapped over the (sharded) chunk when ``batch`` is None, else ``batch`` at a time
+    (``lax.map``: one device, memory for ``batch`` evaluations only)."""
     TRACES[quantity] += 1
 
     def one(vals):
@@ -149,7 +156,9 @@ def _evaluate(scene, paths: tuple[Path, ...], quantity: str, options: tuple, val
             s = path.set(s, v)
         return _quantity(s, quantity, options)
 
-    return jax.vmap(one)(values)
+    if batch is None:
+        return jax.vmap(one)(values)
+    return jax.lax.map(one, values, batch_size=batch)
 
 
 def _replicated(tree, sharding):
@@ -179,7 +188,8 @@ def sweep(scene, *, quantity: str = "visibility", chunk: int | None = None, prog
         quantity: ``"visibility"`` (:func:`~wavemoire.visibility`; a plain array), ``"peaks"`` (a dict of arrays of
             the most visible moiré components, :func:`~wavemoire.moire_peaks`' fields) or ``"retina"`` (the retinal
             intensity, ``(..., channels, ny, nx)``).
-        chunk: evaluations at once (a multiple of the device count; default from a 1 GB work budget).
+        chunk: evaluations per compiled call (a multiple of the device count; default: on several devices what a 1 GB
+            work budget holds, vmapped; on one, ``CHUNK_ITEMS``, mapped ``CPU_BATCH`` at a time on a CPU).
         progress: a tqdm bar over chunks (default: when there are several).
         options: keyword arguments of :func:`~wavemoire.visibility` (``csf``, ``beta``, ``luminance``, ``field``,
             ``source``, ``count``).
@@ -212,14 +222,21 @@ def sweep(scene, *, quantity: str = "visibility", chunk: int | None = None, prog
 
     devices = jax.devices()
     nd = len(devices)
+    distributed = nd > 1 or jax.process_count() > 1
     per = _per_evaluation_bytes(scene, "retina" if quantity == "retina" or options.get("source") == "retina"
                                 else quantity)
-    if chunk is None:
-        chunk = max(1, int(CHUNK_BUDGET // per)) // nd * nd or nd
-        chunk = min(chunk, -(-total // nd) * nd)
-    elif not (isinstance(chunk, int) and chunk > 0 and chunk % nd == 0):
+    fits = max(1, int(CHUNK_BUDGET // per))  # evaluations whose work arrays fit the budget at once
+    if chunk is not None and not (isinstance(chunk, int) and chunk > 0 and chunk % nd == 0):
         raise ValueError(f"{fn}: chunk must be a positive multiple of the device count {nd}; got {chunk!r}")
-    _memory.require_memory(fn, per * chunk / nd, f"{chunk // nd} evaluations per device")
+    if distributed:  # the chunk vmapped, sharded over the devices
+        batch = None
+        chunk = chunk or min(fits // nd * nd or nd, -(-total // nd) * nd)
+        _memory.require_memory(fn, per * chunk / nd, f"{chunk // nd} evaluations per device")
+    else:  # one device: the chunk mapped a batch at a time (a CPU runs a vmapped batch no faster than a loop)
+        batch = max(1, min(fits, CPU_BATCH if devices[0].platform == "cpu" else fits))
+        chunk = chunk or min(total, max(CHUNK_ITEMS, batch))
+        batch = min(batch, chunk)
+        _memory.require_memory(fn, per * batch, f"{batch} evaluations at once")
     if quantity == "retina":
         c = len(scene.wavelengths)
         _memory.require_memory(fn, 8.0 * total * c * np.prod(scene.plan.shape), f"{total} retinal images")
@@ -228,8 +245,7 @@ def sweep(scene, *, quantity: str = "visibility", chunk: int | None = None, prog
     flat = [np.concatenate([v, np.repeat(v[-1:], padded - total, axis=0)]) for v in flat]
 
     mesh = Mesh(np.array(devices), ("batch",))
-    batch = NamedSharding(mesh, PartitionSpec("batch"))
-    distributed = nd > 1 or jax.process_count() > 1
+    sharded = NamedSharding(mesh, PartitionSpec("batch"))
     scene_in = _replicated(scene, NamedSharding(mesh, PartitionSpec())) if distributed else scene
     paths = tuple(p for p, _ in specs)
     opts = tuple(sorted(options.items()))
@@ -241,8 +257,8 @@ def sweep(scene, *, quantity: str = "visibility", chunk: int | None = None, prog
     for c in tqdm(range(chunks), desc=f"sweep {quantity}", unit="chunk", delay=2.0, disable=not show):
         part = [v[c * chunk:(c + 1) * chunk].astype(dtype) for v in flat]
         if distributed:
-            part = [jax.make_array_from_callback(p.shape, batch, lambda idx, p=p: p[idx]) for p in part]
-        out = _evaluate(scene_in, paths, quantity, opts, tuple(part))
+            part = [jax.make_array_from_callback(p.shape, sharded, lambda idx, p=p: p[idx]) for p in part]
+        out = _evaluate(scene_in, paths, quantity, opts, tuple(part), batch)
         leaves = jax.tree.leaves(out)
         shard_devices.append(tuple(sorted(d.id for d in leaves[0].sharding.device_set)))
         outs.append(jax.tree.map(_gather, out))
