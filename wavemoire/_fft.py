@@ -1,4 +1,5 @@
-"""Zero-padded 2D FFTs for linear convolution, and fast FFT lengths.
+"""The FFT helpers: the centred 2D DFT every transform uses, zero-padded 2D FFTs for linear convolution, a smooth
+low-pass, and fast FFT lengths.
 
 A linear convolution of an ``(ny, nx)`` field by an impulse response shorter than the window is exact on a
 ``(2ny, 2nx)`` circular grid when the field sits in the corner ``[:ny, :nx]``: no centring shifts are needed.
@@ -13,7 +14,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jaxtyping import Array, Complex, Float
 
-from ._numerics import taper
+from ._grid import centre_constant_phase, centre_phase, lift, separable
+from ._numerics import expi, taper
 
 
 def padded_fft2(u: Complex[Array, "... ny nx"], shape: tuple[int, int]) -> Complex[Array, "... my mx"]:
@@ -55,3 +57,28 @@ def lowpass(image: Float[Array, "ny nx"], pitch: float, cutoff: float, *, even: 
     fx = jnp.fft.rfftfreq(mx, pitch).astype(image.dtype)
     f = jnp.sqrt(fy[:, None] ** 2 + fx[None, :] ** 2)
     return jnp.fft.irfft2(jnp.fft.rfft2(work) * taper(f, cutoff), s=(my, mx))[:ny, :nx]
+
+
+def centred_dft2(g: Complex[Array, "*b ny nx"], sign: int | Float[Array, "*#b 1 1"]) -> Complex[Array, "*b ny nx"]:
+    """Centred 2D DFT ``Σ_j g_j exp(-i2π sign (j - c)(m - c)/n)`` on both axes (``c = n//2``), ``sign = ±1``.
+
+    The centring is folded into 1D phase factors around a plain FFT (no fftshift passes). ``sign`` is a Python
+    ``+1`` / ``-1`` (one direction, fixed while tracing; ``-1`` is the unnormalised inverse FFT) or a batch-shaped
+    array of signs, for which ``sign < 0`` selects the conjugate transform ``conj(fft2(conj(g)))`` element by
+    element; the factors fuse with a caller's chirps into one pass each side.
+    """
+    ny, nx = g.shape[-2:]
+    rd = jnp.finfo(g.dtype).dtype
+    nb = g.ndim - 2
+    s = sign if isinstance(sign, int) else sign[..., 0]
+    ey = expi(s * lift(centre_phase(ny, rd), nb), g.dtype)
+    ex = expi(s * lift(centre_phase(nx, rd), nb), g.dtype)
+    h = separable(g, ey, ex)
+    if isinstance(sign, int):
+        H = jnp.fft.fft2(h) if sign > 0 else jnp.fft.ifft2(h) * (ny * nx)
+    else:
+        neg = sign < 0
+        H = jnp.fft.fft2(jnp.where(neg, jnp.conj(h), h))
+        H = jnp.where(neg, jnp.conj(H), H)
+    const = expi(sign * (centre_constant_phase(ny, rd) + centre_constant_phase(nx, rd)), g.dtype)
+    return separable(H, ey, ex) * const

@@ -72,6 +72,15 @@ def grid_bytes(shape, batch: int, itemsize: int, arrays: float | int) -> float:
     return float(n) * max(int(batch), 1) * itemsize * arrays
 
 
+def render_bytes(shape, layers: int, itemsize: int, route: str, margin: int = 0) -> float:
+    """Bytes of one channel's render work arrays (per partial-coherence realization): complex grids of
+    ``itemsize`` bytes, ``6`` on the lattice route (its window widened by ``margin`` a side: the phase tables, the
+    field, the intensity and its low-pass), ``14 + 3 layers`` on the others (the layers, the fields, the gaps'
+    zero-padded angular-spectrum pairs, the eye's transforms)."""
+    work = (int(shape[0]) + 2 * margin, int(shape[1]) + 2 * margin)
+    return grid_bytes(work, 1, itemsize, 6 if route == "lattice" else 14 + 3 * layers)
+
+
 def require_field_memory(fn: str, u, arrays: float | int, batch=None) -> None:
     """Refuse a kernel call on the field ``u`` (``(..., ny, nx)``) that keeps ``arrays`` grids of its size and
     dtype alive at once per element of its batch (``batch``, default the field's own batch shape)."""
@@ -84,4 +93,4 @@ def require_field_memory(fn: str, u, arrays: float | int, batch=None) -> None:
     require_memory(fn, need, f"a {ny}x{nx} grid (batch {batch}, {arrays:g} work arrays)")
 
 
-__all__ = ["available_bytes", "require_memory", "require_field_memory", "grid_bytes", "GB"]
+__all__ = ["available_bytes", "require_memory", "require_field_memory", "grid_bytes", "render_bytes", "GB"]

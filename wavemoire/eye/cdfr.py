@@ -25,7 +25,8 @@ from .._grid import batch_broadcast, coords, lift, separable
 from .._numerics import carrier_factor, expi, real_dtype
 from .._types import Array, Complex, FieldLike, Float, Param, PitchLike
 from ..elements.aperture import circle_coverage
-from ..propagation.fresnel import centred_dft2
+from .._fft import centred_dft2
+from .focus import residual_defocus
 from .sampling import check_eye_sampling
 
 __all__ = ["eye_focal_length", "cdfr", "icdfr"]
@@ -117,7 +118,7 @@ def cdfr(
     u, d, lam, L, de, f, pd, dw = _prepare(fn, u, dx, wavelength, distance, eye_length, focal_length,
                                              pupil_diameter, defocus)
     ny, nx = u.shape[-2:]
-    w = 1 / L + 1 / de - 1 / f + dw
+    w = residual_defocus(L, de, f, dw)
     if check:
         L = check_eye_sampling(fn, u, d, lam, L, w, pd, object_chirp="none" if converging else "input")
     out, d_retina = _cdfr_core(u, d, lam, L, de, w, pd, converging=converging, carrier=carrier)
@@ -185,7 +186,7 @@ def icdfr(
                                              focal_length, pupil_diameter, defocus)
     ny, nx = u.shape[-2:]
     nb = u.ndim - 2
-    w = 1 / L + 1 / de - 1 / f + dw
+    w = residual_defocus(L, de, f, dw)
     d_object = lift(d, nb) * (L / de)[..., 0]  # (..., 2)
     if check:
         L = check_eye_sampling(fn, u, d_object, lam, L, w, pd, object_chirp="none" if converging else "output")

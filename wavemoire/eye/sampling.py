@@ -26,6 +26,7 @@ from .. import _checks, _sampling
 from .._grid import lift
 from .._numerics import real_dtype
 from .._types import Param, PitchLike, Real, ArrayLike, Shape2
+from .focus import residual_defocus
 
 MIN_PUPIL_SAMPLES = 16
 HARD_PUPIL_SAMPLES = 4
@@ -167,7 +168,7 @@ def eye_sampling(
     d, lam, L, de, f = values
     _checks.broadcast(fn, wavelength=lam.shape, distance=L.shape, eye_length=de.shape, focal_length=f.shape,
                       defocus=dw.shape, **({} if pd is None else {"pupil_diameter": pd.shape}))
-    w = 1 / L + 1 / de - 1 / f + dw
+    w = residual_defocus(L, de, f, dw)
     return _report((ny, nx), d, lam, L, w, pd, ext)
 
 

@@ -16,7 +16,7 @@ from .. import _checks, _memory
 from .._grid import coords
 from .._numerics import carrier_factor, complex_dtype, expi, propagation_residual
 from .._types import AmplitudeLike, Array, Complex, PitchLike, Real, ArrayLike, Scalar, Shape2, Vector3
-from ..propagation.fresnel import centred_dft2
+from .._fft import centred_dft2
 from .facet import check_frequencies, facet_spectrum_core, fourier_terms, illumination_direction
 from .texture import FourierTexture
 

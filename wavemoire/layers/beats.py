@@ -19,10 +19,12 @@ explains its peaks.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
+import equinox as eqx
 import numpy as np
 
-__all__ = ["Beat", "LayerSpectrum", "predicted_beats"]
+__all__ = ["Beat", "LayerSpectrum", "predicted_beats", "layer_harmonics"]
 
 
 @dataclass(frozen=True)
@@ -137,3 +139,17 @@ def _pair_of(layers, f) -> tuple[int, int]:
                 if w > best:
                     best, pair = w, (a, b)
     return pair
+
+
+def layer_harmonics(scene, k, band, wavelength, channel, radius, distance):
+    """Concrete front-plane harmonics ``(G (K, 2), coefficients (K,))`` of layer ``k``'s transmittance (or emitted
+    field) at ``wavelength``, as rendered: a pattern at distance ``R`` appears on the front plane scaled by ``L/R``."""
+    g, c = _series(scene.layers[k], float(band), float(wavelength), channel, float(distance / radius))
+    return np.asarray(g), np.asarray(c)
+
+
+@partial(eqx.filter_jit, donate="none")
+def _series(layer, band, wavelength, channel, scale):
+    # One compiled program per layer shape: eager, its dozen small operations would each compile (about 1 s per new
+    # scene at construction).
+    return layer.series(band, wavelength, channel=channel, scale=scale)

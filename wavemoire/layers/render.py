@@ -103,7 +103,7 @@ def _front_field(scene, plan, lam, sources, phases):
         if acc is not None and i < len(layers) - 1:
             acc = acc * (R[k + 1] / R[k])
             if plan.propagate[i]:
-                acc = asm(acc, plan.pitch, lam, scene.gaps[k] * L**2 / (R[k] * R[k + 1]), periodic=plan.periodic,
+                acc = asm(acc, plan.pitch, lam, scene.front_gaps()[k], periodic=plan.periodic,
                           check=False)
         if acc is not None and scene.layers[k].transmits:
             acc = acc * _transmittance(scene, plan, k, lam)

@@ -15,6 +15,7 @@ from ..eye.model import Eye
 from ..retina.line_filter import LineFilter
 from ..retina.spectrum import METHODS
 from .layer import Layer
+from .geometry import front_gap, stack_radii
 
 __all__ = ["Scene", "Window", "COHERENCE", "ROUTES"]
 
@@ -184,7 +185,7 @@ class Scene(eqx.Module):
                              f"moiré); got {rtol!r}")
         self.rtol = float(rtol)
         self.nominal = self._nominal(fn)
-        from .plan import plan_render
+        from .planner import plan_render
 
         self.plan = plan_render(self)
         object.__setattr__(self.plan, "_scene", weakref.ref(self))  # for Plan.moire_error (not a field)
@@ -247,4 +248,9 @@ class Scene(eqx.Module):
 
     def radii(self) -> jnp.ndarray:
         """Distance (m) from the eye lens to each layer, front to back."""
-        return self.distance + jnp.concatenate([jnp.zeros(1, self.gaps.dtype), jnp.cumsum(self.gaps)])
+        return stack_radii(self.distance, self.gaps)
+
+    def front_gaps(self) -> jnp.ndarray:
+        """Each gap as the render carries it on the front plane, ``g_k L² / (R_k R_{k+1})`` (m)."""
+        r = self.radii()
+        return front_gap(self.gaps, r[:-1], r[1:], self.distance)

@@ -33,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _memory
+from ..layers.geometry import stack_radii
 
 __all__ = ["Selection", "selection", "TAU_PER_RTOL", "PAIR_RATIO", "FINER", "BANK_FACTOR"]
 
@@ -189,7 +190,7 @@ def _geometry(scene):
               "theta": scene.view_angle[0]}
     v = {k: None if x is None else np.asarray(x, float) for k, x in values.items()}
     L = float(v["distance"])
-    radii = L + np.concatenate([[0.0], np.cumsum(v["gaps"])])
+    radii = stack_radii(L, v["gaps"])
     lam = min(scene.wavelengths[i] for i, e in enumerate(plan.emitters) if e)
     theta = float(v["theta"])
     if v["pupil"] is None:  # every combination of the band-limited harmonics reaches the retina

@@ -45,6 +45,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._numerics import direction_cosine_root, expi, safe_sqrt, taper
+from ..eye.focus import residual_defocus
+from ..layers.geometry import front_gap, stack_radii
 from ..retina.view import view_rotation
 from .selection import selection
 
@@ -176,8 +178,7 @@ def lattice(scene) -> Lattice:
     cd = jnp.result_type(rd, jnp.complex64)
     L = scene.distance
     theta, phi = scene.view_angle[0], scene.view_angle[1]
-    depth = jnp.concatenate([jnp.zeros(1, rd), jnp.cumsum(scene.gaps)])
-    radii = L + depth / jnp.cos(theta)  # along the line of sight
+    radii = stack_radii(L, scene.gaps, jnp.cos(theta))  # along the line of sight
     rot = view_rotation(theta, phi)
     projection = jnp.linalg.inv(rot[:2, :2]).T  # layer frame -> eye frame: G_eye = P^-T G
     last = scene.layers[used[-1]]
@@ -289,8 +290,8 @@ def eye_transfer(scene, f2, lam, sigma, cd):
 
 def _residual_defocus(scene, lam):
     eye = scene.eye
-    d = jnp.reshape(eye.eye_length, ())
-    return 1 / scene.distance + 1 / d - 1 / jnp.reshape(eye.focal_length, ()) + jnp.reshape(eye.defocus(lam), ())
+    return residual_defocus(scene.distance, jnp.reshape(eye.eye_length, ()), jnp.reshape(eye.focal_length, ()),
+                            jnp.reshape(eye.defocus(lam), ()))
 
 
 def _amplitude(scene, used, coefficients, front_g, g_last, total, projection, lam, radii, theta, phi, sigma, cd,
@@ -312,7 +313,7 @@ def _amplitude(scene, used, coefficients, front_g, g_last, total, projection, la
         if j < n - 1:
             behind = behind + front_g[j][:, None]
         k = used[j - 1]
-        z = scene.gaps[k] * L**2 / (radii[j - 1] * radii[j])
+        z = front_gap(scene.gaps[k], radii[j - 1], radii[j], L)
         amp = amp * gap_transfer(behind, carrier, root0, lam, z, cd)
     f2 = jnp.sum((total @ projection.T) ** 2, axis=-1)
     return (amp * eye_transfer(scene, f2, lam, sigma, cd)).astype(cd)

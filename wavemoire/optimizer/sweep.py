@@ -123,7 +123,9 @@ def widen(scene, specs):
 def _per_evaluation_bytes(scene, quantity) -> float:
     plan = scene.plan
     if quantity == "retina":
-        return _memory.grid_bytes(plan.shape, 1, 16, 14 + 3 * len(plan.layers))
+        from ..layers.planner import complex_itemsize
+
+        return _memory.render_bytes(plan.shape, len(plan.layers), complex_itemsize(scene), plan.route, plan.margin)
     from ..moire.selection import selection  # the closed form's pair products (its own estimate)
     from ..moire.spectrum import check_scene
 

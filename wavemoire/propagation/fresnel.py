@@ -14,11 +14,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _checks, _sampling
-from .._grid import batch_broadcast, centre_constant_phase, centre_phase, coords, lift, separable
+from .._fft import centred_dft2
+from .._grid import batch_broadcast, coords, lift, separable
 from .._numerics import carrier_factor, expi, real_dtype
 from .._types import Array, Complex, FieldLike, Float, Param, PitchLike
 
-__all__ = ["fresnel", "sft_pitch", "centred_dft2", "direction"]
+__all__ = ["fresnel", "sft_pitch", "direction"]
 
 
 def sft_pitch(n: int, dx: PitchLike, wavelength: Param, z: Param) -> Float[Array, "..."]:
@@ -34,31 +35,6 @@ def sft_pitch(n: int, dx: PitchLike, wavelength: Param, z: Param) -> Float[Array
     if d.ndim:
         return (lam * jnp.abs(z))[..., None] / (n * d)
     return lam * jnp.abs(z) / (n * d)
-
-
-def centred_dft2(g: Complex[Array, "*b ny nx"], sign: int | Float[Array, "*#b 1 1"]) -> Complex[Array, "*b ny nx"]:
-    """Centred 2D DFT ``Σ_j g_j exp(-i2π sign (j - c)(m - c)/n)`` on both axes (``c = n//2``), ``sign = ±1``.
-
-    The centring is folded into 1D phase factors around a plain FFT (no fftshift passes). ``sign`` is a Python
-    ``+1`` / ``-1`` (one direction, fixed while tracing; ``-1`` is the unnormalised inverse FFT) or a batch-shaped
-    array of signs, for which ``sign < 0`` selects the conjugate transform ``conj(fft2(conj(g)))`` element by
-    element; the factors fuse with a caller's chirps into one pass each side.
-    """
-    ny, nx = g.shape[-2:]
-    rd = jnp.finfo(g.dtype).dtype
-    nb = g.ndim - 2
-    s = sign if isinstance(sign, int) else sign[..., 0]
-    ey = expi(s * lift(centre_phase(ny, rd), nb), g.dtype)
-    ex = expi(s * lift(centre_phase(nx, rd), nb), g.dtype)
-    h = separable(g, ey, ex)
-    if isinstance(sign, int):
-        H = jnp.fft.fft2(h) if sign > 0 else jnp.fft.ifft2(h) * (ny * nx)
-    else:
-        neg = sign < 0
-        H = jnp.fft.fft2(jnp.where(neg, jnp.conj(h), h))
-        H = jnp.where(neg, jnp.conj(H), H)
-    const = expi(sign * (centre_constant_phase(ny, rd) + centre_constant_phase(nx, rd)), g.dtype)
-    return separable(H, ey, ex) * const
 
 
 def fresnel(

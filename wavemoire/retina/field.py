@@ -36,7 +36,7 @@ from ..eye.cdfr import cdfr
 from ..eye.model import Eye
 from ..facets.texture import FourierTexture, SampledTexture
 from ..field import Field
-from ..propagation.fresnel import centred_dft2
+from .._fft import centred_dft2
 from .line_filter import LineFilter
 from .spectrum import METHODS, surface_spectrum
 from .surface import Surface

@@ -1,0 +1,392 @@
+"""Planning a render, in stages (:func:`plan_render`): the route, the front-plane grid, the band of pattern harmonics
+kept, the window, and what a scene does not need (channels no emitter lights, layers no light crosses, zero gaps),
+decided from the scene's concrete geometry before any work. The rules (docs/layers.md, "The plan"): the lattice
+route for a flat periodic stack the closed form describes when the planner chooses the sampling (its pitch samples
+the retinal intensity at ``LATTICE_SAMPLING f_c``), the surface route for curved or tilted layers, else the plane
+route; the plane and surface routes keep harmonics to ``B`` (``Scene.band``, by default ``4 f_c``) at a pitch that
+folds no product of ``n`` layers into the pupil band (``1/dx >= n B + f_c``; a band below ``f_c`` is refused, below
+``2 f_c`` warned about); a window the planner chooses holds ``4`` periods of the slowest strong predicted beat (at
+least 32 widths of the eye's object-side point spread), at a fast FFT length.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import _checks, _memory
+from .._fft import fast_length
+from .._sampling import warn
+from ..eye.cdfr import eye_focal_length
+from ..eye.focus import residual_defocus
+from ..eye.sampling import _report
+from .beats import LayerSpectrum, layer_harmonics, predicted_beats
+from .geometry import front_gap, stack_radii
+from .patterns import PenTile
+from .flat_sizes import surface_sizes
+from .plan import Plan, colour_of
+
+__all__ = ["plan_render", "complex_itemsize", "BAND_FACTOR", "WINDOW_PERIODS", "LATTICE_SAMPLING",
+           "LATTICE_MARGIN"]
+
+BAND_FACTOR = 4.0
+"""Harmonics kept up to this multiple of the eye's coherent cutoff, by default (plane and surface routes)."""
+WINDOW_PERIODS = 4
+"""Periods of the strongest predicted beat in a window the planner chooses."""
+MIN_WINDOW_PSF = 32
+LATTICE_SAMPLING = 6.0
+"""The lattice route's front-plane sampling rate, in multiples of the eye's cutoff: 1.5x the Nyquist rate of the
+retinal intensity (band ``2 f_c``)."""
+LATTICE_MARGIN = 8.0
+"""The lattice route synthesises this many periods of the moiré filter's cutoff past every edge of the window, so
+that the moiré image is filtered there without edge effects (``Retina.low``; measured in the tests: 2 % of the
+default stack's moiré contrast at 7.3 periods)."""
+MAX_SAMPLES = 4096
+WORK_BUDGET = 1.0e9  # bytes of work arrays per batch of partial-coherence realizations
+FN = "render"
+
+
+@dataclass
+class _Draft:
+    """What the stages of :func:`plan_render` have decided so far."""
+
+    scene: object
+    computed: list = field(default_factory=list)
+    skipped: list = field(default_factory=list)
+
+    def __post_init__(self):
+        nom = self.scene.nominal
+        self.nom = nom
+        self.L = nom["distance"]
+        self.radii = stack_radii(self.L, np.asarray(nom["gaps"], float))
+        self.D = nom["pupil_diameter"]
+        self.lam = np.asarray(self.scene.wavelengths)
+
+
+def complex_itemsize(scene) -> int:
+    """Bytes of one complex sample of the scene's render (its dtype follows the scene's distance)."""
+    return 16 if np.asarray(scene.distance).dtype == np.float64 else 8
+
+
+def _auto_route(scene, used, curved, tilted) -> str:
+    """The route a scene gets by default: the surface route for curved or tilted layers; the lattice route where the
+    closed form describes the stack (coherent, one emitter behind transmitting layers, a pupil) and the sampling is
+    left to the planner (no band, no window given: a given grid is the plane route's); else the plane route."""
+    if curved or tilted:
+        return "surface"
+    emitting = [k for k in used if scene.layers[k].emitter]
+    lattice = (scene.coherence == "coherent" and len(used) >= 2 and emitting == [used[-1]]
+               and scene.nominal["pupil_diameter"] is not None and scene.band is None and scene.window is None)
+    return "lattice" if lattice else "plane"
+
+
+def _check_lattice(fn, scene, used, curved) -> None:
+    """Refuse a lattice route the closed form cannot give."""
+    emitting = [k for k in used if scene.layers[k].emitter]
+    why = ("curved layers have no single lattice frequency" if curved else
+           f"it is for coherent scenes (got {scene.coherence!r})" if scene.coherence != "coherent" else
+           "it needs two layers the light crosses" if len(used) < 2 else
+           f"it takes one emitter behind transmitting layers (emitters here: {emitting})" if emitting != [used[-1]]
+           else "it needs a pupil (without one every combination of harmonics reaches the retina)"
+           if scene.nominal["pupil_diameter"] is None else None)
+    if why:
+        raise ValueError(f"{fn}: route='lattice': {why}; use route='plane' or 'surface' (or None)")
+
+
+def _fundamental(g):
+    norm = np.linalg.norm(g, axis=1)
+    norm = norm[norm > 0]
+    return float(norm.min()) if norm.size else math.inf
+
+
+def _layers(d: _Draft) -> None:
+    """Nothing behind an opaque emitter is seen; nothing behind the last emitter is lit."""
+    scene = d.scene
+    used = []
+    for k, layer in enumerate(scene.layers):
+        used.append(k)
+        if not layer.transmits:
+            hidden = list(range(k + 1, len(scene.layers)))
+            if hidden:
+                d.skipped.append(f"layers {hidden}: behind layer {k}, an opaque emitter")
+            break
+    last = max(k for k in used if scene.layers[k].emitter)
+    if last < used[-1]:
+        d.skipped.append(f"layers {used[last + 1:]}: behind every emitter (no light crosses them)")
+    d.used = used[: last + 1]
+    d.n = len(d.used)
+
+
+def _channels(d: _Draft) -> None:
+    """Which emitters light each wavelength; the eye's cutoff at each."""
+    scene = d.scene
+    emitters = []
+    for wl in d.lam:
+        on = []
+        for k in d.used:
+            layer = scene.layers[k]
+            if not layer.emitter:
+                continue
+            if isinstance(layer.pattern, PenTile):
+                colour = colour_of(wl)
+                if colour in layer.pattern.channels:
+                    on.append((k, colour))
+            else:
+                on.append((k, None))
+        emitters.append(tuple(on))
+        if not on:
+            d.skipped.append(f"channel {wl * 1e9:.1f} nm: no emitter emits {colour_of(wl)} (left as zeros, not "
+                             f"computed)")
+    if not any(emitters):
+        raise ValueError(f"{FN}: no emitter emits at any of the scene's wavelengths "
+                         f"{[round(w * 1e9, 1) for w in d.lam]} nm (PenTile channels vs wavelengths)")
+    d.emitters = emitters
+    d.lit = [i for i, e in enumerate(emitters) if e]
+    d.cut = [None if d.D is None else d.D / (2 * wl * d.L) for wl in d.lam]
+    d.fc = None if d.D is None else max(d.cut[i] for i in d.lit)
+
+
+def _route(d: _Draft) -> None:
+    scene = d.scene
+    d.curved = [k for k in d.used if scene.layers[k].surface is not None]
+    d.tilted = d.nom["view_angle"][0] != 0.0
+    d.route = scene.route or _auto_route(scene, d.used, d.curved, d.tilted)
+    if d.route == "lattice":
+        _check_lattice(FN, scene, d.used, d.curved)
+    if d.route == "plane" and (d.curved or d.tilted):
+        raise ValueError(f"{FN}: route: the plane route renders flat layers facing the eye; this scene has "
+                         f"{f'curved layers {d.curved}' if d.curved else 'a viewing angle'}: use route='surface' "
+                         f"(or None)")
+
+
+def _sampling(d: _Draft) -> None:
+    """The band of harmonics kept and the pitch (refused where wrong, warned about where coarse)."""
+    scene, fc, n, D = d.scene, d.fc, d.n, d.D
+    nf = max(n, 2)
+    if scene.window is None:
+        if D is None:
+            raise ValueError(f"{FN}: window: a scene without a pupil (eye.pupil_diameter=None) passes every "
+                             f"frequency, so the planner cannot choose the sampling; give Scene(window=Window(...))")
+        d.band = scene.band if scene.band is not None else BAND_FACTOR * fc
+        d.pitch = 1.0 / (LATTICE_SAMPLING * fc if d.route == "lattice" else nf * d.band + fc)
+        return
+    pitch = d.pitch = scene.window.pitch
+    if d.route == "lattice":
+        d.band = scene.band if scene.band is not None else BAND_FACTOR * fc
+        if 1.0 / pitch < 4 * fc:
+            warn(f"{FN}: window.pitch {pitch:.4g} m samples the retinal intensity (band 2x the eye's cutoff "
+                 f"{fc:.4g} cycles/m) below its Nyquist rate: the samples are exact, the images and the measured "
+                 f"moiré alias; a pitch <= {1 / (4 * fc):.4g} m does not", stacklevel=4)
+        return
+    nyquist = 0.5 / pitch
+    bmax = nyquist / nf if D is None else min(nyquist, (1.0 / pitch - fc) / nf)
+    if scene.band is not None and scene.band > bmax * (1 + 1e-9):
+        raise ValueError(f"{FN}: band {scene.band:.4g} cycles/m is more than the window pitch {pitch:.4g} m "
+                         f"carries for {n} layers without folding their products into the pupil band "
+                         f"(<= {bmax:.4g}); lower band or the pitch")
+    band = d.band = scene.band if scene.band is not None else (bmax if D is None else min(BAND_FACTOR * fc, bmax))
+    if D is not None and band < fc and scene.band is None:
+        need = 1.0 / ((nf + 1) * fc)
+        raise ValueError(f"{FN}: window.pitch {pitch:.4g} m is too coarse for {n} layers: the harmonics kept "
+                         f"({band:.4g} cycles/m) stop below the eye's cutoff {fc:.4g} cycles/m, so light the "
+                         f"pupil passes would be missing; use a pitch <= {need:.4g} m")
+    if D is not None and scene.band is not None and band < fc:
+        warn(f"{FN}: band {band:.4g} cycles/m is below the eye's cutoff {fc:.4g} cycles/m: pattern harmonics the "
+             f"pupil passes are left out, as asked", stacklevel=4)
+    elif D is not None and scene.band is None and band < 2 * fc:
+        warn(f"{FN}: window.pitch {pitch:.4g} m keeps pattern harmonics only to {band / fc:.2f}x the eye's "
+             f"cutoff (beats of higher harmonics are dropped); a pitch <= {1 / (nf * 2 * fc + fc):.4g} m keeps "
+             f"2x", stacklevel=4)
+
+
+def _beats(d: _Draft) -> None:
+    """The layers' harmonics on the front plane (first lit wavelength), the low-frequency limit and the beats."""
+    scene, nom, L, radii = d.scene, d.nom, d.L, d.radii
+    wl0 = float(d.lam[d.lit[0]])
+    colour0 = dict(d.emitters[d.lit[0]])
+    harmonics = [layer_harmonics(scene, k, d.band, wl0, colour0.get(k), radii[k], L) for k in d.used]
+    d.low = 0.5 * min(_fundamental(g) for g, _ in harmonics)
+    beat_cut = d.low if d.fc is None else min(d.low, d.fc)
+    z_front = np.concatenate([[0.0], np.cumsum([front_gap(nom["gaps"][k], radii[k], radii[k + 1], L)
+                                                  for k in d.used[:-1]])])
+    spectra = [LayerSpectrum(g, c, scene.layers[k].emitter, float(z), float(radii[k] / L))
+               for (g, c), k, z in zip(harmonics, d.used, z_front)]
+    focal = eye_focal_length(nom["focus_distance"], nom["eye_length"])
+    w0 = float(residual_defocus(L, nom["eye_length"], focal, np.asarray(scene.eye.defocus(wl0))))
+    d.beats = (tuple(predicted_beats(spectra, wl0, beat_cut, pupil_cutoff=d.cut[d.lit[0]],
+                                     defocus_phase=np.pi * w0 * wl0 * L**2, limit=16))
+               if d.n > 1 and math.isfinite(beat_cut) else ())
+
+
+def _window(d: _Draft) -> None:
+    """The grid's shape (chosen to hold the slowest strong beat, or given), periodicity and origin."""
+    scene, pitch, beats = d.scene, d.pitch, d.beats
+    if scene.window is None:
+        psf = float(d.lam[d.lit[0]]) * d.L / d.D
+        # The slowest of the strong beats (predicted contrast within 4x of the strongest's).
+        slow = max((b for b in beats if b.amplitude >= 0.25 * beats[0].amplitude), key=lambda b: b.period,
+                   default=None)
+        size = max(WINDOW_PERIODS * slow.period if slow else 0.0, MIN_WINDOW_PSF * psf)
+        samples = fast_length(int(math.ceil(size / pitch)))
+        samples += samples % 2
+        if samples > MAX_SAMPLES:
+            samples = MAX_SAMPLES
+            warn(f"{FN}: the window the planner wants ({size * 1e3:.3g} mm) needs more than {MAX_SAMPLES} samples "
+                 f"per axis; it is capped at {MAX_SAMPLES * pitch * 1e3:.3g} mm (give a Window to choose)",
+                 stacklevel=4)
+        d.shape = (samples, samples)
+        why = (f"{WINDOW_PERIODS} periods of the slowest strong beat ({slow.period * 1e3:.4g} mm)"
+               if slow and size > MIN_WINDOW_PSF * psf else f"{MIN_WINDOW_PSF} widths of the eye's object-side PSF")
+        d.computed.append(f"window chosen by the planner: {samples * pitch * 1e3:.4g} mm square, holding {why}")
+    else:
+        d.shape = scene.window.shape
+    window = d.window = (d.shape[0] * pitch, d.shape[1] * pitch)
+    d.periodic = scene.window is not None and scene.window.periodic
+    if d.periodic:
+        for k in d.used:
+            a = np.asarray(scene.layers[k].pattern.nominal, float).reshape(2, 2) * (d.L / d.radii[k])
+            periods = np.linalg.solve(a, np.array([[window[1], 0.0], [0.0, window[0]]]))
+            if np.max(np.abs(periods - np.round(periods))) > 1e-6:
+                warn(f"{FN}: window.periodic: layer {k}'s lattice, projected on the front plane, does not tile the "
+                     f"{window[0] * 1e3:.4g} x {window[1] * 1e3:.4g} mm window ({np.round(periods, 3).tolist()} "
+                     f"periods): it wraps with a seam at the window's edges", stacklevel=4)
+        d.computed.append("periodic window: gaps propagated circularly")
+    d.origin = (0.0, 0.0) if scene.window is None else scene.window.center
+    if d.route == "surface" and d.origin != (0.0, 0.0):
+        raise ValueError(f"{FN}: window.center: the surface route renders windows on the eye's axis; tiles "
+                         f"(an off-axis center) are for flat stacks (route='plane')")
+    if d.origin != (0.0, 0.0):
+        d.computed.append(f"a tile centred at ({d.origin[0] * 1e3:.4g}, {d.origin[1] * 1e3:.4g}) mm on the front "
+                          f"plane")
+
+
+def _route_parts(d: _Draft) -> None:
+    """What each route computes; the surface route's flat rectangles and UVs."""
+    scene, used = d.scene, d.used
+    d.flat_sizes = tuple(None for _ in scene.layers)
+    d.surface_uv = tuple(None for _ in scene.layers)
+    if d.route == "lattice":
+        d.computed.append(f"lattice route: the retinal image synthesised from the plane waves that reach the eye, "
+                          f"harmonics chosen by the closed form to rtol {scene.rtol:g} (Plan.moire_error: its "
+                          f"estimated error)")
+        d.skipped.append("the eye's transform and the gaps' propagation on a grid: each plane wave's transfer is "
+                         "applied exactly (lattice route)")
+        d.skipped.append("window edges: the lattice route images an infinite panel (no wrap-around)")
+        d.skipped.append("line-defect filter: flat layers have no facet edges")
+        return
+    if d.route != "surface":
+        d.skipped.append("line-defect filter: flat layers have no facet edges")
+        return
+    if scene.coherence != "coherent":
+        raise ValueError(f"{FN}: coherence: the surface route (curved or tilted layers) renders coherently, the "
+                         f"paper's model; {scene.coherence!r} is for flat stacks (route='plane')")
+    for k in used:
+        if scene.layers[k].emitter and scene.layers[k].transmits and k != used[-1]:
+            raise ValueError(f"{FN}: layer {k}: an emitter that also transmits the light behind it is rendered "
+                             f"by the plane route only")
+    d.flat_sizes = surface_sizes(FN, scene, used, d.window, d.radii, d.L)
+    if scene.method != "analytic":
+        d.surface_uv = tuple(None if layer.surface is None else tuple(float(x) for x in np.ravel(
+            _checks.concrete(layer.surface.uv))) for layer in scene.layers)
+    d.computed.append(f"surface route: each layer's retinal image (retina_field, method {scene.method!r}, no "
+                      f"pupil) brought to the front plane by icdfr and multiplied there (the paper's Eq. 12-16)")
+    if scene.method == "analytic":
+        d.skipped.append("line-defect filter: analytic facets make no line defects")
+    elif scene.line_filter is None:
+        d.skipped.append(f"line-defect filter: not requested (method {scene.method!r} makes line defects at "
+                         f"shared edges)")
+    else:
+        d.computed.append("line-defect filter on every layer's surface")
+
+
+def _eye(d: _Draft) -> None:
+    """The eye's sampling on this grid (in its own frame: no object-side chirp is formed); the lattice route forms
+    no eye transform."""
+    if d.route == "lattice":
+        return
+    nom = d.nom
+    for i in d.lit:
+        wl = float(d.lam[i])
+        f = eye_focal_length(nom["focus_distance"], nom["eye_length"])
+        w = float(residual_defocus(d.L, nom["eye_length"], f, np.asarray(d.scene.eye.defocus(wl))))
+        rep = _report(d.shape, np.array([d.pitch, d.pitch]), wl, d.L, w, d.D, None, "none")
+        if not rep.ok:
+            raise ValueError(f"{FN}: the eye at {wl * 1e9:.1f} nm on this window: " + "; ".join(rep.problems))
+        for message in rep.warnings:
+            warn(f"{FN}: the eye at {wl * 1e9:.1f} nm: {message}", stacklevel=4)
+
+
+def _lines(d: _Draft) -> None:
+    """What is computed, what is not: gaps, coherence, pupil, chromatic defocus, each layer."""
+    scene, nom, route = d.scene, d.nom, d.route
+    d.propagate = tuple(nom["gaps"][k] > 0 and route == "plane" for k in d.used[:-1])
+    for k, p in zip(d.used[:-1], d.propagate):
+        if p:
+            d.computed.append(f"gap {k} ({nom['gaps'][k] * 1e3:.4g} mm): angular-spectrum propagation in the eye's "
+                              f"frame (perspective scale {d.radii[k] / d.radii[k + 1]:.6f})")
+        elif scene.coherence != "incoherent" and route == "plane":
+            d.skipped.append(f"gap {k}: zero, no propagation")
+    if scene.coherence == "incoherent":
+        d.computed.append("incoherent: geometric intensity through the layers' |t|^2, blurred by each emitter "
+                          "plane's intensity PSF (no field propagation across gaps)")
+        d.skipped.append("field propagation across gaps and random-phase realizations (incoherent path)")
+    elif scene.coherence == "partial":
+        d.computed.append(f"partial coherence: {scene.realizations} random-phase emitter realizations averaged")
+    else:
+        d.skipped.append("random-phase realizations (coherent: one field)")
+    if d.D is None:
+        d.skipped.append("pupil: none (every frequency on the grid passes)")
+    elif route != "lattice":
+        d.computed.append(f"harmonics to {d.band / d.fc:.3g}x the eye's cutoff in the render; the closed-form moiré "
+                          f"keeps what reaches the eye, to rtol {scene.rtol:g} (Plan.moire_error: what this band "
+                          f"leaves out)")
+    if not scene.eye.chromatic:
+        d.skipped.append("chromatic defocus: eye.chromatic is False")
+    for k in d.used:
+        layer = scene.layers[k]
+        role = "emits" if layer.emitter else "transmits"
+        if route == "lattice":
+            d.computed.append(f"layer {k}: {type(layer.pattern).__name__} {role}, its lattice series (the orders "
+                              f"the closed form selects)")
+            continue
+        how = ("band-limited synthesis" if route == "plane" else
+               "a Fourier texture on its " + ("surface" if layer.surface is not None else "flat rectangle"))
+        d.computed.append(f"layer {k}: {type(layer.pattern).__name__} {role}, harmonics to {d.band * 1e-3:.4g} "
+                          f"cycles/mm ({how})")
+
+
+def _memory_check(d: _Draft) -> None:
+    """The work arrays of one channel per realization (_memory.render_bytes), refused before any work if they do
+    not fit; the realizations batched to a budget."""
+    scene = d.scene
+    d.margin = int(math.ceil(LATTICE_MARGIN / (d.low * d.pitch))) if d.route == "lattice" else 0
+    if d.margin:
+        d.computed.append(f"the moiré image filtered on the window widened by {d.margin} samples a side (the panel "
+                          f"goes on past it: no edge effects)")
+    per = _memory.render_bytes(d.shape, d.n, complex_itemsize(scene), d.route, d.margin)
+    d.batch = 1
+    if scene.coherence == "partial":
+        d.batch = int(max(1, min(scene.realizations, WORK_BUDGET // per)))
+    _memory.require_memory(FN, per * d.batch, f"a {d.shape[0]}x{d.shape[1]} render of {d.n} layers"
+                           + (f" ({d.batch} realizations at once)" if d.batch > 1 else ""))
+
+
+def plan_render(scene) -> Plan:
+    """Plan the render of a scene (host-side, from the values the scene was built with); see the module docstring.
+
+    Raises ``ValueError`` for a plan that would give a wrong result (or not fit in memory) and warns
+    (:class:`~wavemoire.SamplingWarning`) about a coarse one.
+    """
+    d = _Draft(scene)
+    for stage in (_layers, _channels, _route, _sampling, _beats, _window, _route_parts, _eye, _lines, _memory_check):
+        stage(d)
+    return Plan(shape=tuple(int(s) for s in d.shape), pitch=float(d.pitch),
+                retina_pitch=float(d.pitch * d.nom["eye_length"] / d.L), band=float(d.band), cutoff=tuple(d.cut),
+                window=d.window, window_chosen=scene.window is None, layers=tuple(d.used),
+                emitters=tuple(d.emitters), propagate=d.propagate, periodic=d.periodic, route=d.route,
+                origin=d.origin, flat_sizes=d.flat_sizes, surface_uv=d.surface_uv, beats=d.beats,
+                low_frequency=float(d.low), margin=d.margin, coherence=scene.coherence,
+                realizations=scene.realizations if scene.coherence == "partial" else 1, batch=d.batch,
+                computed=tuple(d.computed), skipped=tuple(d.skipped))
