@@ -32,16 +32,18 @@ def _window(n, kind, dtype):
     return 0.5 - 0.5 * jnp.cos(2 * jnp.pi * jnp.arange(n, dtype=dtype) / n)  # periodic Hann, zero at sample 0
 
 
-def _channels(fn, retina, channel):
+def _channels(fn, retina, channel, stack=None):
+    """One channel of ``stack`` (default the retina's intensity; ``(channels, ny, nx)``), or their sum."""
     if not isinstance(retina, Retina):
         raise ValueError(f"{fn}: retina must be a wavemoire.Retina (from render); got {type(retina).__name__}")
-    c = retina.intensity.shape[0]
+    stack = retina.intensity if stack is None else stack
+    c = stack.shape[0]
     if channel is None:
-        return jnp.sum(retina.intensity, axis=0)
+        return jnp.sum(stack, axis=0)
     if not (isinstance(channel, int) and -c <= channel < c):
         raise ValueError(f"{fn}: channel must be None (all channels summed) or an index in [-{c}, {c}); got "
                          f"{channel!r}")
-    return retina.intensity[channel]
+    return stack[channel]
 
 
 def moire_contrast(retina: Retina, frequency, *, channel: int | None = None, window: str | None = "hann"
@@ -87,7 +89,7 @@ def moire_image(retina: Retina, *, channel: int | None = None, cutoff: float | N
     if not (isinstance(f_max, int | float) and 0 < f_max < float("inf")):
         raise ValueError(f"{fn}: cutoff must be a finite number > 0 (cycles/m); got {cutoff!r}")
     if cutoff is None and retina.low is not None:
-        low = retina.low[channel] if channel is not None else jnp.sum(retina.low, axis=0)
+        low = _channels(fn, retina, channel, retina.low)
     else:
         low = lowpass(image, retina.plan.pitch, f_max)
     # Sample j of the retina sees the front-plane point -x_j: j -> (n - j) mod n on even grids, n - 1 - j on odd.

@@ -307,9 +307,9 @@ def _eye(d: _Draft) -> None:
     if d.route == "lattice":
         return
     nom = d.nom
+    f = eye_focal_length(nom["focus_distance"], nom["eye_length"])
     for i in d.lit:
         wl = float(d.lam[i])
-        f = eye_focal_length(nom["focus_distance"], nom["eye_length"])
         w = float(residual_defocus(d.L, nom["eye_length"], f, np.asarray(d.scene.eye.defocus(wl))))
         rep = _report(d.shape, np.array([d.pitch, d.pitch]), wl, d.L, w, d.D, None, "none")
         if not rep.ok:

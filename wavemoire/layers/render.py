@@ -215,6 +215,8 @@ def _surface_front_field(scene, plan, lam, lam_index):
 
 @eqx.filter_jit
 def _channel(scene, plan, lam_index, key):
+    """``(intensity, low)`` of one channel: ``low`` the lattice route's moiré-band part (:class:`Retina`), else
+    ``None``."""
     lam = jnp.asarray(scene.wavelengths[lam_index], jnp.result_type(scene.distance))
     if plan.route == "lattice":
         from ..moire.synthesis import lattice_intensity
@@ -223,13 +225,13 @@ def _channel(scene, plan, lam_index, key):
         inner = (slice(plan.margin, plan.margin + plan.shape[0]), slice(plan.margin, plan.margin + plan.shape[1]))
         return wide[inner], lowpass(wide, plan.pitch, plan.low_frequency, even=False)[inner]
     if plan.route == "surface":
-        return jnp.abs(_eye(scene, plan, _surface_front_field(scene, plan, lam, lam_index), lam)[0]) ** 2
+        return jnp.abs(_eye(scene, plan, _surface_front_field(scene, plan, lam, lam_index), lam)[0]) ** 2, None
     sources = _emitted(scene, plan, lam_index)
     if plan.coherence == "incoherent":
-        return _incoherent(scene, plan, lam, sources)
+        return _incoherent(scene, plan, lam, sources), None
     if plan.coherence == "partial":
-        return _partial(scene, plan, lam, sources, key)
-    return _coherent(scene, plan, lam, sources)
+        return _partial(scene, plan, lam, sources, key), None
+    return _coherent(scene, plan, lam, sources), None
 
 
 def render(scene, *, key: jax.Array | None = None, progress=None) -> Retina:
@@ -251,11 +253,9 @@ def render(scene, *, key: jax.Array | None = None, progress=None) -> Retina:
         channels.append(_channel(scene, plan, i, jax.random.fold_in(key, i)) if plan.emitters[i] else None)
         if progress is not None:
             progress(i)
-    lattice = plan.route == "lattice"
-    lit = next(c for c in channels if c is not None)
-    zero = jnp.zeros(plan.shape, (lit[0] if lattice else lit).dtype)
-    intensity = jnp.stack([zero if c is None else c[0] if lattice else c for c in channels])
-    low = jnp.stack([zero if c is None else c[1] for c in channels]) if lattice else None
+    zero = jnp.zeros(plan.shape, next(c for c in channels if c is not None)[0].dtype)
+    intensity = jnp.stack([zero if c is None else c[0] for c in channels])
+    low = jnp.stack([zero if c is None else c[1] for c in channels]) if plan.route == "lattice" else None
     d_retina = plan.pitch * jnp.reshape(scene.eye.eye_length, ()) / scene.distance
     return Retina(intensity, d_retina, tuple(scene.wavelengths), plan, low)
 

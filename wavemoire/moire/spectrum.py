@@ -119,8 +119,8 @@ def lattice_spectrum(scene, *, fn: str = "visibility", band: float | None = None
     extra_offset = jnp.asarray(np.where(sel.pair_coarse, 0, sel.components).astype(np.int32))[:, None, None]
     coarse_combos = jnp.asarray(sel.combo_coarse)
     for i in lat.channels:
-        for banded in variants:
-            amp = channel_amplitude(scene, lat, i, band if banded else None)
+        amps = channel_amplitude(scene, lat, i, [band if banded else None for banded in variants])
+        for banded, amp in zip(variants, amps):
             prod = amp[sel.pair_s][:, :, None] * jnp.conj(amp[sel.pair_t])[:, None, :]  # (Q, W, W)
             # One scatter for both levels: the pairs only in the finer level go to a second half.
             both = jnp.zeros(2 * sel.components, lat.cd).at[pair_index + extra_offset].add(prod)
@@ -212,9 +212,10 @@ def lattice(scene) -> Lattice:
                    anchor_of=anchor_of)
 
 
-def channel_amplitude(scene, lat: Lattice, i: int, band: float | None = None) -> jax.Array:
+def channel_amplitude(scene, lat: Lattice, i: int, bands=(None,)) -> list[jax.Array]:
     """``A`` ``(K, W)`` of every plane-wave component of the front-plane field at wavelength ``i`` (module
-    docstring): the layers' coefficients (tapered at ``band`` when given), the gaps' transfer and the eye's."""
+    docstring), one per entry of ``bands``: the layers' coefficients (evaluated once; tapered at the band where it is
+    not ``None``), the gaps' transfer and the eye's."""
     sel, used, rd, cd = lat.sel, lat.used, lat.rd, lat.cd
     n = len(used)
     L = scene.distance
@@ -229,8 +230,8 @@ def channel_amplitude(scene, lat: Lattice, i: int, band: float | None = None) ->
         coefficients.append(h[sel.combo[:, j]][:, None].astype(cd))
     _, h_last = last.coefficients(jnp.reshape(lat.partner, (-1, 2)), lam, channel=channel, scale=lat.scale_w)
     coefficients.append(jnp.reshape(h_last, (-1, len(sel.window))).astype(cd))
-    return _amplitude(scene, used, coefficients, lat.front_g, lat.g_last, lat.total, lat.projection, lam,
-                      lat.radii, scene.view_angle[0], scene.view_angle[1], lat.sigma, cd, band)
+    return [_amplitude(scene, used, coefficients, lat.front_g, lat.g_last, lat.total, lat.projection, lam,
+                       lat.radii, scene.view_angle[0], scene.view_angle[1], lat.sigma, cd, band) for band in bands]
 
 
 def _box(sel):

@@ -19,6 +19,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+from .._grid import coords
 from .._numerics import expi
 from .._types import Array, Float
 from .spectrum import channel_amplitude, lattice
@@ -31,7 +32,8 @@ def lattice_intensity(scene, plan, i: int, pad: int = 0) -> Float[Array, "my mx"
     every side (``(ny + 2 pad, nx + 2 pad)``: the panel goes on past the window)."""
     lat = lattice(scene)
     keep = np.nonzero(lat.sel.combo_coarse)[0]  # the reported level, as the closed form's figures
-    amp = channel_amplitude(scene, lat, i)[keep].reshape(-1)
+    (amp,) = channel_amplitude(scene, lat, i)
+    amp = amp[keep].reshape(-1)
     freq = jnp.reshape(lat.total[keep] @ lat.projection.T, (-1, 2))  # (C, 2) eye frame, (fx, fy)
     rd, cd = lat.rd, lat.cd
     ny, nx = (n + 2 * pad for n in plan.shape)
@@ -39,8 +41,8 @@ def lattice_intensity(scene, plan, i: int, pad: int = 0) -> Float[Array, "my mx"
     # The window's centre as one phase per component, the offsets from it in the tables (float32 keeps the small
     # phases accurate).
     amp = amp * expi(2 * jnp.pi * (freq[:, 0] * ox + freq[:, 1] * oy), cd)
-    y = -(jnp.arange(ny, dtype=rd) - ny // 2) * plan.pitch
-    x = -(jnp.arange(nx, dtype=rd) - nx // 2) * plan.pitch
+    pitch = jnp.asarray(plan.pitch, rd)
+    y, x = -coords(ny, pitch), -coords(nx, pitch)
     ey = expi(2 * jnp.pi * y[:, None] * freq[None, :, 1], cd) * amp[None]
     ex = expi(2 * jnp.pi * x[:, None] * freq[None, :, 0], cd)
     field = ey @ ex.T
