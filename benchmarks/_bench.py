@@ -267,7 +267,7 @@ def output_dir(args: argparse.Namespace) -> Path:
 
 
 def save_text(text: str, path: Path) -> None:
-    from wavemoire._io import save_text as _save
+    from wavemoire.app.io import save_text as _save
 
     _save(text, path)
 
@@ -283,8 +283,8 @@ def pyplot():
 
 
 def save_plot(fig, path: Path, **kwargs) -> None:
-    """``fig.savefig`` atomically (``wavemoire._io.save_figure``), then close the figure."""
-    from wavemoire._io import save_figure
+    """``fig.savefig`` atomically (``wavemoire.app.io.save_figure``), then close the figure."""
+    from wavemoire.app.io import save_figure
 
     try:
         save_figure(fig, path, **kwargs)

@@ -155,7 +155,7 @@ def part_render(args, repeats, budget, report, data):
         row(f"plane route, band {factor} f_c, its own pitch" + (" (the former default)" if factor == 4 else ""),
             _with(base, band=factor * fc), False)
     for scale in (0.5, 2.0):
-        w = wm.Window((size[0] * scale, size[1] * scale), plane.plan.pitch)
+        w = wm.Window((size[0] * scale, size[1] * scale), plane.plan.dx)
         row(f"plane route, window x{scale:g}, band 4 f_c", _with(base, window=w), False)
     for rtol in (3e-2, 1e-2, 3e-3):
         row(f"lattice route, rtol {rtol:g}" + (" (default)" if rtol == 1e-2 else ""), _with(base, rtol=rtol), False)
@@ -168,7 +168,7 @@ def part_render(args, repeats, budget, report, data):
     report.note(f"image reference: band 8 f_c at {fine_pitch * 1e6:.2f} µm on half the planner's window; contrasts and V "
                 f"against the converged closed form (V = {converged:.5f})")
     # Partial coherence: the average over K realizations against K = 256 (same window).
-    small = wm.Window((size[0] / 2, size[1] / 2), base.plan.pitch)
+    small = wm.Window((size[0] / 2, size[1] / 2), base.plan.dx)
     partial = {k: _with(base, window=small, coherence="partial", realizations=k) for k in (4, 16, 64, 256)}
     key = jax.random.PRNGKey(0)
     ref_k = wm.render(partial[256], key=key)

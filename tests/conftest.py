@@ -10,9 +10,11 @@ violate an annotation.
 import os
 
 # The suite's time is mostly XLA compiling small programs for the first time: LLVM's lowest optimisation level
-# compiles them 20-40 % faster and the tests' arrays are small enough that the slower code does not cost it back.
-# Set before JAX starts its backend; notebooks and subprocesses inherit it.
-os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
+# compiles them 20-40 % faster, and XLA:CPU's classic emitters instead of its fusion emitters another 30 % (the
+# default scene's closed form, its gradient and a render: 10.3 s -> 6.6 s of compilation); the tests' arrays are
+# small enough that the slower code does not cost it back. Set before JAX starts its backend; notebooks and
+# subprocesses inherit it.
+os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=false").strip()
 
 import jax  # noqa: E402
 

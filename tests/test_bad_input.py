@@ -14,10 +14,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 import trimesh
+from helpers import refused
 
 import wavemoire as wm
 
@@ -160,8 +163,8 @@ CASES = [
      r"Field.propagate: method must be one of", None),
     ("field-carrier", lambda t: wm.Field(U, 1e-6, 5e-7).propagate(1e-3, carrier=True),
      r"Field.propagate: the carrier is tracked in Field.path", None),
-    ("field-zoom-off-axis", lambda t: wm.Field(U, 1e-6, 5e-7, origin=(1e-3, 0.0)).propagate(0.1, method="fresnel"),
-     r"Field.propagate: fresnel needs a window centred on the axis \(origin \(0, 0\)\)", None),
+    ("field-zoom-off-axis", lambda t: wm.Field(U, 1e-6, 5e-7, center=(1e-3, 0.0)).propagate(0.1, method="fresnel"),
+     r"Field.propagate: fresnel needs a window centred on the axis \(center \(0, 0\)\)", None),
     ("aperture-dtype", lambda t: wm.circular_aperture((8, 8), 1e-6, 4e-6, dtype=int),
      r"circular_aperture: dtype must be float32 or float64", None),
     ("rect-size-string", lambda t: wm.rect_aperture((8, 8), 1e-6, "4um"),
@@ -244,3 +247,131 @@ def test_cli_bad_input_is_one_line_and_exits_nonzero(tmp_path):
         assert len(lines) == 1 and match in lines[0], (args, out.stderr)
         assert out.stdout == ""
     assert os.listdir(tmp_path) == []  # refused before any work: nothing written
+
+
+# Refusals that need more than one call (traced values checked at run time, batches, dtypes).
+U = jnp.ones((32, 32), jnp.complex128)
+
+
+def calls(u=U, dx=2e-6, lam=500e-9, z=1e-3):
+    return {
+        "asm": lambda: wm.asm(u, dx, lam, z),
+        "fresnel_transfer": lambda: wm.fresnel_transfer(u, dx, lam, z),
+        "fresnel": lambda: wm.fresnel(u, dx, lam, z * 100),
+        "fresnel_zoom": lambda: wm.fresnel_zoom(u, dx, lam, z * 100, dx_out=dx),
+    }
+
+
+@pytest.mark.parametrize("name", list(calls()))
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        ({"u": U.at[3, 4].set(jnp.nan)}, r"u must be finite"),
+        ({"u": U.at[0, 0].set(jnp.inf)}, r"u must be finite"),
+        ({"lam": 0.0}, r"wavelength must be finite and > 0"),
+        ({"lam": -5e-7}, r"wavelength must be finite and > 0"),
+        ({"lam": jnp.nan}, r"wavelength must be finite and > 0"),
+        ({"dx": 0.0}, r"dx must be finite and > 0"),
+        ({"dx": (1e-6, -1e-6)}, r"dx must be finite and > 0"),
+        ({"dx": (1e-6, 1e-6, 1e-6)}, r"dx must be a scalar or a pair"),  # also violates dx's annotation
+        ({"u": jnp.ones(32)}, r"u must have at least 2 axes"),  # also violates u's annotation
+        ({"u": jnp.ones((0, 4))}, r"u must not have an empty axis"),
+        ({"z": np.inf}, r"z must be finite"),
+    ],
+)
+def test_bad_input_raises_value_error(name, bad, match):
+    typed = {"dx": "dx", "u": "u"}.get(next(iter(bad))) if "must be a scalar or a pair" in match or "2 axes" in match \
+        else None
+    with refused(f"{name}: {match}", typed):
+        calls(**bad)[name]()
+
+
+@pytest.mark.parametrize("kernel", [wm.asm, wm.fresnel_transfer])
+def test_grid_too_small_for_the_distance(kernel):
+    # 32 samples of 2 µm: beyond |z| ~ N² dx²/λ the band limit keeps almost nothing.
+    with pytest.raises(ValueError, match=r"z is too far for this grid.*\|z\| <= "):
+        kernel(U, 2e-6, 500e-9, 0.5)
+    kernel(U, 2e-6, 500e-9, 1e-3)  # a distance the grid can carry is accepted
+
+
+def test_sft_refuses_an_undersampled_chirp():
+    with pytest.raises(ValueError, match=r"fresnel: the input chirp is under-sampled \(aliased\): 2 x_max dx / \(wavelength \|z\|\) = 2.56 > 1"):
+        wm.fresnel(U, 2e-6, 500e-9, 1e-4)
+    wm.fresnel(U, 2e-6, 500e-9, 1e-4, check=False)  # explicit opt-out
+    with pytest.raises(ValueError, match=r"fresnel: z must be nonzero"):
+        wm.fresnel(U, 2e-6, 500e-9, 0.0)
+
+
+def test_zoom_refuses_a_window_beyond_the_band():
+    # λ|z|/(2 dx) = 12.5 mm here; a window reaching 20 mm would show aliased copies.
+    with pytest.raises(ValueError, match=r"fresnel_zoom: the output window .* reaches beyond"):
+        wm.fresnel_zoom(U, 2e-6, 500e-9, 0.1, dx_out=1e-3, shape_out=(40, 40))
+    with pytest.raises(ValueError, match=r"fresnel_zoom: shape_out must be a pair of positive ints"):
+        wm.fresnel_zoom(U, 2e-6, 500e-9, 0.1, dx_out=1e-6, shape_out=(0, 4))
+    with refused(r"fresnel_zoom: center must be a pair", "center"):
+        wm.fresnel_zoom(U, 2e-6, 500e-9, 0.1, dx_out=1e-6, center=(1.0, 2.0, 3.0))
+    with pytest.raises(ValueError, match=r"fresnel_zoom: dx_out must be finite and > 0"):
+        wm.fresnel_zoom(U, 2e-6, 500e-9, 0.1, dx_out=-1e-6)
+
+
+def test_elements_validate():
+    with pytest.raises(ValueError, match=r"thin_lens: focal_length must be nonzero"):
+        wm.thin_lens((8, 8), 1e-6, 5e-7, 0.0)
+    with refused(r"thin_lens: shape must be a pair of positive ints", None):
+        wm.thin_lens((8, -1), 1e-6, 5e-7, 0.1)
+    with pytest.raises(ValueError, match=r"circular_aperture: diameter must be finite and > 0"):
+        wm.circular_aperture((8, 8), 1e-6, -1e-6)
+    with pytest.raises(ValueError, match=r"rect_aperture: size must be finite and > 0"):
+        wm.rect_aperture((8, 8), 1e-6, (1e-6, 0.0))
+    with refused(r"circular_aperture: center must be a pair", "center"):
+        wm.circular_aperture((8, 8), 1e-6, 1e-6, center=(0.0,))
+    with pytest.raises(ValueError, match=r"thin_lens: dtype must be complex64 or complex128"):
+        wm.thin_lens((8, 8), 1e-6, 5e-7, 0.1, dtype=jnp.float32)
+
+
+def test_traced_bad_values_raise_at_run_time():
+    # Inside jit the values are unknown while tracing; the check is carried into the computation.
+    f = jax.jit(lambda lam: wm.asm(U, 2e-6, lam, 1e-3))
+    with pytest.raises(jax.errors.JaxRuntimeError, match=r"asm: wavelength must be finite and > 0"):
+        jax.block_until_ready(f(-1.0))
+    assert np.all(np.isfinite(np.asarray(f(5e-7))))
+    g = eqx.filter_jit(lambda z: wm.asm(U, 2e-6, 5e-7, z))
+    with pytest.raises((eqx.EquinoxRuntimeError, jax.errors.JaxRuntimeError), match=r"asm: z is too far for this"):
+        jax.block_until_ready(g(jnp.asarray(0.5)))
+
+
+def test_constants_inside_jit_are_refused_at_trace_time():
+    # A Python-float wavelength or distance captured by a jitted function is known while tracing: ValueError.
+    with pytest.raises(ValueError, match=r"asm: wavelength must be finite and > 0"):
+        jax.jit(lambda u: wm.asm(u, 2e-6, -5e-7, 1e-3))(U)
+    with pytest.raises(ValueError, match=r"fresnel: the input chirp is under-sampled"):
+        jax.jit(lambda u: wm.fresnel(u, 2e-6, 5e-7, 1e-4))(U)
+    with pytest.raises(ValueError, match=r"asm: u must be finite"):
+        bad = U.at[1, 1].set(jnp.nan)
+        jax.jit(lambda z: wm.asm(bad, 2e-6, 5e-7, z))(1e-3)
+
+
+def test_thin_lens_refuses_an_aliased_chirp():
+    # 64 samples of 10 µm: N dx² = 6.4e-9 > λ f = 5e-7 x 1e-3.
+    with pytest.raises(ValueError, match=r"thin_lens: the lens chirp is aliased at the window edge"):
+        wm.thin_lens((64, 64), 10e-6, 5e-7, 1e-3)
+    wm.thin_lens((64, 64), 10e-6, 5e-7, 1e-3, check=False)  # explicit opt-out
+    wm.thin_lens((64, 64), 10e-6, 5e-7, 0.1)  # a lens the grid can carry
+
+
+def test_renamed_keywords_are_refused_naming_the_new_one():
+    """One name per concept (docs/conventions.md): the keywords these replaced are refused, naming the new one."""
+    with pytest.raises(TypeError, match="Field: keyword 'pitch' is now 'dx'"):
+        wm.Field(U, pitch=1e-6, wavelength=5e-7)
+    with pytest.raises(TypeError, match="Field: keyword 'origin' is now 'center'"):
+        wm.Field(U, 1e-6, 5e-7, origin=(0.0, 0.0))
+    with pytest.raises(TypeError, match="Window: keyword 'pitch' is now 'dx'"):
+        wm.Window((1e-3, 1e-3), pitch=1e-5)
+    with pytest.raises(TypeError, match="fresnel_zoom: keyword 'offset' is now 'center'"):
+        wm.fresnel_zoom(U, 2e-6, 500e-9, 0.1, dx_out=1e-6, offset=(0.0, 0.0))
+    with pytest.raises(TypeError, match="Pattern.rasterize: keyword 'origin' is now 'center'"):
+        wm.Lines(1e-4).rasterize((8, 8), 1e-5, origin=(0.0, 0.0))
+    with pytest.raises(TypeError, match="sampled_facet_spectrum: keyword 'texture_pitch' is now 'texture_dx'"):
+        wm.sampled_facet_spectrum(TRI3, UV, 0.0, 0.0, 5e-7, GRID, texture_pitch=1e-6)
+    with pytest.raises(TypeError, match="FourierTexture.sample: keyword 'pitch' is now 'dx'"):
+        wm.FourierTexture([1.0], [[0.0, 0.0]]).sample((4, 4), pitch=1e-6)

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 from skimage import io
 
-from wavemoire._io import atomic_path
-from wavemoire.cli import main
+from wavemoire.app.io import atomic_path
+from wavemoire.app.cli import main
 
 
 def test_demo_writes_a_png_and_its_checks_match_closed_forms(tmp_path, capsys, monkeypatch):
-    import wavemoire.demo as demo
+    import wavemoire.app.demo as demo
 
     results = []
     run = demo.run_demo
@@ -34,7 +34,7 @@ def test_demo_small_grids_that_used_to_crash(tmp_path, monkeypatch):
     # --n 64..140 crashed: the demo's lens chirp is aliased outside the pupil (where the field is zero) below 141,
     # and its fixed 4 µm pitch put the 0.5 mm aperture outside a small window. At n = 64 the Airy radius is only 1.4
     # focal-plane samples; the linearly interpolated zero crossing is still within half a sample of 1.2197 λf/D.
-    import wavemoire.demo as demo
+    import wavemoire.app.demo as demo
 
     results = {}
     run = demo.run_demo

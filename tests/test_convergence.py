@@ -245,7 +245,7 @@ def test_the_estimate_shrinks_with_rtol_and_a_traced_scene_keeps_its_selection()
 def _upright(plan):
     """Front-plane coordinates (y, x) of the samples of an upright image on the plan's grid (m)."""
     ny, nx = plan.shape
-    return (np.arange(ny) - ny // 2) * plan.pitch, (np.arange(nx) - nx // 2) * plan.pitch
+    return (np.arange(ny) - ny // 2) * plan.dx, (np.arange(nx) - nx // 2) * plan.dx
 
 
 def test_the_default_render_is_the_converged_field_with_exact_edges():
@@ -260,7 +260,7 @@ def test_the_default_render_is_the_converged_field_with_exact_edges():
     rng = np.random.default_rng(0)
     ny, nx = plan.shape
     iy, ix = rng.integers(0, ny, 200), rng.integers(0, nx, 200)
-    y, x = -(iy - ny // 2) * plan.pitch, -(ix - nx // 2) * plan.pitch
+    y, x = -(iy - ny // 2) * plan.dx, -(ix - nx // 2) * plan.dx
     field = np.exp(2j * np.pi * (np.outer(x, fe[:, 0]) + np.outer(y, fe[:, 1]))) @ amp
     expected = (L / EYE) ** 2 * np.abs(field) ** 2
     got = np.asarray(retina.intensity[0], float)[iy, ix]

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import centred, rel_l2
+from helpers import central_difference, centred, rel_l2
 from scipy.special import j1
 
 import wavemoire as wm
@@ -70,8 +70,8 @@ def test_circular_aperture_is_smooth_in_diameter_and_centre():
     d0, c0 = 23.4e-6, 0.3e-6
     g = jax.grad(total, argnums=(0, 1))(d0, c0)
     h = 1e-10
-    fd_d = (total(d0 + h, c0) - total(d0 - h, c0)) / (2 * h)
-    fd_c = (total(d0, c0 + h) - total(d0, c0 - h)) / (2 * h)
+    fd_d = central_difference(lambda d: float(total(d, c0)), d0, h)
+    fd_c = central_difference(lambda c: float(total(d0, c)), c0, h)
     assert np.isfinite(g[0]) and np.isfinite(g[1])
     assert abs(g[0] - fd_d) <= 1e-5 * abs(fd_d)
     assert abs(g[1] - fd_c) <= 1e-5 * max(abs(fd_c), abs(fd_d))

@@ -1,5 +1,6 @@
 """The eye (CdFr / ICdFr) against geometric optics, the Airy pattern, Parseval, adjoints and an ASM route."""
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -192,19 +193,15 @@ def test_vmap_over_eight_focus_distances_compiles_once():
     n, dr, L = 128, 1e-6, 0.3
     dx = dr * L / DE
     u = point(n)
-    traces = []
 
     def psf(focus):
-        traces.append(1)
         return wm.Eye(2e-3, focus, DE).image(u, dx, LAM, L)[0]
 
     foci = jnp.linspace(0.25, 0.45, 8)
-    batched = jax.jit(jax.vmap(psf))(foci)
-    assert len(traces) == 1
-    single = jax.jit(psf)
+    batched = jax.jit(jax.vmap(eqx.debug.assert_max_traces(psf, max_traces=1)))(foci)
+    single = jax.jit(eqx.debug.assert_max_traces(psf, max_traces=1))  # the loop compiles once, not eight times
     for i, fo in enumerate(foci):
         assert rel_l2(batched[i], single(fo)) <= 1e-6
-    assert len(traces) == 2  # the per-distance loop compiled once more, not eight times
 
 
 def test_eye_sampling_report_refuses_wrong_and_warns_coarse():

@@ -34,7 +34,7 @@ def test_propagate_tracks_the_carrier_in_the_path():
 def test_single_fft_propagation_gives_the_fresnel_pitch():
     n, dx, z = 128, 10e-6, 0.3
     f = wm.Field(spot(n, dx, 80e-6), dx, LAM).propagate(z, method="fresnel")
-    np.testing.assert_allclose(np.asarray(f.pitch), [LAM * z / (n * dx)] * 2, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(f.dx), [LAM * z / (n * dx)] * 2, rtol=1e-12)
     y, x = f.coords()
     assert float(x[1] - x[0]) == pytest.approx(LAM * z / (n * dx), rel=1e-12)
 
@@ -47,7 +47,7 @@ def test_the_eye_through_fields_equals_the_kernels_and_the_eye_frame_round_trip(
     retina = eye.image(wm.Field(u, dx, LAM), L)
     ref, d_r = wm.cdfr(u, dx, LAM, L, DE, eye.focal_length, 3e-3)
     assert rel_l2(retina.values, ref) <= 1e-12
-    np.testing.assert_allclose(np.asarray(retina.pitch), [float(d_r)] * 2, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(retina.dx), [float(d_r)] * 2, rtol=1e-12)
     assert float(retina.path) == pytest.approx(L + DE, rel=1e-14)
     # Back to the object plane in the eye's frame, then imaged again: the eye-frame field (converging phase
     # removed) gives the same retina as the plane-frame one, and its physical field carries the phase back.

@@ -90,7 +90,7 @@ def test_zoom_equals_direct_evaluation(z, shape_out, dx_out, offset):
     rng = np.random.default_rng(3)
     ny, nx, dy, dx, lam = 50, 64, 5e-6, 4e-6, 633e-9
     u = rng.normal(size=(ny, nx)) + 1j * rng.normal(size=(ny, nx))
-    got = wm.fresnel_zoom(jnp.asarray(u), (dy, dx), lam, z, dx_out=dx_out, shape_out=shape_out, offset=offset,
+    got = wm.fresnel_zoom(jnp.asarray(u), (dy, dx), lam, z, dx_out=dx_out, shape_out=shape_out, center=offset,
                           carrier=True)
     d2 = np.broadcast_to(np.asarray(dx_out, float), (2,))
     yo = offset[0] + centred(shape_out[0], d2[0])

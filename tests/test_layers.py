@@ -72,7 +72,7 @@ def test_two_gratings_moire_period_and_orientation(p1, p2, theta):
     assert np.isclose(np.linalg.norm(k), 1 / period)
     peak = wm.spectrum_peaks(retina)[0]
     ny, nx = retina.plan.shape
-    bins = np.array([1 / (nx * retina.plan.pitch), 1 / (ny * retina.plan.pitch)])
+    bins = np.array([1 / (nx * retina.plan.dx), 1 / (ny * retina.plan.dx)])
     measured = np.array(peak.frequency)
     # Same real beat at ±k: compare with the sign that matches.
     err = min(np.abs(measured - k), np.abs(measured + k), key=lambda e: np.max(e / bins))
@@ -214,7 +214,7 @@ def test_false_moire_floor_of_one_oled_lattice():
     assert abs(ours.mean() - spec["area"].mean()) <= 1e-6  # same fill fraction (40² / (162 x 174))
     # And on the retina: the eye adds nothing at low frequencies either.
     retina = wm.render(wm.Scene([wm.Layer(oled, emitter=True)], [], eye(), L, window=WHOLE))
-    on_retina = low_frequency_content(np.asarray(retina.intensity[0]), retina.plan.pitch, fmax)
+    on_retina = low_frequency_content(np.asarray(retina.intensity[0]), retina.plan.dx, fmax)
     print(f"on the retina: {on_retina:.1e}")
     assert on_retina <= 1e-8
 
@@ -245,8 +245,8 @@ def test_paper_oled_under_ito_moire_contrast_and_its_removal():
     k = 8
     c_ito, c_none = (moire_bin_contrast(r, k) for r in (with_ito, without))
     f = abs(1 / 138e-6 - 1 / 162e-6)
-    assert np.isclose(k / (nx * WHOLE.pitch), f, rtol=1e-9)
-    floor = low_frequency_content(np.asarray(without.intensity[0]), WHOLE.pitch, 0.5 / 174e-6)
+    assert np.isclose(k / (nx * WHOLE.dx), f, rtol=1e-9)
+    floor = low_frequency_content(np.asarray(without.intensity[0]), WHOLE.dx, 0.5 / 174e-6)
     c_air = moire_bin_contrast(in_air, k)
     print(f"OLED + ITO, coherent, 3 mm pupil, 0.5 mm gap: moiré contrast {c_ito:.3e} at {f * 1e-3:.4f} cycles/mm "
           f"(thin film between n = 1.5 media; {c_air:.3e} for the film as a pure phase in air); without the film "
@@ -259,11 +259,11 @@ def test_paper_oled_under_ito_moire_contrast_and_its_removal():
     # periodic window every beat falls on a bin, so the rectangular DFT shows each without leakage.
     spec = np.abs(np.fft.fft2(np.asarray(with_ito.intensity[0])))
     contrast = 2 * spec / spec[0, 0]
-    fy, fx = np.meshgrid(np.fft.fftfreq(ny, WHOLE.pitch), np.fft.fftfreq(nx, WHOLE.pitch), indexing="ij")
+    fy, fx = np.meshgrid(np.fft.fftfreq(ny, WHOLE.dx), np.fft.fftfreq(nx, WHOLE.dx), indexing="ij")
     low = (np.hypot(fx, fy) < with_ito.plan.low_frequency) & ((fx != 0) | (fy != 0))
     measured = np.stack([fx[low & (contrast > 1e-4)], fy[low & (contrast > 1e-4)]], axis=-1)
     predicted = np.array([b.frequency for b in with_ito.plan.beats])
-    bins = np.array([1 / (nx * WHOLE.pitch), 1 / (ny * WHOLE.pitch)])
+    bins = np.array([1 / (nx * WHOLE.dx), 1 / (ny * WHOLE.dx)])
 
     def distance_in_bins(a, b):  # the same real beat at ±f
         return np.minimum(np.max(np.abs(a[:, None] - b[None]) / bins, axis=-1),
@@ -320,7 +320,7 @@ def _contrast(scene):
 def test_moire_contrast_gradients_agree_with_finite_differences_in_float64_and_float32(route):
     base = [138e-6, 0.02, 11e-6]
     scene = contrast_of(*base, route=route)
-    grad = eqx.filter_grad(_contrast)(scene)  # one reverse pass for every leaf
+    grad = eqx.filter_jit(eqx.filter_grad(_contrast))(scene)  # one reverse pass for every leaf
     pattern = grad.layers[0].pattern
     analytic = {"pitch": float(pattern.pitch[0]), "angle": float(pattern.angle), "offset": float(pattern.offset[0])}
     # The finite differences move one traced leaf of the same scene (its plan, made from the values it was built
@@ -341,10 +341,11 @@ def test_moire_contrast_gradients_agree_with_finite_differences_in_float64_and_f
     # Forward mode agrees (the pitch).
     tangent = jax.tree_util.tree_map(jnp.zeros_like, eqx.filter(scene, eqx.is_inexact_array))
     tangent = eqx.tree_at(lambda s: s.layers[0].pattern.pitch, tangent, jnp.asarray([1.0, 0.0]))
-    _, jvp = eqx.filter_jvp(_contrast, (scene,), (tangent,))
+    _, jvp = eqx.filter_jit(lambda s, t: eqx.filter_jvp(_contrast, (s,), (t,)))(scene, tangent)
     assert abs(float(jvp) - fd_pitch) <= 1e-4 * abs(fd_pitch)
     # float32: the reverse-mode gradient against the float64 finite difference.
-    g32 = eqx.filter_grad(_contrast)(contrast_of(*base, dtype=jnp.float32, route=route)).layers[0].pattern.pitch[0]
+    g32 = eqx.filter_jit(eqx.filter_grad(_contrast))(contrast_of(*base, dtype=jnp.float32, route=route))
+    g32 = g32.layers[0].pattern.pitch[0]
     print(f"float32 d contrast / d pitch {float(g32):.5e} vs float64 FD {fd_pitch:.5e}")
     assert abs(float(g32) - fd_pitch) <= 1e-3 * abs(fd_pitch)
 
@@ -363,8 +364,9 @@ def test_render_jits_once_and_vmaps_over_focus(route):
     moved = eqx.tree_at(lambda s: s.layers[0].pattern.offset, scene, jnp.asarray([5e-6, 0.0]))
     jitted(moved)  # no retrace for new values
     focus = jnp.asarray([0.25, 0.3, 0.35])
-    batched = jax.vmap(lambda fd: _contrast(eqx.tree_at(lambda s: s.eye.focus_distance, scene, fd)))(focus)
-    loop = [float(_contrast(eqx.tree_at(lambda s: s.eye.focus_distance, scene, fd))) for fd in focus]
+    batched = eqx.filter_jit(jax.vmap(lambda fd: _contrast(eqx.tree_at(lambda s: s.eye.focus_distance, scene, fd))))(
+        focus)
+    loop = [float(jitted(eqx.tree_at(lambda s: s.eye.focus_distance, scene, fd))) for fd in focus]  # no retrace
     np.testing.assert_allclose(np.asarray(batched), loop, rtol=1e-10)
 
 
@@ -473,9 +475,7 @@ def test_a_tile_is_the_same_region_of_a_larger_window():
                                window=wm.Window((n * dx, n * dx), dx, center=(cy * dx, cx * dx))))
     err = rel_l2(moved.intensity[0, cy:, cx:], axis.intensity[0, : n - cy, : n - cx])
     assert err <= 1e-5, err  # float32 phases
-    from wavemoire.layers.render import retina_coordinates
-
-    ty, tx = retina_coordinates(tile)
-    by, bx = retina_coordinates(big)
+    ty, tx = tile.front_coordinates()
+    by, bx = big.front_coordinates()
     np.testing.assert_allclose([ty[m // 2], tx[m // 2]], [cy * dx, cx * dx], atol=1e-15)
     np.testing.assert_allclose([by[i[m // 2] % n], bx[j[m // 2] % n]], [cy * dx, cx * dx], atol=1e-12)

@@ -1,5 +1,6 @@
 """Meshes: surfaces with UVs, per-face arrays, and the mesh spectrum / field (sums of facets, chunked)."""
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -46,19 +47,16 @@ def test_vmap_over_a_rigid_rotation_compiles_once():
     faces = jnp.asarray(wm.face_arrays(wm.spherical_cap(16e-6, 40e-6, 3))[0])
     f = centred(24, 1 / (24 * 1e-6))
     FX, FY = (jnp.asarray(g) for g in np.meshgrid(f, f))
-    traces = []
 
     def rotated(angle):
-        traces.append(1)
         c, s = jnp.cos(angle), jnp.sin(angle)
         rot = jnp.asarray([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]) * c
         rot = rot.at[0, 0].set(c).at[0, 2].set(s).at[2, 0].set(-s).at[2, 2].set(c).at[1, 1].set(1.0)  # about y
         return wm.mesh_spectrum(faces @ rot.T, FX, FY, LAM)
 
     angles = jnp.linspace(0.0, 0.3, 5)
-    batched = jax.jit(jax.vmap(rotated))(angles)
-    assert len(traces) == 1
-    single = jax.jit(rotated)
+    batched = jax.jit(jax.vmap(eqx.debug.assert_max_traces(rotated, max_traces=1)))(angles)
+    single = jax.jit(eqx.debug.assert_max_traces(rotated, max_traces=1))
     for i, ang in enumerate(angles):
         assert rel_l2(batched[i], single(ang)) <= 1e-6
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import wavemoire as wm
-from wavemoire import cli
-from wavemoire.optimizer import job
+from wavemoire.app import cli
+from wavemoire.app import optimize_job as job
 from wavemoire.optimizer.paths import parse_path
 
 PITCH_ANGLE = (["layers[0].pattern.pitch[0]", "layers[0].pattern.pitch[1]", "layers[0].pattern.angle"],
@@ -61,6 +61,14 @@ def test_optimising_the_ito_angle_ends_at_the_landscape_minimum():
     assert design.visibility_after <= landscape.min() * (1 + scene.rtol)
     assert design.visibility_after < design.visibility_before
     assert design.trajectory.shape[1] == 1 and np.all((design.trajectory >= 0) & (design.trajectory <= 0.8))
+    # It says why it stopped: its optimality residual is at most 1e-3, or it sits on a bound with the gradient
+    # pushing outwards; the summary carries both.
+    assert design.stopped == "optimal" and design.optimality <= 1e-3
+    for name, side in design.active:
+        assert name == ANGLE[0] and design.value[0] == (0.0 if side == "lower" else 0.8)
+    summary = design.summary()
+    assert summary["optimality"] == design.optimality and summary["stopped"] == "optimal"
+    assert len(summary["starts"]["optimality"]) == len(summary["starts"]["result"])
     # The optimum scene holds the optimum, and its visibility is the one reported.
     assert abs(float(design.scene.layers[0].pattern.angle) - design.value[0]) <= 1e-12
     assert abs(float(wm.visibility(design.scene)) - design.visibility_after) <= 1e-9 * design.visibility_after
@@ -68,8 +76,9 @@ def test_optimising_the_ito_angle_ends_at_the_landscape_minimum():
 
 def test_a_start_that_fails_does_not_end_the_batch():
     """Two BFGS steps cannot converge: every start reports `nonlinear_max_steps_reached` (throw=False), none
-    raises, and the best of them is still returned."""
-    scene = wm.default_scene()
+    raises, and the best of them is still returned (two gratings: the result codes do not depend on the stack)."""
+    scene = wm.Scene([wm.Layer(wm.Lines(100e-6, angle=0.1), wm.Amplitude(0.5)), wm.Layer(wm.Lines(104e-6),
+                      emitter=True)], 0.5e-3, wm.Eye(3e-3, 0.3), 0.3)
     design = wm.optimize(scene, ANGLE, [(0.0, 0.8)], starts=2, grid=8, max_steps=2)
     assert set(design.starts["result"]) == {"nonlinear_max_steps_reached"}
     assert design.visibility_after == np.min(design.starts["visibility"])
@@ -239,18 +248,3 @@ def test_projected_newton_ends_on_the_bound_where_the_constrained_minimum_lies()
     assert stopped == "optimal" and np.allclose(y, inner, atol=1e-9) and not np.any(active)
 
 
-def test_the_optimum_reports_its_optimality_and_active_bounds():
-    """The ITO angle over [0.05, 0.3] rad: the design says why it stopped, its residual is at most 1e-3 (or it sits
-    on a bound with the gradient pushing outwards), and the summary carries both."""
-    scene = wm.default_scene()
-    design = wm.optimize(scene, ANGLE, [(0.05, 0.3)], **SETTINGS)
-    assert design.stopped == "optimal" and design.optimality <= 1e-3
-    for name, side in design.active:
-        assert name == ANGLE[0] and side in ("lower", "upper")
-        assert design.value[0] == (0.05 if side == "lower" else 0.3)
-    summary = design.summary()
-    assert summary["optimality"] == design.optimality and summary["stopped"] == "optimal"
-    assert len(summary["starts"]["optimality"]) == len(summary["starts"]["result"])
-    # No cell of a fine sweep of the same interval (the design's own objective) is lower than the optimum.
-    fine = np.linspace(0.05, 0.3, 51)
-    assert design.visibility_after <= _design_landscape(design, ANGLE[0], fine).min() * (1 + 1e-9)

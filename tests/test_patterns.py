@@ -185,11 +185,11 @@ def test_plan_leaves_out_what_the_scene_does_not_need():
 
 def test_plan_refuses_wrong_sampling_and_warns_about_coarse():
     layers = [wm.Layer(wm.ITOMesh(), wm.ThinFilm(50e-9, 1.9)), wm.Layer(wm.PenTile(), emitter=True)]
-    with pytest.raises(ValueError, match="window.pitch .* too coarse .* use a pitch <="):
+    with pytest.raises(ValueError, match="window.dx .* too coarse .* use a pitch <="):
         wm.Scene(layers, 5e-4, eye(), 0.3, window=wm.Window((2e-3, 2e-3), 60e-6))
     with pytest.warns(wm.SamplingWarning, match="keeps pattern harmonics only to"):
         wm.Scene(layers, 5e-4, eye(), 0.3, window=wm.Window((2e-3, 2e-3), 25e-6))
-    with pytest.raises(ValueError, match="band .* is more than the window pitch"):
+    with pytest.raises(ValueError, match="band .* is more than the window's dx"):
         wm.Scene(layers, 5e-4, eye(), 0.3, window=wm.Window((2e-3, 2e-3), 10e-6), band=1e5)
     with pytest.raises(ValueError, match="window: a scene without a pupil"):
         wm.Scene(layers, 5e-4, wm.Eye(None, 0.3), 0.3)
@@ -213,20 +213,20 @@ def test_plan_refuses_wrong_sampling_and_warns_about_coarse():
 def test_chosen_window_holds_whole_beat_periods_and_resolves_the_pupil():
     scene = wm.default_scene()
     plan = scene.plan
-    slow = max(b.period for b in plan.beats if b.amplitude >= 0.25 * plan.beats[0].amplitude)
+    slow = max(b.period for b in plan.beats if b.contrast >= 0.25 * plan.beats[0].contrast)
     assert plan.window_chosen and plan.window[0] >= 4 * slow
     fc = 3e-3 / (2 * 532e-9 * 0.3)
     # The default (lattice) route samples the retinal intensity (band 2 f_c) at 1.5x its Nyquist rate, with a
     # margin of 8 periods of the moiré filter's cutoff for the moiré image.
-    assert plan.route == "lattice" and np.isclose(1 / plan.pitch, 6 * fc)
-    assert plan.margin * plan.pitch >= 8 / plan.low_frequency > (plan.margin - 1) * plan.pitch
+    assert plan.route == "lattice" and np.isclose(1 / plan.dx, 6 * fc)
+    assert plan.margin * plan.dx >= 8 / plan.low_frequency > (plan.margin - 1) * plan.dx
     # The plane route keeps harmonics to 4 f_c, its pitch folds no product of two layers into the pupil, and the
     # eye's transform on its grid is sampled as it needs.
     plan = scene.rebuilt(route="plane").plan
-    assert np.isclose(plan.band, 4 * fc) and np.isclose(1 / plan.pitch, 2 * plan.band + fc)
-    report = wm.eye_sampling(plan.shape, plan.pitch, 532e-9, 0.3, wm.DEFAULT_EYE_LENGTH,
+    assert np.isclose(plan.band, 4 * fc) and np.isclose(1 / plan.dx, 2 * plan.band + fc)
+    report = wm.eye_sampling(plan.shape, plan.dx, 532e-9, 0.3, wm.DEFAULT_EYE_LENGTH,
                              wm.eye_focal_length(0.3, wm.DEFAULT_EYE_LENGTH), 3e-3)
-    assert report.pupil_samples >= 16 and plan.pitch <= report.alias_free_pitch
+    assert report.pupil_samples >= 16 and plan.dx <= report.alias_free_dx
 
 
 @pytest.mark.parametrize("make,match", [

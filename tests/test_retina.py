@@ -3,11 +3,12 @@ a brute-force Rayleigh-Sommerfeld + lens + Fresnel reference; line defects; grad
 
 from __future__ import annotations
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import centred, rel_l2, triangle_quadrature
+from helpers import central_difference, centred, rel_l2, triangle_quadrature
 
 import wavemoire as wm
 
@@ -156,11 +157,8 @@ def test_gradients_with_respect_to_vertices_and_view_angle_match_finite_differen
     gv, ga = jax.jit(jax.grad(loss, argnums=(0, 1)))(v0, a0)
     assert np.all(np.isfinite(np.asarray(gv))) and np.isfinite(float(ga))
     h = 1e-3  # along dv (1 µm scale) and 1e-3 * 1 mrad in angle
-    fd_v = (-value(v0 + 2 * h * dv, a0) + 8 * value(v0 + h * dv, a0) - 8 * value(v0 - h * dv, a0)
-            + value(v0 - 2 * h * dv, a0)) / (12 * h)
-    ha = 1e-6
-    fd_a = (-value(v0, a0 + 2 * ha) + 8 * value(v0, a0 + ha) - 8 * value(v0, a0 - ha) + value(v0, a0 - 2 * ha)) / (
-        12 * ha)
+    fd_v = central_difference(lambda e: float(value(v0 + e * dv, a0)), 0.0, h)
+    fd_a = central_difference(lambda a: float(value(v0, a)), a0, 1e-6)
     assert abs(float(jnp.sum(gv * dv)) - float(fd_v)) <= 1e-4 * abs(float(fd_v))
     assert abs(float(ga) - float(fd_a)) <= 1e-4 * abs(float(fd_a))
 
@@ -169,16 +167,13 @@ def test_sweep_over_viewing_angles_compiles_once_and_equals_a_loop():
     surface = curved_surface()
     eye = wm.Eye(D, L, DE)
     n, dr = 64, 1.5e-6
-    traces = []
 
     def seen(theta):
-        traces.append(1)
         return jnp.abs(wm.retina_field(surface, eye, LAM, L, (n, n), dr, view_angle=(theta, 0.0), check=False).values)
 
     angles = jnp.deg2rad(jnp.asarray([6.0, 12.0, 18.0, 24.0]))
-    batched = jax.jit(jax.vmap(seen))(angles)
-    assert len(traces) == 1
-    single = jax.jit(seen)
+    batched = jax.jit(jax.vmap(eqx.debug.assert_max_traces(seen, max_traces=1)))(angles)
+    single = jax.jit(eqx.debug.assert_max_traces(seen, max_traces=1))
     for i, a in enumerate(angles):
         assert rel_l2(batched[i] ** 2, single(a) ** 2) <= 1e-6
     # The image moves as the view turns: the angles give different retinal images.

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import wavemoire as wm
-from wavemoire.cli import main
-from wavemoire.layers import job
-from wavemoire.layers.scene_file import SceneFileError, default_scene_text, scene_dict
+from wavemoire.app.cli import main
+from wavemoire.app import render_job as job
+from wavemoire.app.scene_file import SceneFileError, default_scene_text, scene_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -96,6 +96,7 @@ BAD = [  # (edit of the default scene, the words the one-line message must hold)
     (("channels = [\"green\"]", "channels = [\"cyan\"]"), ["[[layer]] 2 pattern", "'channels'"]),
     (("[light]", "[lights]"), ["[lights]", "unknown section"]),
     (("angle_deg = 0.0,", "angle_deg = 0.0, angle = 0.1,"), ["[[layer]] 1 pattern", "'angle' is given twice"]),
+    (("# [window]", "[window]\nsize_mm = [2.0, 2.0]\npitch_um = 10.0\n#"), ["[window]", "'pitch_um': the key is now 'dx_um'"]),
 ]
 
 
@@ -139,7 +140,7 @@ def test_render_without_arguments_writes_the_three_files(tmp_path, monkeypatch, 
     scene = wm.default_scene()
     ny, nx = scene.plan.shape
     assert data["intensity"].shape == (1, ny, nx) and np.all(data["intensity"] >= 0)
-    np.testing.assert_allclose(data["dx"], scene.plan.pitch * wm.DEFAULT_EYE_LENGTH / 0.3, rtol=1e-12)
+    np.testing.assert_allclose(data["dx"], scene.plan.dx * wm.DEFAULT_EYE_LENGTH / 0.3, rtol=1e-12)
     np.testing.assert_allclose(data["wavelengths"], [532e-9])
     info = json.loads((out / "summary.json").read_text())
     assert info["scene"] == json.loads(json.dumps(scene_dict(scene)))
@@ -154,7 +155,7 @@ def test_render_without_arguments_writes_the_three_files(tmp_path, monkeypatch, 
     assert report["render"]["visibility"] == pytest.approx(v, rel=1e-6)
     assert data["moire"].shape == (ny, nx) and abs(float(np.mean(data["moire"]))) < 1e-2
     predicted, measured = info["moire"]["predicted"], info["moire"]["measured"]
-    bin_ = 1 / (nx * scene.plan.pitch)
+    bin_ = 1 / (nx * scene.plan.dx)
     assert abs(1 / predicted["period"] - 1 / measured["period"]) <= bin_ * (1 + 1e-9)
     from skimage import io
 
@@ -175,12 +176,12 @@ def test_summary_predicts_the_two_grating_moire(tmp_path, p1, p2, theta):
     period = p1 * p2f / np.sqrt(p1**2 + p2f**2 - 2 * p1 * p2f * np.cos(th))
     assert np.isclose(info["moire"]["predicted"]["period"], period, rtol=1e-9)
     nx = info["plan"]["shape"][1]
-    bin_ = 1 / (nx * info["plan"]["pitch"])
+    bin_ = 1 / (nx * info["plan"]["dx"])
     assert abs(1 / info["moire"]["measured"]["period"] - 1 / period) <= np.sqrt(2) * bin_
     # The eye-visible moiré image: its dominant period (the peak of its Hann-windowed spectrum, zero-padded 16x)
     # is the closed-form period within 2 %, and the closed form's strongest component says the same.
     data = np.load(tmp_path / "r" / "retina.npz")
-    moire, pitch = data["moire"], float(data["moire_pitch"])
+    moire, pitch = data["moire"], float(data["moire_dx"])
     ny, nx = moire.shape
     w = np.outer(np.hanning(ny), np.hanning(nx))
     spec = np.abs(np.fft.fft2(moire * w, s=(16 * ny, 16 * nx)))
@@ -265,7 +266,7 @@ method = "fft"
 line_filter = true
 [window]
 size_mm = [2.4, 2.4]
-pitch_um = 10
+dx_um = 10
 [[layer]]
 pattern = { type = "Lines", pitch_um = 100 }
 material = { type = "Amplitude", transmission = [0.0, 0.5] }

@@ -34,10 +34,11 @@ def _release_after_each_test():
 
 def test_a_sweep_of_32_viewing_angles_compiles_once_and_equals_a_loop():
     scene = wm.default_scene()
-    before = sweep_module.TRACES["visibility"]
     angles = np.stack([THETA, np.full_like(THETA, PHI)], axis=-1)
-    v, info = wm.sweep(scene, view_angle=angles, chunk=8, info=True)  # four chunks, one program
-    assert sweep_module.TRACES["visibility"] - before == 1 and info.chunks == 4
+    with pytest.MonkeyPatch.context() as mp:  # four chunks, one program: the evaluation is traced once
+        mp.setattr(sweep_module, "_quantity", eqx.debug.assert_max_traces(sweep_module._quantity, max_traces=1))
+        v, info = wm.sweep(scene, view_angle=angles, chunk=8, info=True)
+    assert info.chunks == 4
     assert v.shape == (32,)
     # The loop evaluates the scene as the sweep prepares it (one selection of harmonics serving every angle) ...
     same = sweep_module.widen(scene, [(parse_path("test", scene, "view_angle"), angles)])

@@ -152,7 +152,7 @@ def test_sampled_texture_bad_input():
     with pytest.raises(ValueError, match=r"sampled_facet_spectrum: order must be 0, 1 or 3"):
         wm.sampled_facet_spectrum(jnp.asarray(vertices), jnp.asarray(local), 0.0, 0.0, LAM, tex, d, method="fft",
                                   order=2)
-    with pytest.raises(ValueError, match=r"sampled_facet_spectrum: texture_pitch must be finite and > 0"):
+    with pytest.raises(ValueError, match=r"sampled_facet_spectrum: texture_dx must be finite and > 0"):
         wm.sampled_facet_spectrum(jnp.asarray(vertices), jnp.asarray(local), 0.0, 0.0, LAM, tex, -d)
 
 

@@ -1,5 +1,6 @@
 """jit, vmap and batching: transformed kernels equal plain Python loops; sweeps compile once."""
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -50,20 +51,16 @@ def test_jit_equals_eager(name):
 
 @pytest.mark.parametrize("name", KERNELS)
 def test_sweep_of_16_distances_compiles_once(name):
-    traces = []
-
-    def counted(u, z):
-        traces.append(1)  # runs only while tracing
+    def kernel(u, z):
         return KERNELS[name](u, 532e-9, z)
 
-    f = jax.jit(counted)
+    f = jax.jit(eqx.debug.assert_max_traces(kernel, max_traces=1))
     u = beam()
     outs = [f(u, z) for z in np.linspace(0.005, 0.05, 16)]
-    assert len(traces) == 1
     assert all(np.all(np.isfinite(np.asarray(o))) for o in outs)
-    # The same sweep as one vmapped call also traces once more only.
-    jax.jit(jax.vmap(counted, in_axes=(None, 0)))(u, jnp.linspace(0.005, 0.05, 16))
-    assert len(traces) == 2
+    # The same sweep as one vmapped call traces once too.
+    jax.jit(jax.vmap(eqx.debug.assert_max_traces(kernel, max_traces=1), in_axes=(None, 0)))(
+        u, jnp.linspace(0.005, 0.05, 16))
 
 
 def test_batched_field_and_parameters_broadcast():

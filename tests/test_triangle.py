@@ -6,7 +6,7 @@ import mpmath
 import numpy as np
 import pytest
 
-from helpers import refused
+from helpers import central_difference, refused
 
 import wavemoire as wm
 
@@ -113,12 +113,11 @@ def test_gradients_finite_on_singular_lines_and_match_fd():
 
     grad = np.asarray(jax.grad(loss)(jnp.asarray(v0)))
     assert np.all(np.isfinite(grad))
-    h = 1e-6
     for i in range(3):
         for j in range(2):
             e = np.zeros_like(v0)
-            e[i, j] = h
-            fd = (float(loss(jnp.asarray(v0 + e))) - float(loss(jnp.asarray(v0 - e)))) / (2 * h)
+            e[i, j] = 1.0
+            fd = central_difference(lambda t: float(loss(jnp.asarray(v0 + t * e))), 0.0, 1e-6)
             assert abs(grad[i, j] - fd) <= 1e-6 * max(abs(fd), 1.0)
     # Exactly on a singular line and at f = 0 the gradient stays finite too.
     g0 = jax.grad(lambda v: jnp.real(wm.triangle_spectrum(v, 0.0, 0.0)))(jnp.asarray(v0))

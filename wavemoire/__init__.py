@@ -38,9 +38,9 @@ from .layers.layer import Layer as Layer
 from .layers.materials import Amplitude as Amplitude
 from .layers.materials import Phase as Phase
 from .layers.materials import ThinFilm as ThinFilm
-from .layers.measure import moire_contrast as moire_contrast
-from .layers.measure import moire_image as moire_image
-from .layers.measure import spectrum_peaks as spectrum_peaks
+from .moire.measure import moire_contrast as moire_contrast
+from .moire.measure import moire_image as moire_image
+from .moire.measure import spectrum_peaks as spectrum_peaks
 from .layers.patterns import ITOMesh as ITOMesh
 from .layers.patterns import Lines as Lines
 from .layers.patterns import PenTile as PenTile
@@ -48,12 +48,12 @@ from .layers.plan import Plan as Plan
 from .layers.render import Retina as Retina
 from .layers.render import render as render
 from .layers.scene import Scene as Scene
-from .layers.scene_file import default_scene as default_scene
-from .layers.scene_file import load_scene as load_scene
-from .layers.scene_file import scene_dict as scene_dict
+from .app.scene_file import default_scene as default_scene
+from .app.scene_file import load_scene as load_scene
+from .app.scene_file import scene_dict as scene_dict
 from .layers.scene import Window as Window
 from .moire.csf import contrast_sensitivity as contrast_sensitivity
-from .moire.visibility import MoirePeak as MoirePeak
+from .moire.component import MoireComponent as MoireComponent
 from .moire.visibility import moire_peaks as moire_peaks
 from .moire.visibility import visibility as visibility
 from .optimizer.optimize import Design as Design
@@ -148,7 +148,7 @@ __all__ = [
     "contrast_sensitivity",
     "visibility",
     "moire_peaks",
-    "MoirePeak",
+    "MoireComponent",
     "sweep",
     "SweepInfo",
     "optimize",

@@ -8,6 +8,7 @@ the function's name and names the parameter and what is allowed.
 
 from __future__ import annotations
 
+import functools
 import numbers
 
 import equinox as eqx
@@ -246,5 +247,43 @@ def method(fn: str, name: str, value, allowed) -> str:
     return value
 
 
-__all__ = ["concrete", "require", "describe", "numeric_kind", "real", "amplitude", "field", "positive", "finite", "nonzero", "scalar", "pair",
+NAMES = {
+    "dx": "the sample pitch of a grid is 'dx' everywhere ('pitch' is a pattern's period)",
+    "center": "the position of a grid's centre sample (or a shape's centre) is 'center' everywhere ('offset' "
+              "shifts a pattern's lattice)",
+    "texture_dx": "the sample pitch of a grid is 'dx' everywhere ('pitch' is a pattern's period)",
+}
+
+
+def renamed(fn: str, **old_to_new):
+    """Decorator refusing the keywords a public function had before the names were made one per concept
+    (docs/conventions.md), with a message that names the new keyword."""
+
+    def wrap(f):
+        @functools.wraps(f)
+        def checked(*args, **kwargs):
+            for old, new in old_to_new.items():
+                if old in kwargs:
+                    raise TypeError(f"{fn}: keyword {old!r} is now {new!r}: {NAMES[new]}")
+            return f(*args, **kwargs)
+
+        return checked
+
+    return wrap
+
+
+def scene(fn: str, value):
+    """The one check of a scene argument (``render``, ``visibility``, ``moire_peaks``, ``sweep``, ``optimize``): a
+    :class:`~wavemoire.Scene`, with a hint for the things users pass instead (a scene file's path or name)."""
+    from .layers.scene import Scene
+
+    if isinstance(value, Scene):
+        return value
+    hint = ""
+    if isinstance(value, str) or hasattr(value, "__fspath__"):
+        hint = "; load a scene file with wavemoire.load_scene(path), or take wavemoire.default_scene()"
+    raise ValueError(f"{fn}: scene must be a wavemoire.Scene; got {type(value).__name__}{hint}")
+
+
+__all__ = ["renamed", "scene", "concrete", "require", "describe", "numeric_kind", "real", "amplitude", "field", "positive", "finite", "nonzero", "scalar", "pair",
            "pitch", "shape2", "positive_int", "triangles", "broadcast", "method", "dtype", "real_dtype"]

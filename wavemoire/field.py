@@ -9,9 +9,9 @@ the samples, so that stages compose without re-stating pitches, and it records w
 * ``frame`` (static): ``"plane"``, the field on a plane (up to the carrier), or ``"eye"``, the field with the
   converging phase ``exp(-iπ|x|²/(λR))`` towards an eye lens centre at distance ``radius`` removed (the frame in
   which each point's light heads for the pupil and the eye's object-side chirp cancels, docs/eye.md).
-* ``origin`` (m): the position ``(y, x)`` of the centre sample ``(ny//2, nx//2)``, for tiles of a larger field.
+* ``center`` (m): the position ``(y, x)`` of the centre sample ``(ny//2, nx//2)``, for tiles of a larger field.
 
-A ``Field`` is an equinox pytree: ``values``, ``pitch``, ``wavelength``, ``origin``, ``path`` and ``radius`` are
+A ``Field`` is an equinox pytree: ``values``, ``dx``, ``wavelength``, ``center``, ``path`` and ``radius`` are
 traced leaves (jit, vmap and grad see through it), ``frame`` is static.
 """
 
@@ -39,10 +39,10 @@ class Field(eqx.Module):
 
     Attributes:
         values: complex samples ``(..., ny, nx)``; leading axes are batch axes.
-        pitch: ``(dy, dx)`` in metres, ``(2,)`` or batch-shaped ``(..., 2)`` (a single-FFT transform's output
+        dx: the sample pitch ``(dy, dx)`` in metres, ``(2,)`` or batch-shaped ``(..., 2)`` (a single-FFT transform's output
             pitch depends on the wavelength).
         wavelength: metres, scalar or batch-shaped.
-        origin: ``(y, x)`` in metres of the centre sample.
+        center: ``(y, x)`` in metres of the centre sample.
         path: metres of optical path whose carrier ``exp(i2π path/λ)`` the values leave out.
         radius: for the ``"eye"`` frame, the distance (m) to the eye lens centre of the removed converging phase;
             ``None`` in the ``"plane"`` frame.
@@ -50,20 +50,21 @@ class Field(eqx.Module):
     """
 
     values: Complex[Array, "... ny nx"]
-    pitch: Float[Array, "*p 2"]
+    dx: Float[Array, "*p 2"]
     wavelength: Float[Array, "*w"]
-    origin: Float[Array, "2"]
+    center: Float[Array, "2"]
     path: Float[Array, "*z"]
     radius: Float[Array, "*r"] | None
     frame: str = eqx.field(static=True)
 
+    @_checks.renamed("Field", pitch="dx", origin="center")
     def __init__(
         self,
         values: FieldLike,
-        pitch: PitchLike | Real[ArrayLike, "... 2"],
+        dx: PitchLike | Real[ArrayLike, "... 2"],
         wavelength: Param,
         *,
-        origin: PointLike = (0.0, 0.0),
+        center: PointLike = (0.0, 0.0),
         path: Param = 0.0,
         radius: Param | None = None,
         frame: str = "plane",
@@ -71,23 +72,23 @@ class Field(eqx.Module):
         fn = "Field"
         u = _checks.field(fn, values, name="values")
         rd = real_dtype(u)
-        p = _checks.real(fn, "pitch", pitch, rd)
+        p = _checks.real(fn, "dx", dx, rd)
         if p.ndim == 0:
             p = jnp.stack([p, p])
         if p.shape[-1:] != (2,):
-            raise ValueError(f"{fn}: pitch must be a scalar, (dy, dx) or a batch (..., 2) in metres; got shape "
+            raise ValueError(f"{fn}: dx must be a scalar, (dy, dx) or a batch (..., 2) in metres; got shape "
                              f"{p.shape}")
         self.values = u
-        self.pitch = _checks.positive(fn, "pitch", p, rd)
+        self.dx = _checks.positive(fn, "dx", p, rd)
         self.wavelength = _checks.positive(fn, "wavelength", wavelength, rd)
-        self.origin = _checks.pair(fn, "origin", origin, rd)
+        self.center = _checks.pair(fn, "center", center, rd)
         self.path = _checks.finite(fn, "path", path, rd)
         self.frame = _checks.method(fn, "frame", frame, FRAMES)
         if (frame == "eye") != (radius is not None):
             raise ValueError(f"{fn}: radius (m) is given exactly for the 'eye' frame (the distance to the eye lens "
                              f"centre); got frame {frame!r} and radius {radius!r}")
         self.radius = None if radius is None else _checks.positive(fn, "radius", radius, rd)
-        _checks.broadcast(fn, values=u.shape[:-2], pitch=self.pitch.shape[:-1], wavelength=self.wavelength.shape,
+        _checks.broadcast(fn, values=u.shape[:-2], dx=self.dx.shape[:-1], wavelength=self.wavelength.shape,
                           path=self.path.shape, **({} if radius is None else {"radius": self.radius.shape}))
 
     @property
@@ -102,15 +103,15 @@ class Field(eqx.Module):
 
     def power(self) -> Float[Array, "..."]:
         """``Σ |u|² dy dx`` over the window (units of |u|² m²)."""
-        area = self.pitch[..., 0] * self.pitch[..., 1]
+        area = self.dx[..., 0] * self.dx[..., 1]
         return jnp.sum(self.intensity, axis=(-2, -1)) * area
 
     def coords(self) -> tuple[Float[Array, "*p ny"], Float[Array, "*p nx"]]:
-        """Sample positions ``(y, x)`` in metres (with the origin), each ``(..., n)`` with the pitch's batch axes."""
+        """Sample positions ``(y, x)`` in metres (with the centre), each ``(..., n)`` with the pitch's batch axes."""
         ny, nx = self.shape
-        one = jnp.ones((), self.pitch.dtype)
-        y = self.origin[0] + coords(ny, one) * self.pitch[..., 0:1]
-        x = self.origin[1] + coords(nx, one) * self.pitch[..., 1:2]
+        one = jnp.ones((), self.dx.dtype)
+        y = self.center[0] + coords(ny, one) * self.dx[..., 0:1]
+        x = self.center[1] + coords(nx, one) * self.dx[..., 1:2]
         return y, x
 
     def physical(self) -> Complex[Array, "... ny nx"]:
@@ -131,11 +132,11 @@ class Field(eqx.Module):
 
     def replace(self, **changes) -> Field:
         """A copy with some attributes replaced (validated like the constructor)."""
-        kw = dict(origin=self.origin, path=self.path, radius=self.radius, frame=self.frame)
-        args = dict(values=self.values, pitch=self.pitch, wavelength=self.wavelength)
+        kw = dict(center=self.center, path=self.path, radius=self.radius, frame=self.frame)
+        args = dict(values=self.values, dx=self.dx, wavelength=self.wavelength)
         for k, v in changes.items():
             (args if k in args else kw)[k] = v
-        return Field(args["values"], args["pitch"], args["wavelength"], **kw)
+        return Field(args["values"], args["dx"], args["wavelength"], **kw)
 
     def propagate(
         self,
@@ -147,7 +148,7 @@ class Field(eqx.Module):
         """The field after free-space propagation over ``z`` (m), by one of the kernels in ``PROPAGATORS``.
 
         ``"asm"`` and ``"fresnel_transfer"`` keep the grid; ``"fresnel"`` (single FFT) gives the pitch
-        ``λ|z|/(N dx)``; ``"fresnel_zoom"`` needs ``dx_out`` (and takes ``shape_out``, ``offset``). ``options`` go to the
+        ``λ|z|/(N dx)``; ``"fresnel_zoom"`` needs ``dx_out`` (and takes ``shape_out``, ``center``). ``options`` go to the
         kernel (``bandlimit``, ``periodic``, ``check``, ...). The carrier stays out: ``path`` grows by ``z``.
         """
         fn = "Field.propagate"
@@ -157,9 +158,9 @@ class Field(eqx.Module):
                              f"(Field.physical() gives its plane field)")
         if "carrier" in options:
             raise ValueError(f"{fn}: the carrier is tracked in Field.path; do not pass carrier=")
-        rd = self.pitch.dtype
+        rd = self.dx.dtype
         z = _checks.finite(fn, "z", z, rd)
-        d = self._scalar_pitch(fn, method)
+        d = self._scalar_dx(fn, method)
         path = self.path + z
         if method in ("asm", "fresnel_transfer"):
             kernel = asm if method == "asm" else fresnel_transfer
@@ -167,22 +168,22 @@ class Field(eqx.Module):
         values = self.on_axis(fn, method)
         if method == "fresnel":
             u, dz = fresnel(values, d, self.wavelength, z, **options)  # d is (2,), so dz is (..., 2)
-            return self.replace(values=u, pitch=dz, path=path)
+            return self.replace(values=u, dx=dz, path=path)
         if "dx_out" not in options:
             raise ValueError(f"{fn}: method 'fresnel_zoom' needs dx_out (m)")
         u = fresnel_zoom(values, d, self.wavelength, z, **options)
-        return self.replace(values=u, pitch=options["dx_out"], path=path, origin=options.get("offset", (0.0, 0.0)))
+        return self.replace(values=u, dx=options["dx_out"], path=path, center=options.get("center", (0.0, 0.0)))
 
-    def _scalar_pitch(self, fn: str, method: str):
+    def _scalar_dx(self, fn: str, method: str):
         """The pitch as the kernels take it: ``(dy, dx)``; a batch of pitches is refused (vmap instead)."""
-        if self.pitch.ndim != 1:
+        if self.dx.ndim != 1:
             raise ValueError(f"{fn}: method {method!r} needs one pitch (2,) for the whole batch; got shape "
-                             f"{self.pitch.shape} (vmap over the batch instead)")
-        return self.pitch
+                             f"{self.dx.shape} (vmap over the batch instead)")
+        return self.dx
 
     def on_axis(self, fn: str, what: str) -> Complex[Array, "... ny nx"]:
         """The values, refusing a window off the optical axis for transforms that assume a centred window (the
-        single-FFT and chirp-z transforms, the eye); a traced origin is checked at run time."""
-        return _checks.require(self.values, lambda: jnp.all(self.origin == 0),
-                               f"{fn}: {what} needs a window centred on the axis (origin (0, 0)); got origin "
-                               f"{_checks.describe(self.origin)}")
+        single-FFT and chirp-z transforms, the eye); a traced center is checked at run time."""
+        return _checks.require(self.values, lambda: jnp.all(self.center == 0),
+                               f"{fn}: {what} needs a window centred on the axis (center (0, 0)); got center "
+                               f"{_checks.describe(self.center)}")

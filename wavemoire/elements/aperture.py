@@ -40,6 +40,18 @@ def _guard(fn, shape, batch_shape, rd):
                            f"a {shape[0]}x{shape[1]} grid (batch {tuple(batch_shape)})")
 
 
+def _grid(fn, shape, dx, dtype, *inputs):
+    """The validated grid of an aperture: ``(ny, nx)``, its real dtype and pitch ``(dy, dx)``."""
+    ny, nx = _checks.shape2(fn, shape)
+    rd = _real_dtype(fn, dtype, dx, *inputs)
+    return (ny, nx), rd, _checks.pitch(fn, dx, rd)
+
+
+def _axes(shape, d, nb):
+    """Sample positions ``y (ny, 1)`` and ``x (1, nx)``, lifted over ``nb`` batch axes."""
+    return lift(coords(shape[0], d[0])[:, None], nb), lift(coords(shape[1], d[1])[None, :], nb)
+
+
 def _overlap(x: Float[Array, "..."], pitch, lo, hi) -> Float[Array, "..."]:
     """Fraction of the pixel ``[x - pitch/2, x + pitch/2]`` inside ``[lo, hi]``."""
     inside = jnp.minimum(x + pitch / 2, hi) - jnp.maximum(x - pitch / 2, lo)
@@ -67,9 +79,7 @@ def rect_aperture(
         Transmittance in ``[0, 1]``, shape ``(*batch, ny, nx)``.
     """
     fn = "rect_aperture"
-    ny, nx = _checks.shape2(fn, shape)
-    rd = _real_dtype(fn, dtype, dx, size, center)
-    d = _checks.pitch(fn, dx, rd)
+    (ny, nx), rd, d = _grid(fn, shape, dx, dtype, size, center)
     s = _checks.real(fn, "size", size, rd)
     s = jnp.stack([s, s], axis=-1) if s.ndim == 0 else s
     if s.shape[-1:] != (2,):
@@ -78,9 +88,7 @@ def rect_aperture(
     c = _checks.pair(fn, "center", center, rd, batched=True)
     _guard(fn, (ny, nx), _checks.broadcast(fn, size=s.shape[:-1], center=c.shape[:-1]), rd)
     hy, hx, cy, cx = batch_params(fn, size_y=s[..., 0], size_x=s[..., 1], center_y=c[..., 0], center_x=c[..., 1])
-    nb = hy.ndim - 2
-    y = lift(coords(ny, d[0])[:, None], nb)
-    x = lift(coords(nx, d[1])[None, :], nb)
+    y, x = _axes((ny, nx), d, hy.ndim - 2)
     return _overlap(y, d[0], cy - hy / 2, cy + hy / 2) * _overlap(x, d[1], cx - hx / 2, cx + hx / 2)
 
 
@@ -110,17 +118,13 @@ def circular_aperture(
         Transmittance in ``[0, 1]``, shape ``(*batch, ny, nx)``.
     """
     fn = "circular_aperture"
-    ny, nx = _checks.shape2(fn, shape)
-    rd = _real_dtype(fn, dtype, dx, diameter, center)
-    d = _checks.pitch(fn, dx, rd)
+    (ny, nx), rd, d = _grid(fn, shape, dx, dtype, diameter, center)
     diam = _checks.positive(fn, "diameter", diameter, rd)
     c = _checks.pair(fn, "center", center, rd, batched=True)
     _guard(fn, (ny, nx), _checks.broadcast(fn, diameter=diam.shape, center=c.shape[:-1]), rd)
     radius, cy, cx = batch_params(fn, radius=diam / 2, center_y=c[..., 0], center_x=c[..., 1])
-    nb = radius.ndim - 2
-    y = lift(coords(ny, d[0])[:, None], nb) - cy
-    x = lift(coords(nx, d[1])[None, :], nb) - cx
-    return circle_coverage(y, x, radius, d[0], d[1])
+    y, x = _axes((ny, nx), d, radius.ndim - 2)
+    return circle_coverage(y - cy, x - cx, radius, d[0], d[1])
 
 
 def circle_coverage(y, x, radius, dy, dx):

@@ -85,7 +85,7 @@ class Eye(eqx.Module):
         if isinstance(u, Field):
             field, distance = self._field_call("Eye.image", u, dx, wavelength, distance, carrier)
             values = field.on_axis("Eye.image", "the eye")
-            out, d_r = cdfr(values, field.pitch, field.wavelength, distance, self.eye_length, self.focal_length,
+            out, d_r = cdfr(values, field.dx, field.wavelength, distance, self.eye_length, self.focal_length,
                             self.pupil_diameter, defocus=self.defocus(field.wavelength), check=check,
                             converging=field.frame == "eye")
             return Field(out, d_r, field.wavelength, path=field.path + distance + self.eye_length)
@@ -112,7 +112,7 @@ class Eye(eqx.Module):
             if field.frame != "plane":
                 raise ValueError("Eye.invert: the retinal field must be in the 'plane' frame")
             values = field.on_axis("Eye.invert", "the eye")
-            out, d_o = icdfr(values, field.pitch, field.wavelength, distance, self.eye_length, self.focal_length,
+            out, d_o = icdfr(values, field.dx, field.wavelength, distance, self.eye_length, self.focal_length,
                              self.pupil_diameter, defocus=self.defocus(field.wavelength), check=check,
                              converging=converging)
             return Field(out, d_o, field.wavelength, path=field.path - distance - self.eye_length,
@@ -137,8 +137,8 @@ class Eye(eqx.Module):
             distance = field.radius
         elif distance is None:
             raise ValueError(f"{fn}: distance (m) is required")
-        if field.pitch.ndim != 1:
-            raise ValueError(f"{fn}: the field must have one pitch (2,) for its batch; got {field.pitch.shape}")
+        if field.dx.ndim != 1:
+            raise ValueError(f"{fn}: the field must have one pitch (2,) for its batch; got {field.dx.shape}")
         return field, distance
 
     def sampling(self, shape: Shape2, dx: PitchLike, wavelength: Param, distance: Param) -> EyeSampling:

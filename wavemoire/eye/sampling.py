@@ -43,8 +43,8 @@ class EyeSampling:
     defocus: float  # |W| of the problem, dioptres
     defocus_limit: float  # largest |W| the pupil-plane grid carries, dioptres
     object_chirp_ratio: float  # 2 x_max dx / (λ L): must be <= 1
-    alias_free_pitch: float | None  # largest object pitch with alias-free intensity, m (None without a pupil)
-    pitch: float  # the object pitch (largest axis), m
+    alias_free_dx: float | None  # largest object pitch with alias-free intensity, m (None without a pupil)
+    dx: float  # the object pitch (largest axis), m
     problems: tuple[str, ...] = field(default=())
     warnings: tuple[str, ...] = field(default=())
 
@@ -55,12 +55,12 @@ class EyeSampling:
 
     def __str__(self) -> str:
         samples = "none (no pupil)" if self.pupil_samples is None else f"{self.pupil_samples:.1f}"
-        alias = "none (no pupil)" if self.alias_free_pitch is None else f"{self.alias_free_pitch:.4g} m"
+        alias = "none (no pupil)" if self.alias_free_dx is None else f"{self.alias_free_dx:.4g} m"
         lines = [
             f"pupil samples       {samples} (want >= {MIN_PUPIL_SAMPLES}, need >= {HARD_PUPIL_SAMPLES})",
             f"defocus |W|         {self.defocus:.4g} D (grid carries <= {self.defocus_limit:.4g} D)",
             f"object chirp        2 x_max dx/(λL) = {self.object_chirp_ratio:.3g} (must be <= 1)",
-            f"alias-free pitch    {alias} (pitch {self.pitch:.4g} m)",
+            f"alias-free pitch    {alias} (dx {self.dx:.4g} m)",
         ]
         return "\n".join(lines + [f"PROBLEM: {p}" for p in self.problems] + [f"WARNING: {w}" for w in self.warnings])
 

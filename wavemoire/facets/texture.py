@@ -67,6 +67,7 @@ def _coverage(s, shape, pitch, center, supersample):
     return inside.reshape(ny, k, nx, k).mean(axis=(1, 3))
 
 
+@_checks.renamed("sampled_facet_spectrum", texture_pitch="texture_dx")
 def sampled_facet_spectrum(
     vertices: Real[ArrayLike, "3 3"],
     uv: Real[ArrayLike, "3 2"],
@@ -74,7 +75,7 @@ def sampled_facet_spectrum(
     fy: Real[ArrayLike, "..."],
     wavelength: Scalar,
     texture: Num[ArrayLike, "ty tx"],
-    texture_pitch: PitchLike,
+    texture_dx: PitchLike,
     texture_center: PointLike = (0.0, 0.0),
     *,
     method: str = "nufft",
@@ -93,7 +94,7 @@ def sampled_facet_spectrum(
         fx, fy: global frequencies (cycles/m), same shape.
         wavelength: metres.
         texture: ``(ty, tx)`` complex samples, row index along v, column along u.
-        texture_pitch: ``(Δv, Δu)`` or a scalar (m); texture_center: ``(v_c, u_c)`` of sample ``(ty//2, tx//2)`` (m).
+        texture_dx: the sample pitch ``(Δv, Δu)`` or a scalar (m); texture_center: ``(v_c, u_c)`` of sample ``(ty//2, tx//2)`` (m).
         method: ``"nufft"`` or ``"fft"`` (static).
         eps: NUFFT tolerance. pad, order: FFT zero-padding factor and interpolation order (0 nearest, 1 linear,
             3 Keys' cubic convolution, a = -1/2).
@@ -116,7 +117,7 @@ def sampled_facet_spectrum(
     rd = jnp.finfo(cd).dtype
     v, s_uv, t = v.astype(rd), s_uv.astype(rd), t.astype(cd)
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
-    d = _checks.pitch(fn, texture_pitch, rd, name="texture_pitch")
+    d = _checks.pitch(fn, texture_dx, rd, name="texture_dx")
     sc = _checks.pair(fn, "texture_center", texture_center, rd)
     pad = _checks.positive_int(fn, "pad", pad)
     supersample = _checks.positive_int(fn, "supersample", supersample)
@@ -198,10 +199,11 @@ class FourierTexture(NamedTuple):
         s = jnp.asarray(s)
         return jnp.exp(2j * jnp.pi * (s @ jnp.asarray(self.frequencies).T)) @ jnp.asarray(self.coefficients)
 
-    def sample(self, shape: Shape2, pitch: PitchLike, center: PointLike = (0.0, 0.0)) -> SampledTexture:
+    @_checks.renamed("FourierTexture.sample", pitch="dx")
+    def sample(self, shape: Shape2, dx: PitchLike, center: PointLike = (0.0, 0.0)) -> SampledTexture:
         """Point samples on a centred UV grid: row index along v, column along u (see :class:`SampledTexture`)."""
         ty, tx = _checks.shape2("FourierTexture.sample", shape)
-        d = jnp.broadcast_to(jnp.asarray(pitch, float), (2,))
+        d = jnp.broadcast_to(jnp.asarray(dx, float), (2,))
         cv, cu = center
         v = coords(ty, d[0]) + cv
         u = coords(tx, d[1]) + cu
@@ -210,11 +212,11 @@ class FourierTexture(NamedTuple):
 
 
 class SampledTexture(NamedTuple):
-    """Texture samples ``(ty, tx)`` (row along v, column along u), pitch ``(Δv, Δu)`` m, and the UV position
+    """Texture samples ``(ty, tx)`` (row along v, column along u), sample pitch ``dx = (Δv, Δu)`` m, and the UV position
     ``(v_c, u_c)`` m of sample ``(ty//2, tx//2)``."""
 
     values: Inexact[Array, "ty tx"]
-    pitch: Float[Array, "2"]
+    dx: Float[Array, "2"]
     center: Float[Array, "2"]
 
 
@@ -256,5 +258,5 @@ def textured_facet(
         texture = texture.sample((texels, texels), (pitch[1], pitch[0]), ((lo[1] + hi[1]) / 2, (lo[0] + hi[0]) / 2))
     if not isinstance(texture, SampledTexture):
         raise ValueError(f"{fn}: texture must be a FourierTexture or a SampledTexture; got {type(texture).__name__}")
-    return sampled_facet_spectrum(vertices, uv, fx, fy, wavelength, texture.values, texture.pitch, texture.center,
+    return sampled_facet_spectrum(vertices, uv, fx, fy, wavelength, texture.values, texture.dx, texture.center,
                                   method=method, **options)

@@ -167,6 +167,7 @@ class Pattern(eqx.Module):
         object.__setattr__(out, "nominal", probe._nominal())  # the order filter is rotation invariant
         return out
 
+    @_checks.renamed("Pattern.rasterize", origin="center")
     def rasterize(
         self,
         shape: Shape2,
@@ -175,7 +176,7 @@ class Pattern(eqx.Module):
         band: float | None = None,
         scale: Param = 1.0,
         channel: str | None = None,
-        origin: PointLike = (0.0, 0.0),
+        center: PointLike = (0.0, 0.0),
     ) -> Float[Array, "ny nx"]:
         """The fill fraction on a centred ``shape`` grid of pitch ``dx`` (m), band-limited.
 
@@ -185,7 +186,7 @@ class Pattern(eqx.Module):
             scale: the pattern seen magnified by ``scale`` (``p(x / scale)``): how a rear layer appears, projected
                 towards the eye, on a front plane (traced).
             channel: for multi-colour patterns, one colour's subpixels only.
-            origin: the position ``(y, x)`` (m) of the centre sample ``(ny//2, nx//2)``: a tile of a larger grid.
+            center: the position ``(y, x)`` (m) of the centre sample ``(ny//2, nx//2)``: a tile of a larger grid.
         """
         fn = f"{type(self).__name__}.rasterize"
         ny, nx = _checks.shape2(fn, shape)
@@ -201,7 +202,7 @@ class Pattern(eqx.Module):
         k = g.shape[0]
         _memory.require_memory(fn, float(k) * (ny + nx) * 16 + float(ny) * nx * 16, f"{k} harmonics on a {ny}x{nx} "
                                f"grid")
-        o = _checks.pair(fn, "origin", origin, rd)
+        o = _checks.pair(fn, "center", center, rd)
         y, x = o[0] + coords(ny, d[0]), o[1] + coords(nx, d[1])
         ey = expi(2 * jnp.pi * g[:, 1][:, None] * y[None, :], c.dtype)  # (K, ny)
         ex = expi(2 * jnp.pi * g[:, 0][:, None] * x[None, :], c.dtype)  # (K, nx)

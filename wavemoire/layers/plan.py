@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..color import RGB_WAVELENGTHS
-from .beats import Beat
+from ..moire.component import MoireComponent
 from .patterns import COLOURS
 
 __all__ = ["Plan", "colour_of"]
@@ -26,8 +26,8 @@ class Plan:
 
     Attributes:
         shape: front-plane (and retina) samples ``(ny, nx)``.
-        pitch: front-plane sample pitch (m).
-        retina_pitch: retina sample pitch ``pitch d / L`` (m).
+        dx: front-plane sample pitch (m).
+        retina_dx: retina sample pitch ``dx d / L`` (m).
         band: highest pattern harmonic kept (cycles/m, front plane) by the plane and surface routes; on the lattice
             route (harmonics chosen by what reaches the eye) the band the predicted beats were found in.
         cutoff: the eye's coherent cutoff ``D/(2λL)`` per wavelength (``None`` without a pupil).
@@ -37,7 +37,7 @@ class Plan:
             else ``None``); a wavelength without any is skipped.
         propagate: per gap between rendered layers, whether the field is propagated across it (not for zero gaps).
         periodic: gaps propagated circularly (a periodic window) rather than with zero padding.
-        origin: ``(y, x)`` (m) of the window's centre sample on the front plane (a tile; ``(0, 0)`` on the axis).
+        center: ``(y, x)`` (m) of the window's centre sample on the front plane (a tile; ``(0, 0)`` on the axis).
         route: ``"lattice"``, ``"plane"`` or ``"surface"`` (see :class:`~wavemoire.Scene`).
         flat_sizes: on the surface route, per layer, the ``(height, width)`` (m) of the flat rectangle a flat layer
             is given (``None`` for a layer with its own surface).
@@ -52,8 +52,8 @@ class Plan:
     """
 
     shape: tuple[int, int]
-    pitch: float
-    retina_pitch: float
+    dx: float
+    retina_dx: float
     band: float
     cutoff: tuple[float | None, ...]
     window: tuple[float, float]
@@ -62,11 +62,11 @@ class Plan:
     emitters: tuple[tuple[tuple[int, str | None], ...], ...]
     propagate: tuple[bool, ...]
     periodic: bool
-    origin: tuple[float, float]
+    center: tuple[float, float]
     route: str
     flat_sizes: tuple[tuple[float, float] | None, ...]
     surface_uv: tuple[tuple[float, ...] | None, ...]
-    beats: tuple[Beat, ...]
+    beats: tuple[MoireComponent, ...]
     low_frequency: float
     margin: int
     coherence: str
@@ -107,14 +107,14 @@ class Plan:
     def as_dict(self) -> dict:
         """JSON-ready."""
         out = asdict(self)
-        out["beats"] = [asdict(b) for b in self.beats]
+        out["beats"] = [b.as_dict() for b in self.beats]
         return out
 
     def __str__(self) -> str:
-        lines = [f"front-plane grid {self.shape[0]} x {self.shape[1]} at {self.pitch * 1e6:.3f} um "
+        lines = [f"front-plane grid {self.shape[0]} x {self.shape[1]} at {self.dx * 1e6:.3f} um "
                  f"({self.window[0] * 1e3:.3f} x {self.window[1] * 1e3:.3f} mm, "
                  f"{'chosen by the planner' if self.window_chosen else 'given'}), retina pitch "
-                 f"{self.retina_pitch * 1e6:.4f} um, " + ("harmonics chosen by what reaches the eye (lattice route)"
+                 f"{self.retina_dx * 1e6:.4f} um, " + ("harmonics chosen by what reaches the eye (lattice route)"
                                                           if self.route == "lattice" else
                                                           f"harmonics to {self.band * 1e-3:.3f} cycles/mm")]
         lines += [f"computed: {c}" for c in self.computed] + [f"skipped: {s}" for s in self.skipped]

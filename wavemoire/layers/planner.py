@@ -22,7 +22,7 @@ from .._sampling import warn
 from ..eye.cdfr import eye_focal_length
 from ..eye.focus import residual_defocus
 from ..eye.sampling import _report
-from .beats import LayerSpectrum, layer_harmonics, predicted_beats
+from ..moire.beats import LayerSpectrum, layer_harmonics, predicted_beats
 from .geometry import front_gap, stack_radii
 from .patterns import PenTile
 from .flat_sizes import surface_sizes
@@ -170,33 +170,33 @@ def _sampling(d: _Draft) -> None:
             raise ValueError(f"{FN}: window: a scene without a pupil (eye.pupil_diameter=None) passes every "
                              f"frequency, so the planner cannot choose the sampling; give Scene(window=Window(...))")
         d.band = scene.band if scene.band is not None else BAND_FACTOR * fc
-        d.pitch = 1.0 / (LATTICE_SAMPLING * fc if d.route == "lattice" else nf * d.band + fc)
+        d.dx = 1.0 / (LATTICE_SAMPLING * fc if d.route == "lattice" else nf * d.band + fc)
         return
-    pitch = d.pitch = scene.window.pitch
+    pitch = d.dx = scene.window.dx
     if d.route == "lattice":
         d.band = scene.band if scene.band is not None else BAND_FACTOR * fc
         if 1.0 / pitch < 4 * fc:
-            warn(f"{FN}: window.pitch {pitch:.4g} m samples the retinal intensity (band 2x the eye's cutoff "
+            warn(f"{FN}: window.dx {pitch:.4g} m samples the retinal intensity (band 2x the eye's cutoff "
                  f"{fc:.4g} cycles/m) below its Nyquist rate: the samples are exact, the images and the measured "
                  f"moiré alias; a pitch <= {1 / (4 * fc):.4g} m does not", stacklevel=4)
         return
     nyquist = 0.5 / pitch
     bmax = nyquist / nf if D is None else min(nyquist, (1.0 / pitch - fc) / nf)
     if scene.band is not None and scene.band > bmax * (1 + 1e-9):
-        raise ValueError(f"{FN}: band {scene.band:.4g} cycles/m is more than the window pitch {pitch:.4g} m "
+        raise ValueError(f"{FN}: band {scene.band:.4g} cycles/m is more than the window's dx {pitch:.4g} m "
                          f"carries for {n} layers without folding their products into the pupil band "
                          f"(<= {bmax:.4g}); lower band or the pitch")
     band = d.band = scene.band if scene.band is not None else (bmax if D is None else min(BAND_FACTOR * fc, bmax))
     if D is not None and band < fc and scene.band is None:
         need = 1.0 / ((nf + 1) * fc)
-        raise ValueError(f"{FN}: window.pitch {pitch:.4g} m is too coarse for {n} layers: the harmonics kept "
+        raise ValueError(f"{FN}: window.dx {pitch:.4g} m is too coarse for {n} layers: the harmonics kept "
                          f"({band:.4g} cycles/m) stop below the eye's cutoff {fc:.4g} cycles/m, so light the "
                          f"pupil passes would be missing; use a pitch <= {need:.4g} m")
     if D is not None and scene.band is not None and band < fc:
         warn(f"{FN}: band {band:.4g} cycles/m is below the eye's cutoff {fc:.4g} cycles/m: pattern harmonics the "
              f"pupil passes are left out, as asked", stacklevel=4)
     elif D is not None and scene.band is None and band < 2 * fc:
-        warn(f"{FN}: window.pitch {pitch:.4g} m keeps pattern harmonics only to {band / fc:.2f}x the eye's "
+        warn(f"{FN}: window.dx {pitch:.4g} m keeps pattern harmonics only to {band / fc:.2f}x the eye's "
              f"cutoff (beats of higher harmonics are dropped); a pitch <= {1 / (nf * 2 * fc + fc):.4g} m keeps "
              f"2x", stacklevel=4)
 
@@ -221,12 +221,12 @@ def _beats(d: _Draft) -> None:
 
 
 def _window(d: _Draft) -> None:
-    """The grid's shape (chosen to hold the slowest strong beat, or given), periodicity and origin."""
-    scene, pitch, beats = d.scene, d.pitch, d.beats
+    """The grid's shape (chosen to hold the slowest strong beat, or given), periodicity and centre."""
+    scene, pitch, beats = d.scene, d.dx, d.beats
     if scene.window is None:
         psf = float(d.lam[d.lit[0]]) * d.L / d.D
         # The slowest of the strong beats (predicted contrast within 4x of the strongest's).
-        slow = max((b for b in beats if b.amplitude >= 0.25 * beats[0].amplitude), key=lambda b: b.period,
+        slow = max((b for b in beats if b.contrast >= 0.25 * beats[0].contrast), key=lambda b: b.period,
                    default=None)
         size = max(WINDOW_PERIODS * slow.period if slow else 0.0, MIN_WINDOW_PSF * psf)
         samples = fast_length(int(math.ceil(size / pitch)))
@@ -253,12 +253,12 @@ def _window(d: _Draft) -> None:
                      f"{window[0] * 1e3:.4g} x {window[1] * 1e3:.4g} mm window ({np.round(periods, 3).tolist()} "
                      f"periods): it wraps with a seam at the window's edges", stacklevel=4)
         d.computed.append("periodic window: gaps propagated circularly")
-    d.origin = (0.0, 0.0) if scene.window is None else scene.window.center
-    if d.route == "surface" and d.origin != (0.0, 0.0):
+    d.center = (0.0, 0.0) if scene.window is None else scene.window.center
+    if d.route == "surface" and d.center != (0.0, 0.0):
         raise ValueError(f"{FN}: window.center: the surface route renders windows on the eye's axis; tiles "
                          f"(an off-axis center) are for flat stacks (route='plane')")
-    if d.origin != (0.0, 0.0):
-        d.computed.append(f"a tile centred at ({d.origin[0] * 1e3:.4g}, {d.origin[1] * 1e3:.4g}) mm on the front "
+    if d.center != (0.0, 0.0):
+        d.computed.append(f"a tile centred at ({d.center[0] * 1e3:.4g}, {d.center[1] * 1e3:.4g}) mm on the front "
                           f"plane")
 
 
@@ -311,7 +311,7 @@ def _eye(d: _Draft) -> None:
     for i in d.lit:
         wl = float(d.lam[i])
         w = float(residual_defocus(d.L, nom["eye_length"], f, np.asarray(d.scene.eye.defocus(wl))))
-        rep = _report(d.shape, np.array([d.pitch, d.pitch]), wl, d.L, w, d.D, None, "none")
+        rep = _report(d.shape, np.array([d.dx, d.dx]), wl, d.L, w, d.D, None, "none")
         if not rep.ok:
             raise ValueError(f"{FN}: the eye at {wl * 1e9:.1f} nm on this window: " + "; ".join(rep.problems))
         for message in rep.warnings:
@@ -361,7 +361,7 @@ def _memory_check(d: _Draft) -> None:
     """The work arrays of one channel per realization (_memory.render_bytes), refused before any work if they do
     not fit; the realizations batched to a budget."""
     scene = d.scene
-    d.margin = int(math.ceil(LATTICE_MARGIN / (d.low * d.pitch))) if d.route == "lattice" else 0
+    d.margin = int(math.ceil(LATTICE_MARGIN / (d.low * d.dx))) if d.route == "lattice" else 0
     if d.margin:
         d.computed.append(f"the moiré image filtered on the window widened by {d.margin} samples a side (the panel "
                           f"goes on past it: no edge effects)")
@@ -382,11 +382,11 @@ def plan_render(scene) -> Plan:
     d = _Draft(scene)
     for stage in (_layers, _channels, _route, _sampling, _beats, _window, _route_parts, _eye, _lines, _memory_check):
         stage(d)
-    return Plan(shape=tuple(int(s) for s in d.shape), pitch=float(d.pitch),
-                retina_pitch=float(d.pitch * d.nom["eye_length"] / d.L), band=float(d.band), cutoff=tuple(d.cut),
+    return Plan(shape=tuple(int(s) for s in d.shape), dx=float(d.dx),
+                retina_dx=float(d.dx * d.nom["eye_length"] / d.L), band=float(d.band), cutoff=tuple(d.cut),
                 window=d.window, window_chosen=scene.window is None, layers=tuple(d.used),
                 emitters=tuple(d.emitters), propagate=d.propagate, periodic=d.periodic, route=d.route,
-                origin=d.origin, flat_sizes=d.flat_sizes, surface_uv=d.surface_uv, beats=d.beats,
+                center=d.center, flat_sizes=d.flat_sizes, surface_uv=d.surface_uv, beats=d.beats,
                 low_frequency=float(d.low), margin=d.margin, coherence=scene.coherence,
                 realizations=scene.realizations if scene.coherence == "partial" else 1, batch=d.batch,
                 computed=tuple(d.computed), skipped=tuple(d.skipped))

@@ -24,11 +24,14 @@ padding (linear), or circularly for a periodic window (``Window(periodic=True)``
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks
 from .._fft import lowpass
 from .._types import Array, Float
 from ..eye.cdfr import cdfr, icdfr
@@ -39,6 +42,7 @@ from ..propagation.transfer import asm
 from ..retina.field import retina_field, sample_per_face
 from ..retina.surface import Surface
 from .plan import Plan
+from .scene import Scene
 
 __all__ = ["Retina", "render"]
 
@@ -68,8 +72,8 @@ class Retina(eqx.Module):
 
     def moire(self, channel: int | None = None) -> Float[Array, "ny nx"]:
         """The eye-visible moiré relative to the mean, upright on the front layer's coordinates (pitch
-        ``plan.pitch``): :func:`~wavemoire.moire_image`."""
-        from .measure import moire_image
+        ``plan.dx``): :func:`~wavemoire.moire_image`."""
+        from ..moire.measure import moire_image
 
         return moire_image(self, channel=channel)
 
@@ -77,11 +81,19 @@ class Retina(eqx.Module):
         """The estimated truncation error of this render's moiré from its band (:meth:`Plan.moire_error`)."""
         return self.plan.moire_error()
 
+    def front_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        """Front-plane coordinates ``(y (ny,), x (nx,))`` (m) of the points the retina's samples see (host-side;
+        the image is inverted, and a tile's centre sample sees its window's centre): the axes to plot
+        ``intensity`` against the panel."""
+        ny, nx = self.plan.shape
+        oy, ox = self.plan.center
+        return (oy - (np.arange(ny) - ny // 2) * self.plan.dx, ox - (np.arange(nx) - nx // 2) * self.plan.dx)
+
 
 def _pattern(scene, plan, k, channel=None):
     radius = scene.radii()[k]
-    return scene.layers[k].pattern.rasterize(plan.shape, plan.pitch, band=plan.band, scale=scene.distance / radius,
-                                             channel=channel, origin=plan.origin)
+    return scene.layers[k].pattern.rasterize(plan.shape, plan.dx, band=plan.band, scale=scene.distance / radius,
+                                             channel=channel, center=plan.center)
 
 
 def _transmittance(scene, plan, k, lam):
@@ -103,7 +115,7 @@ def _front_field(scene, plan, lam, sources, phases):
         if acc is not None and i < len(layers) - 1:
             acc = acc * (R[k + 1] / R[k])
             if plan.propagate[i]:
-                acc = asm(acc, plan.pitch, lam, scene.front_gaps()[k], periodic=plan.periodic,
+                acc = asm(acc, plan.dx, lam, scene.front_gaps()[k], periodic=plan.periodic,
                           check=False)
         if acc is not None and scene.layers[k].transmits:
             acc = acc * _transmittance(scene, plan, k, lam)
@@ -117,7 +129,7 @@ def _front_field(scene, plan, lam, sources, phases):
 
 def _eye(scene, plan, field, lam, extra_defocus=0.0):
     eye = scene.eye
-    return cdfr(field, plan.pitch, lam, scene.distance, eye.eye_length, eye.focal_length, eye.pupil_diameter,
+    return cdfr(field, plan.dx, lam, scene.distance, eye.eye_length, eye.focal_length, eye.pupil_diameter,
                 defocus=eye.defocus(lam) + extra_defocus, check=False, converging=True)
 
 
@@ -201,10 +213,10 @@ def _surface_front_field(scene, plan, lam, lam_index):
         surface = Surface(base.vertices + shift[None, :], base.faces, uv=base.uv, texture=texture,
                           topology=base.topology)
         eye = Eye(None, R[k], d)
-        image = retina_field(surface, eye, lam, L, plan.shape, plan.retina_pitch, method=scene.method,
+        image = retina_field(surface, eye, lam, L, plan.shape, plan.retina_dx, method=scene.method,
                              line_filter=scene.line_filter, view_angle=scene.view_angle, route="plane",
                              check=False)
-        u, _ = icdfr(image.values, plan.retina_pitch, lam, L, d, eye.focal_length, None, check=False,
+        u, _ = icdfr(image.values, plan.retina_dx, lam, L, d, eye.focal_length, None, check=False,
                      converging=True)
         if layer.emitter:
             acc = u if acc is None else acc + u
@@ -223,7 +235,7 @@ def _channel(scene, plan, lam_index, key):
 
         wide = lattice_intensity(scene, plan, lam_index, plan.margin)
         inner = (slice(plan.margin, plan.margin + plan.shape[0]), slice(plan.margin, plan.margin + plan.shape[1]))
-        return wide[inner], lowpass(wide, plan.pitch, plan.low_frequency, even=False)[inner]
+        return wide[inner], lowpass(wide, plan.dx, plan.low_frequency, even=False)[inner]
     if plan.route == "surface":
         return jnp.abs(_eye(scene, plan, _surface_front_field(scene, plan, lam, lam_index), lam)[0]) ** 2, None
     sources = _emitted(scene, plan, lam_index)
@@ -234,7 +246,8 @@ def _channel(scene, plan, lam_index, key):
     return _coherent(scene, plan, lam, sources), None
 
 
-def render(scene, *, key: jax.Array | None = None, progress=None) -> Retina:
+def render(scene: Scene, *, key: jax.Array | None = None, progress: Callable[[int], object] | None = None
+           ) -> Retina:
     """The retinal image of a scene (see the module docstring).
 
     Args:
@@ -246,7 +259,7 @@ def render(scene, *, key: jax.Array | None = None, progress=None) -> Retina:
     Returns:
         a :class:`Retina`; differentiable in every traced leaf of the scene, jittable with ``eqx.filter_jit``.
     """
-    plan = scene.plan
+    plan = _checks.scene("render", scene).plan
     key = jax.random.PRNGKey(0) if key is None else key
     channels = []
     for i in range(len(scene.wavelengths)):
@@ -256,13 +269,5 @@ def render(scene, *, key: jax.Array | None = None, progress=None) -> Retina:
     zero = jnp.zeros(plan.shape, next(c for c in channels if c is not None)[0].dtype)
     intensity = jnp.stack([zero if c is None else c[0] for c in channels])
     low = jnp.stack([zero if c is None else c[1] for c in channels]) if plan.route == "lattice" else None
-    d_retina = plan.pitch * jnp.reshape(scene.eye.eye_length, ()) / scene.distance
+    d_retina = plan.dx * jnp.reshape(scene.eye.eye_length, ()) / scene.distance
     return Retina(intensity, d_retina, tuple(scene.wavelengths), plan, low)
-
-
-def retina_coordinates(retina: Retina) -> tuple[np.ndarray, np.ndarray]:
-    """Front-plane coordinates ``(y, x)`` (m) of the points the retina's samples see (host-side; a tile's centre
-    sample sees its window's centre)."""
-    ny, nx = retina.plan.shape
-    oy, ox = retina.plan.origin
-    return (oy - (np.arange(ny) - ny // 2) * retina.plan.pitch, ox - (np.arange(nx) - nx // 2) * retina.plan.pitch)

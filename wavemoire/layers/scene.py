@@ -31,7 +31,7 @@ class _Frozen(dict):
 
 
 class Window(eqx.Module):
-    """The front-plane window: ``size = (height, width)`` (m) sampled at ``pitch`` (m), centred on the eye's axis.
+    """The front-plane window: ``size = (height, width)`` (m) sampled at ``dx`` (m), centred on the eye's axis.
 
     ``center = (y, x)`` (m) places the window off the eye's axis: a tile of a larger panel (the tile's retina lies
     at ``-center d / L``). The eye's frame is shift-invariant, so a periodic tile is exactly the same region of a
@@ -46,22 +46,23 @@ class Window(eqx.Module):
     """
 
     size: tuple[float, float] = eqx.field(static=True)
-    pitch: float = eqx.field(static=True)
+    dx: float = eqx.field(static=True)
     periodic: bool = eqx.field(static=True)
     center: tuple[float, float] = eqx.field(static=True)
 
-    def __init__(self, size: PointLike, pitch: float, *, periodic: bool = False, center: PointLike = (0.0, 0.0)):
+    @_checks.renamed("Window", pitch="dx")
+    def __init__(self, size: PointLike, dx: float, *, periodic: bool = False, center: PointLike = (0.0, 0.0)):
         fn = "Window"
         s = np.asarray(_checks.concrete(_checks.pair(fn, "size", size, np.float64)), float)
         if np.any(s <= 0):
             raise ValueError(f"{fn}: size must be > 0 (m); got {s.tolist()}")
-        p = _checks.concrete(_checks.positive(fn, "pitch", pitch, np.float64))
+        p = _checks.concrete(_checks.positive(fn, "dx", dx, np.float64))
         if p is None or np.ndim(p) != 0:
-            raise ValueError(f"{fn}: pitch must be one concrete number (m); got {pitch!r}")
+            raise ValueError(f"{fn}: dx must be one concrete number (m); got {dx!r}")
         if not isinstance(periodic, bool):
             raise ValueError(f"{fn}: periodic must be True or False; got {periodic!r}")
         self.size = (float(s[0]), float(s[1]))
-        self.pitch = float(p)
+        self.dx = float(p)
         self.periodic = periodic
         c = _checks.concrete(_checks.pair(fn, "center", center, np.float64))
         if c is None or not np.all(np.isfinite(c)):
@@ -70,8 +71,8 @@ class Window(eqx.Module):
 
     @property
     def shape(self) -> tuple[int, int]:
-        """Samples ``(ny, nx)``: the size over the pitch, rounded (at least 2)."""
-        return tuple(int(max(2, round(s / self.pitch))) for s in self.size)
+        """Samples ``(ny, nx)``: the size over ``dx``, rounded (at least 2)."""
+        return tuple(int(max(2, round(s / self.dx))) for s in self.size)
 
 
 class Scene(eqx.Module):

@@ -65,7 +65,7 @@ def flat_rectangle(width: Number, height: Number, nx: int = 1, ny: int = 1, z: N
     return grid_surface(lambda x, y: (x, y, np.full_like(x, z)), width, height, nx, ny)
 
 
-def cylindrical_cap(width: Number, height: Number, radius: Number, nx: int, ny: int) -> trimesh.Trimesh:
+def cylindrical_cap(width: Number, height: Number, radius: Number, nx: int = 8, ny: int = 1) -> trimesh.Trimesh:
     """A patch of a cylinder of ``radius`` (m, axis along y, convex towards +z): arc length ``width`` across x."""
     _check_counts("cylindrical_cap", nx, ny)
     _check_size("cylindrical_cap", width=width, height=height, radius=radius)
@@ -79,7 +79,7 @@ def cylindrical_cap(width: Number, height: Number, radius: Number, nx: int, ny: 
     return grid_surface(xyz, width, height, nx, ny)
 
 
-def spherical_cap(diameter: Number, radius: Number, n: int) -> trimesh.Trimesh:
+def spherical_cap(diameter: Number, radius: Number, n: int = 8) -> trimesh.Trimesh:
     """A square patch (``diameter`` across, m) of a sphere of ``radius`` (convex towards +z), ``2 n²`` triangles."""
     _check_counts("spherical_cap", n, n)
     _check_size("spherical_cap", diameter=diameter, radius=radius)
@@ -88,7 +88,7 @@ def spherical_cap(diameter: Number, radius: Number, n: int) -> trimesh.Trimesh:
     return grid_surface(lambda x, y: (x, y, np.sqrt(radius**2 - x**2 - y**2) - radius), diameter, diameter, n, n)
 
 
-def curved_panel(width: Number, height: Number, sag: Number, nx: int, ny: int) -> trimesh.Trimesh:
+def curved_panel(width: Number, height: Number, sag: Number, nx: int = 8, ny: int = 1) -> trimesh.Trimesh:
     """A gently curved display panel: ``z = -sag (2x/width)²`` (m), bent about y, UVs in unrolled metres."""
     _check_counts("curved_panel", nx, ny)
     _check_size("curved_panel", width=width, height=height)

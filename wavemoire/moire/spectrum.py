@@ -44,6 +44,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks
 from .._numerics import direction_cosine_root, expi, safe_sqrt, taper
 from ..eye.focus import residual_defocus
 from ..layers.geometry import front_gap, stack_radii
@@ -56,10 +57,7 @@ __all__ = ["lattice_spectrum", "check_scene", "Spectrum", "Lattice", "lattice", 
 
 def check_scene(fn: str, scene) -> None:
     """Refuse, before any work, a scene the closed form does not describe."""
-    from ..layers.scene import Scene
-
-    if not isinstance(scene, Scene):
-        raise ValueError(f"{fn}: scene must be a wavemoire.Scene; got {type(scene).__name__}")
+    _checks.scene(fn, scene)
     plan = scene.plan
     if plan.coherence != "coherent":
         raise ValueError(f"{fn}: scene.coherence: the closed-form moiré spectrum is for coherent scenes (the "

@@ -37,11 +37,11 @@ def lattice_intensity(scene, plan, i: int, pad: int = 0) -> Float[Array, "my mx"
     freq = jnp.reshape(lat.total[keep] @ lat.projection.T, (-1, 2))  # (C, 2) eye frame, (fx, fy)
     rd, cd = lat.rd, lat.cd
     ny, nx = (n + 2 * pad for n in plan.shape)
-    oy, ox = plan.origin
+    oy, ox = plan.center
     # The window's centre as one phase per component, the offsets from it in the tables (float32 keeps the small
     # phases accurate).
     amp = amp * expi(2 * jnp.pi * (freq[:, 0] * ox + freq[:, 1] * oy), cd)
-    pitch = jnp.asarray(plan.pitch, rd)
+    pitch = jnp.asarray(plan.dx, rd)
     y, x = -coords(ny, pitch), -coords(nx, pitch)
     ey = expi(2 * jnp.pi * y[:, None] * freq[None, :, 1], cd) * amp[None]
     ex = expi(2 * jnp.pi * x[:, None] * freq[None, :, 0], cd)

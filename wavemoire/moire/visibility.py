@@ -18,8 +18,6 @@ applies, else the predicted beats of the plan).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -27,10 +25,12 @@ import numpy as np
 
 from .. import _checks
 from .._numerics import safe_sqrt
+from ..layers.scene import Scene
+from .component import MoireComponent
 from .csf import CSFS, contrast_sensitivity, cycles_per_degree
 from .spectrum import check_scene, lattice_spectrum
 
-__all__ = ["visibility", "moire_peaks", "MoirePeak", "SOURCES"]
+__all__ = ["visibility", "moire_peaks", "SOURCES"]
 
 SOURCES = ("theory", "retina")
 MIN_BINS = 3
@@ -38,10 +38,7 @@ MIN_BINS = 3
 
 
 def _options(fn, scene, csf_name, beta, luminance, field, count):
-    from ..layers.scene import Scene
-
-    if not isinstance(scene, Scene):
-        raise ValueError(f"{fn}: scene must be a wavemoire.Scene; got {type(scene).__name__}")
+    _checks.scene(fn, scene)
     _checks.method(fn, "csf", csf_name, CSFS)
     if not (isinstance(beta, int | float) and 1 <= beta < float("inf")):
         raise ValueError(f"{fn}: beta must be a number >= 1 (the Minkowski exponent); got {beta!r}")
@@ -106,7 +103,7 @@ def _measured_frequencies(fn, scene, count, csf_name, luminance, field):
     return _peak_arrays(scene, csf_name, float(luminance), float(field), int(count))[1]
 
 
-def visibility(scene, *, csf: str = "barten", beta: float = 2.0, luminance: float = 100.0, field: float = 10.0,
+def visibility(scene: Scene, *, csf: str = "barten", beta: float = 2.0, luminance: float = 100.0, field: float = 10.0,
                source: str = "theory", count: int = 16, key=None, error: bool = False, band: float | None = None):
     """The CSF-weighted visibility ``V`` of a scene's moiré (module docstring); a scalar, differentiable in every
     traced leaf of the scene (pattern pitch, angle, offset, gaps, distance, the eye's focus, the viewing angle).
@@ -151,7 +148,7 @@ def visibility(scene, *, csf: str = "barten", beta: float = 2.0, luminance: floa
     if error:
         raise ValueError(f"{fn}: error=True is for source='theory' (the retina's measurement error is its "
                          f"sampling: docs/visibility.md)")
-    from ..layers.measure import moire_contrast
+    from .measure import moire_contrast
     from ..layers.render import render
 
     freq = _measured_frequencies(fn, scene, count, csf, luminance, field)
@@ -193,24 +190,6 @@ def _warn_band(fn, scene, value, estimate):
          f"harmonics that reach the eye", stacklevel=3)
 
 
-@dataclass(frozen=True)
-class MoirePeak:
-    """A moiré component of the retinal intensity: front-plane frequency ``(fx, fy)`` (cycles/m, the eye's frame),
-    period (m) and orientation (rad, of the wave vector, in [0, π)), angular frequency (cycles/degree), contrast,
-    CSF weight ``S``, ``S × contrast`` (multiples of the threshold for Barten's CSF), the orders ``(m1, m2)`` of
-    each rendered layer that make it, and the contrast's estimated truncation error."""
-
-    frequency: tuple[float, float]
-    period: float
-    orientation: float
-    cycles_per_degree: float
-    contrast: float
-    weight: float
-    visibility: float
-    orders: tuple[tuple[int, int], ...]
-    error: float = 0.0
-
-
 @eqx.filter_jit
 def _peak_arrays(scene, csf_name, luminance, field, count):
     spec = lattice_spectrum(scene)
@@ -223,7 +202,7 @@ def _peak_arrays(scene, csf_name, luminance, field, count):
     return top, spec.frequency[top], u[top], contrast[top], s[top], error[top], spec.orders[top]
 
 
-def peak_arrays(scene, *, csf: str = "barten", luminance: float = 100.0, field: float = 10.0, count: int = 8):
+def peak_arrays(scene: Scene, *, csf: str = "barten", luminance: float = 100.0, field: float = 10.0, count: int = 8):
     """The ``count`` most visible moiré components as arrays (traced; for sweeps): ``{"frequency" (count, 2),
     "cycles_per_degree", "contrast", "weight", "visibility", "error", "orders" (count, 2N)}``."""
     fn = "moire_peaks"
@@ -234,19 +213,15 @@ def peak_arrays(scene, *, csf: str = "barten", luminance: float = 100.0, field: 
             "error": error, "orders": orders}
 
 
-def moire_peaks(scene, *, csf: str = "barten", luminance: float = 100.0, field: float = 10.0,
-                count: int = 8) -> list[MoirePeak]:
+def moire_peaks(scene: Scene, *, csf: str = "barten", luminance: float = 100.0, field: float = 10.0,
+                count: int = 8) -> list[MoireComponent]:
     """The ``count`` moiré components that :func:`visibility` weighs most (host-side), most visible first."""
     arrays = peak_arrays(scene, csf=csf, luminance=luminance, field=field, count=count)
     out = []
     for j in range(count):
-        f = np.asarray(arrays["frequency"][j], float)
-        norm = float(np.hypot(*f))
         o = np.rint(np.asarray(arrays["orders"][j])).astype(int)
-        out.append(MoirePeak((float(f[0]), float(f[1])), 1 / norm if norm > 0 else float("inf"),
-                             float(np.mod(np.arctan2(f[1], f[0]), np.pi)), float(arrays["cycles_per_degree"][j]),
-                             float(arrays["contrast"][j]), float(arrays["weight"][j]),
-                             float(arrays["visibility"][j]),
-                             tuple((int(o[2 * i]), int(o[2 * i + 1])) for i in range(len(o) // 2)),
-                             float(arrays["error"][j])))
+        out.append(MoireComponent(tuple(float(x) for x in arrays["frequency"][j]), float(arrays["contrast"][j]),
+                                  float(arrays["cycles_per_degree"][j]), float(arrays["weight"][j]),
+                                  tuple((int(o[2 * i]), int(o[2 * i + 1])) for i in range(len(o) // 2)),
+                                  error=float(arrays["error"][j])))
     return out

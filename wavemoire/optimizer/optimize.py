@@ -35,6 +35,7 @@ import numpy as np
 import optimistix as optx
 
 from .. import _checks
+from ..layers.scene import Scene
 from .paths import parse_path
 from .sweep import sweep, widen
 
@@ -286,7 +287,7 @@ def _iterates(scene, paths, options, lo, hi, u0, solver, max_steps):
     return np.asarray(lo) + (np.asarray(hi) - np.asarray(lo)) / (1 + np.exp(-u))
 
 
-def optimize(scene, params, bounds, *, starts: int = 8, grid: int | None = None, max_steps: int = 64,
+def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None = None, max_steps: int = 64,
              rtol: float = 1e-6, atol: float = 1e-6, options: dict | None = None, progress: bool | None = None
              ) -> Design:
     """Minimise :func:`~wavemoire.visibility` over ``params`` (parameter paths, one number each, e.g.
@@ -300,11 +301,9 @@ def optimize(scene, params, bounds, *, starts: int = 8, grid: int | None = None,
         options: keyword arguments of :func:`~wavemoire.visibility` (``csf``, ``beta``, ...).
     """
     fn = "optimize"
-    from ..layers.scene import Scene
     from ..moire.visibility import visibility
 
-    if not isinstance(scene, Scene):
-        raise ValueError(f"{fn}: scene must be a wavemoire.Scene; got {type(scene).__name__}")
+    _checks.scene(fn, scene)
     if isinstance(params, str):
         params = [params]
     params = list(params)

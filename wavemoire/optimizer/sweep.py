@@ -11,7 +11,6 @@ padded), and gathered to the host (``process_allgather`` when several processes 
 
 from __future__ import annotations
 
-import collections
 import itertools
 import math
 from dataclasses import dataclass
@@ -22,10 +21,11 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from .. import _memory
+from .. import _checks, _memory
+from ..layers.scene import Scene
 from .paths import Path, parse_path
 
-__all__ = ["sweep", "widen", "SweepInfo", "QUANTITIES", "TRACES"]
+__all__ = ["sweep", "widen", "SweepInfo", "QUANTITIES"]
 
 QUANTITIES = ("visibility", "peaks", "retina")
 CHUNK_BUDGET = 1.0e9  # bytes of work arrays evaluated at once
@@ -33,7 +33,6 @@ CHUNK_ITEMS = 256
 """Evaluations per compiled call on one device (the progress bar's step; the memory is ``batch``'s)."""
 CPU_BATCH = 4
 """Evaluations vmapped at once on a CPU (``lax.map``'s batch; measured fastest in ``benchmarks/optimize_ito.py``)."""
-TRACES: collections.Counter = collections.Counter()
 """How often each quantity's batched program was traced (a trace is a compilation; tests read it)."""
 
 
@@ -150,7 +149,6 @@ def _quantity(scene, quantity, options):
 def _evaluate(scene, paths: tuple[Path, ...], quantity: str, options: tuple, values, batch: int | None):
     """The chunk's evaluations: vmapped over the (sharded) chunk when ``batch`` is None, else ``batch`` at a time
     (``lax.map``: one device, memory for ``batch`` evaluations only)."""
-    TRACES[quantity] += 1
 
     def one(vals):
         s = scene
@@ -181,7 +179,7 @@ def _gather(x):
     return np.asarray(x)
 
 
-def sweep(scene, *, quantity: str = "visibility", chunk: int | None = None, progress: bool | None = None,
+def sweep(scene: Scene, *, quantity: str = "visibility", chunk: int | None = None, progress: bool | None = None,
           options: dict | None = None, info: bool = False, **axes):
     """Evaluate ``quantity`` over the outer product of the axes (module docstring).
 
@@ -200,10 +198,7 @@ def sweep(scene, *, quantity: str = "visibility", chunk: int | None = None, prog
             path (``**{"layers[0].pattern.angle": a}``) with values of its shape leading by N.
     """
     fn = "sweep"
-    from ..layers.scene import Scene
-
-    if not isinstance(scene, Scene):
-        raise ValueError(f"{fn}: scene must be a wavemoire.Scene; got {type(scene).__name__}")
+    _checks.scene(fn, scene)
     if quantity not in QUANTITIES:
         raise ValueError(f"{fn}: quantity must be one of {list(QUANTITIES)}; got {quantity!r}")
     if not axes:

@@ -1,7 +1,7 @@
-"""Fresnel propagation onto an output window of free pitch, size and offset (chirp-z / Bluestein).
+"""Fresnel propagation onto an output window of free pitch, size and centre (chirp-z / Bluestein).
 
 The Fresnel integral ``U2(x2) = exp(ikz)/(iλz) Q(x2) ∫ U1(x1) Q(x1) exp(-i2π x1·x2/(λz)) dx1`` (``Q`` as in
-:func:`~wavemoire.fresnel`) evaluated by the zoom DFT at ``x2 = offset + (m - M//2) dx_out``: a magnified or shifted
+:func:`~wavemoire.fresnel`) evaluated by the zoom DFT at ``x2 = center + (m - M//2) dx_out``: a magnified or shifted
 view of the single-FFT result, at about the cost of a 2x padded FFT pair, without padding to the SFT's pitch.
 """
 
@@ -22,6 +22,7 @@ from .._types import Array, Complex, FieldLike, Param, PitchLike, PointLike, Sha
 __all__ = ["fresnel_zoom"]
 
 
+@_checks.renamed("fresnel_zoom", offset="center")
 def fresnel_zoom(
     u: FieldLike,
     dx: PitchLike,
@@ -30,7 +31,7 @@ def fresnel_zoom(
     *,
     dx_out: PitchLike,
     shape_out: Shape2 | None = None,
-    offset: PointLike = (0.0, 0.0),
+    center: PointLike = (0.0, 0.0),
     check: bool = True,
     carrier: bool = False,
 ) -> Complex[Array, "... my mx"]:
@@ -43,7 +44,7 @@ def fresnel_zoom(
         z: distance in metres, nonzero (negative propagates backwards).
         dx_out: output pitch in metres, a scalar or ``(dy, dx)``.
         shape_out: output grid ``(my, mx)``; default the input's.
-        offset: ``(y0, x0)`` in metres: the position of the output grid's centre sample ``(my//2, mx//2)``.
+        center: ``(y0, x0)`` in metres: the position of the output grid's centre sample ``(my//2, mx//2)``.
         check: refuse an input chirp aliased over the field's support (as :func:`~wavemoire.fresnel`) and an output
             window that reaches beyond the input sampling's band ``|x2| <= λ|z| / (2 dx)`` (where the sampled
             integral repeats itself).
@@ -59,7 +60,7 @@ def fresnel_zoom(
     d2 = _checks.pitch(fn, dx_out, rd, name="dx_out")
     lam = _checks.positive(fn, "wavelength", wavelength, rd)
     z = _checks.nonzero(fn, "z", z, rd, why="; the Fresnel transform is singular at z = 0")
-    off = _checks.pair(fn, "offset", offset, rd)
+    off = _checks.pair(fn, "center", center, rd)
     ny, nx = u.shape[-2:]
     my, mx = (ny, nx) if shape_out is None else _checks.shape2(fn, shape_out, "shape_out")
     # Two chirp-z passes: FFTs of length L >= n + m - 1 along each axis, with the field, its transposes and chirps.
@@ -79,8 +80,8 @@ def fresnel_zoom(
         z = _checks.require(
             z,
             inside_band,
-            f"{fn}: the output window (offset, shape_out, dx_out) reaches beyond |x2| <= wavelength |z| / (2 dx), "
-            f"the band that the input sampling resolves; shrink dx_out or shape_out, move offset, or refine dx",
+            f"{fn}: the output window (center, shape_out, dx_out) reaches beyond |x2| <= wavelength |z| / (2 dx), "
+            f"the band that the input sampling resolves; shrink dx_out or shape_out, move center, or refine dx",
         )
 
     return _zoom_core(u, d, d2, off, lam, z, shape_out=(my, mx), carrier=carrier)

@@ -87,7 +87,7 @@ def sample_per_face(texture: FourierTexture, face_uv: np.ndarray, texels: int) -
     pitch = (hi - lo) / (texels - 1)
     samples = [texture.sample((texels, texels), (float(p[1]), float(p[0])),
                               (float((a[1] + b[1]) / 2), float((a[0] + b[0]) / 2))) for a, b, p in zip(lo, hi, pitch)]
-    return SampledTexture(jnp.stack([t.values for t in samples]), jnp.stack([t.pitch for t in samples]),
+    return SampledTexture(jnp.stack([t.values for t in samples]), jnp.stack([t.dx for t in samples]),
                           jnp.stack([t.center for t in samples]))
 
 

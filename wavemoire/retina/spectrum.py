@@ -74,10 +74,10 @@ def surface_spectrum(
 
     per_face_texture = texture.values.ndim == 3
     if per_face_texture:
-        faces.update(values=texture.values, pitch=texture.pitch, center=texture.center)
+        faces.update(values=texture.values, dx=texture.dx, center=texture.center)
 
     def one(x):
-        t = (x["values"], x["pitch"], x["center"]) if per_face_texture else (texture.values, texture.pitch,
+        t = (x["values"], x["dx"], x["center"]) if per_face_texture else (texture.values, texture.dx,
                                                                              texture.center)
         return sampled_facet_spectrum(x["vertices"], x["uv"], fx, fy, lam, *t, method=method,
                                       amplitude=x["amplitude"], illumination=c, **options)

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import check_writable, write_folder
+from .io import check_writable, write_folder
 from ..color import srgb
-from .measure import spectrum_peaks
-from .render import Retina, render
+from ..moire.measure import spectrum_peaks
+from ..layers.render import Retina, render
 from .scene_file import scene_dict
 
 __all__ = ["OUTPUTS", "run_render", "summary", "write_outputs", "check_output_dir", "closed_form_report"]
@@ -59,10 +59,7 @@ def closed_form_report(scene) -> dict:
     return {
         "visibility": value, "error": error, "rtol": scene.rtol,
         "units": "multiples of the detection threshold (Barten 2003 CSF, 100 cd/m², 10°; V >= 1 is visible)",
-        "components": [{"period": p.period, "orientation": p.orientation, "frequency": list(p.frequency),
-                        "cycles_per_degree": p.cycles_per_degree, "contrast": p.contrast, "contrast_error": p.error,
-                        "visibility": p.visibility, "orders": [list(o) for o in p.orders]}
-                       for p in moire_peaks(scene, count=COMPONENTS)],
+        "components": [p.as_dict() for p in moire_peaks(scene, count=COMPONENTS)],
         "render": {"route": rendered["route"], "band": rendered["band"], "visibility": rendered["visibility"],
                    "error": rendered["error"],
                    "note": "the lattice route's image is the closed form's field (its moiré is the converged one, "
@@ -78,14 +75,6 @@ def summary(scene, retina: Retina, seconds: float) -> dict:
     plan = retina.plan
     peaks = spectrum_peaks(retina)
 
-    def beat(b):
-        return {"period": b.period, "orientation": b.orientation, "frequency": list(b.frequency),
-                "amplitude": b.amplitude, "layers": list(b.layers)}
-
-    def peak(p):
-        return {"period": p.period, "orientation": p.orientation, "frequency": list(p.frequency),
-                "contrast": p.contrast}
-
     return {
         "scene": scene_dict(scene),
         "plan": plan.as_dict(),
@@ -93,10 +82,10 @@ def summary(scene, retina: Retina, seconds: float) -> dict:
         "units": "SI: metres, radians; frequencies cycles/m on the front plane (the layer nearest the eye); "
                  "periods and orientations of the moiré on the front plane; retina pitch on the retina",
         "moire": {
-            "predicted": beat(plan.beats[0]) if plan.beats else None,
-            "measured": peak(peaks[0]) if peaks else None,
-            "predicted_beats": [beat(b) for b in plan.beats],
-            "measured_peaks": [peak(p) for p in peaks],
+            "predicted": plan.beats[0].as_dict() if plan.beats else None,
+            "measured": peaks[0].as_dict() if peaks else None,
+            "predicted_beats": [b.as_dict() for b in plan.beats],
+            "measured_peaks": [p.as_dict() for p in peaks],
             "low_frequency_limit": plan.low_frequency,
         },
         "visibility": closed_form_report(scene),
@@ -123,7 +112,7 @@ def moire_figure(retina: Retina, moire: np.ndarray, info: dict):
     import matplotlib.pyplot as plt
 
     ny, nx = moire.shape
-    p = retina.plan.pitch * 1e3
+    p = retina.plan.dx * 1e3
     extent = [(-(nx // 2) - 0.5) * p, (nx - nx // 2 - 0.5) * p, (-(ny // 2) - 0.5) * p, (ny - ny // 2 - 0.5) * p]
     # The colour scale from the inner 90 % (the window's edges darken over the light's spread across the gaps).
     inner = moire[ny // 20: ny - ny // 20, nx // 20: nx - nx // 20]
@@ -149,7 +138,7 @@ def moire_figure(retina: Retina, moire: np.ndarray, info: dict):
 
 
 def write_outputs(out, retina: Retina, info: dict) -> list[Path]:
-    """Write the four outputs into the folder ``out``, atomically (:func:`wavemoire._io.write_folder`)."""
+    """Write the four outputs into the folder ``out``, atomically (:func:`wavemoire.app.io.write_folder`)."""
     from skimage import io
 
     png = image(retina)
@@ -159,7 +148,7 @@ def write_outputs(out, retina: Retina, info: dict) -> list[Path]:
     def npz(path):
         with open(path, "wb") as fh:
             np.savez(fh, intensity=np.asarray(retina.intensity), dx=float(retina.dx),
-                     wavelengths=np.asarray(retina.wavelengths), moire=moire, moire_pitch=float(retina.plan.pitch))
+                     wavelengths=np.asarray(retina.wavelengths), moire=moire, moire_dx=float(retina.plan.dx))
 
     def figure(path):
         import matplotlib.pyplot as plt

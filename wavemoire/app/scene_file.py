@@ -16,6 +16,7 @@ finite values and ranges) and each error is one line naming the key and what is 
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import sys
 from importlib import resources
@@ -24,14 +25,14 @@ from pathlib import Path
 import equinox as eqx
 import numpy as np
 
-from ..eye.model import DEFAULT_EYE_LENGTH, Eye
+from ..eye.model import Eye
 from ..mesh.surfaces import curved_panel, cylindrical_cap, flat_rectangle, load_mesh, spherical_cap
 from ..retina.line_filter import LineFilter
 from ..retina.spectrum import METHODS
-from .layer import Layer
-from .materials import Amplitude, Phase, ThinFilm
-from .patterns import COLOURS, ITOMesh, Lines, PenTile
-from .scene import COHERENCE, ROUTES, Scene, Window
+from ..layers.layer import Layer
+from ..layers.materials import Amplitude, Phase, ThinFilm
+from ..layers.patterns import COLOURS, ITOMesh, Lines, PenTile
+from ..layers.scene import COHERENCE, ROUTES, Scene, Window
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -54,21 +55,35 @@ class SceneFileError(ValueError):
     """A scene file that cannot be loaded (one line: the file, the key, what is allowed)."""
 
 
+REQUIRED = object()
+SIGNATURE = object()
+
+
 @dataclasses.dataclass(frozen=True)
 class Key:
     """One key of a table: its kind (``number``, ``pair``, ``numbers``, ``bool``, ``int``, ``choice``,
-    ``choices``, ``string``, ``number_or_pair``), its dimension (for unit suffixes), its range and its default
-    (``REQUIRED`` if it has none)."""
+    ``choices``, ``string``, ``number_or_pair``), its dimension (for unit suffixes), its range and its default:
+    ``SIGNATURE`` (the constructor's own default, or required where it has none; the usual case), ``REQUIRED``, or
+    a value the file format sets itself (where the key is not a constructor's parameter or means something else)."""
 
     kind: str
     dimension: str | None = None
     range: str = "any"  # "positive", "nonnegative", "unit" (0, 1], "closed_unit" [0, 1], "any"
-    default: object = None
+    default: object = SIGNATURE
     choices: tuple = ()
     param: str | None = None  # the constructor's parameter name, if not the key
 
 
-REQUIRED = object()
+def _signature_default(ctors, name):
+    """The default of parameter ``name`` in the first of ``ctors`` that takes it (``REQUIRED`` where it has none):
+    the constructors are the one home of every default."""
+    for ctor in ctors if isinstance(ctors, tuple) else (ctors,):
+        parameter = inspect.signature(ctor).parameters.get(name)
+        if parameter is not None:
+            return REQUIRED if parameter.default is inspect.Parameter.empty else parameter.default
+    raise AssertionError(f"no constructor among {ctors} takes {name!r}")
+
+
 RANGES = {"positive": ("> 0", lambda v: v > 0), "nonnegative": (">= 0", lambda v: v >= 0),
           "unit": ("in (0, 1]", lambda v: 0 < v <= 1), "closed_unit": ("in [0, 1]", lambda v: 0 <= v <= 1),
           "rtol": ("in [1e-8, 0.5]", lambda v: 1e-8 <= v <= 0.5),
@@ -76,67 +91,73 @@ RANGES = {"positive": ("> 0", lambda v: v > 0), "nonnegative": (">= 0", lambda v
 
 LENGTH, ANGLE = "length", "angle"
 SECTIONS = {
-    "viewer": {"distance": Key("number", LENGTH, "positive", REQUIRED),
-               "view_angle": Key("pair", ANGLE, "any", (0.0, 0.0))},
-    "eye": {"pupil": Key("number", LENGTH, "positive", REQUIRED, param="pupil_diameter"),
-            "focus": Key("number", LENGTH, "positive", None, param="focus_distance"),
-            "eye_length": Key("number", LENGTH, "positive", DEFAULT_EYE_LENGTH),
-            "chromatic": Key("bool", default=False)},
-    "light": {"wavelengths": Key("numbers", LENGTH, "positive", (532e-9,)),
-              "coherence": Key("choice", default="coherent", choices=COHERENCE),
-              "realizations": Key("int", range="positive", default=16)},
-    "window": {"size": Key("pair", LENGTH, "positive", None), "pitch": Key("number", LENGTH, "positive", None),
-               "periodic": Key("bool", default=False), "band": Key("number", "frequency", "positive", None)},
-    "render": {"route": Key("choice", default="auto", choices=("auto",) + ROUTES),
-               "method": Key("choice", default="analytic", choices=METHODS),
-               "line_filter": Key("bool", default=False), "rtol": Key("number", None, "rtol", 1e-2)},
+    "viewer": {"distance": Key("number", LENGTH, "positive"),
+               "view_angle": Key("pair", ANGLE, "any")},
+    "eye": {"pupil": Key("number", LENGTH, "positive", param="pupil_diameter"),
+            "focus": Key("number", LENGTH, "positive", None, param="focus_distance"),  # None: the viewing distance
+            "eye_length": Key("number", LENGTH, "positive"),
+            "chromatic": Key("bool")},
+    "light": {"wavelengths": Key("numbers", LENGTH, "positive"),
+              "coherence": Key("choice", choices=COHERENCE),
+              "realizations": Key("int", range="positive")},
+    "window": {"size": Key("pair", LENGTH, "positive", None), "dx": Key("number", LENGTH, "positive", None),
+               "periodic": Key("bool"), "band": Key("number", "frequency", "positive")},
+    "render": {"route": Key("choice", default="auto", choices=("auto",) + ROUTES),  # "auto": Scene's route=None
+               "method": Key("choice", choices=METHODS),
+               "line_filter": Key("bool", default=False), "rtol": Key("number", None, "rtol")},
 }
+# The constructor whose signature gives each section's defaults ([window] size and pitch have none: both or
+# neither; a bool line_filter stands for LineFilter() or None).
+RENAMED = {"[window]": {"pitch": "dx"}}  # keys renamed, refused with the new name
+SECTION_CONSTRUCTORS = {"viewer": Scene, "eye": Eye, "light": Scene, "window": (Window, Scene), "render": Scene}
 LAYER = {"name": Key("string", default=""), "emitter": Key("bool", default=False),
          "gap": Key("number", LENGTH, "nonnegative", None), "pattern": Key("table", default=REQUIRED),
          "material": Key("table", default=None), "surface": Key("table", default=None)}
 PATTERNS = {
-    "Lines": (Lines, {"pitch": Key("number", LENGTH, "positive", REQUIRED), "angle": Key("number", ANGLE, "any", 0.0),
-                      "offset": Key("number", LENGTH, "any", 0.0), "duty": Key("number", None, "unit", 0.5)}),
-    "PenTile": (PenTile, {"pitch": Key("pair", LENGTH, "positive", (162e-6, 174e-6)),
-                          "angle": Key("number", ANGLE, "any", 0.0), "offset": Key("pair", LENGTH, "any", (0.0, 0.0)),
-                          "channels": Key("choices", default=("green",), choices=COLOURS),
-                          "green": Key("pair", LENGTH, "positive", (40e-6, 40e-6)),
-                          "red": Key("pair", LENGTH, "positive", (50e-6, 50e-6)),
-                          "blue": Key("pair", LENGTH, "positive", (60e-6, 60e-6))}),
-    "ITOMesh": (ITOMesh, {"pitch": Key("pair", LENGTH, "positive", (138e-6, 70e-6)),
-                          "angle": Key("number", ANGLE, "any", 0.0), "offset": Key("pair", LENGTH, "any", (0.0, 0.0)),
-                          "kind": Key("choice", default="rect", choices=("rect", "diamond")),
-                          "gap": Key("number", LENGTH, "positive", 20e-6)}),
+    "Lines": (Lines, {"pitch": Key("number", LENGTH, "positive"), "angle": Key("number", ANGLE, "any"),
+                      "offset": Key("number", LENGTH, "any"), "duty": Key("number", None, "unit")}),
+    "PenTile": (PenTile, {"pitch": Key("pair", LENGTH, "positive"),
+                          "angle": Key("number", ANGLE, "any"), "offset": Key("pair", LENGTH, "any"),
+                          "channels": Key("choices", choices=COLOURS),
+                          "green": Key("pair", LENGTH, "positive"),
+                          "red": Key("pair", LENGTH, "positive"),
+                          "blue": Key("pair", LENGTH, "positive")}),
+    "ITOMesh": (ITOMesh, {"pitch": Key("pair", LENGTH, "positive"),
+                          "angle": Key("number", ANGLE, "any"), "offset": Key("pair", LENGTH, "any"),
+                          "kind": Key("choice", choices=("rect", "diamond")),
+                          "gap": Key("number", LENGTH, "positive")}),
 }
+
+
+def _surface_keys(ctor, signed=(), skip=()) -> dict[str, Key]:
+    """A surface builder's keys, from its signature: counts (``int``) are positive integers, the rest lengths,
+    positive except those in ``signed``."""
+    keys = {}
+    for name, parameter in inspect.signature(ctor).parameters.items():
+        if name in skip:
+            continue
+        integer = parameter.annotation in (int, "int")
+        keys[name] = Key("int", range="positive") if integer else Key("number", LENGTH, "any" if name in signed
+                                                                      else "positive")
+    return keys
+
+
 SURFACES = {
-    "flat_rectangle": (flat_rectangle, {"width": Key("number", LENGTH, "positive", REQUIRED),
-                                        "height": Key("number", LENGTH, "positive", REQUIRED),
-                                        "nx": Key("int", range="positive", default=1),
-                                        "ny": Key("int", range="positive", default=1)}),
-    "cylindrical_cap": (cylindrical_cap, {"width": Key("number", LENGTH, "positive", REQUIRED),
-                                          "height": Key("number", LENGTH, "positive", REQUIRED),
-                                          "radius": Key("number", LENGTH, "positive", REQUIRED),
-                                          "nx": Key("int", range="positive", default=8),
-                                          "ny": Key("int", range="positive", default=1)}),
-    "spherical_cap": (spherical_cap, {"diameter": Key("number", LENGTH, "positive", REQUIRED),
-                                      "radius": Key("number", LENGTH, "positive", REQUIRED),
-                                      "n": Key("int", range="positive", default=8)}),
-    "curved_panel": (curved_panel, {"width": Key("number", LENGTH, "positive", REQUIRED),
-                                    "height": Key("number", LENGTH, "positive", REQUIRED),
-                                    "sag": Key("number", LENGTH, "any", REQUIRED),
-                                    "nx": Key("int", range="positive", default=8),
-                                    "ny": Key("int", range="positive", default=1)}),
+    "flat_rectangle": (flat_rectangle, _surface_keys(flat_rectangle, skip=("z",))),
+    "cylindrical_cap": (cylindrical_cap, _surface_keys(cylindrical_cap)),
+    "spherical_cap": (spherical_cap, _surface_keys(spherical_cap)),
+    "curved_panel": (curved_panel, _surface_keys(curved_panel, signed=("sag",))),
     "mesh": (None, {"path": Key("string", default=REQUIRED)}),
 }
 MATERIALS = {
-    "Amplitude": (Amplitude, {"transmission": Key("number_or_pair", None, "any", REQUIRED)}),
-    "Phase": (Phase, {"thickness": Key("number", LENGTH, "positive", REQUIRED),
-                      "index": Key("number", None, "positive", REQUIRED),
-                      "surround": Key("number", None, "positive", 1.0)}),
-    "ThinFilm": (ThinFilm, {"thickness": Key("number", LENGTH, "positive", REQUIRED),
-                            "index": Key("number", None, "positive", REQUIRED),
-                            "substrate": Key("number", None, "positive", 1.5),
-                            "cover": Key("number", None, "positive", 1.5)}),
+    "Amplitude": (Amplitude, {"transmission": Key("number_or_pair", None, "any")}),
+    "Phase": (Phase, {"thickness": Key("number", LENGTH, "positive"),
+                      "index": Key("number", None, "positive"),
+                      "surround": Key("number", None, "positive")}),
+    "ThinFilm": (ThinFilm, {"thickness": Key("number", LENGTH, "positive"),
+                            "index": Key("number", None, "positive"),
+                            "substrate": Key("number", None, "positive"),
+                            "cover": Key("number", None, "positive")}),
 }
 
 
@@ -156,8 +177,9 @@ class _Reader:
     def fail(self, where: str, message: str):
         raise SceneFileError(f"{self.source}: {where}: {message}")
 
-    def table(self, where: str, data, keys: dict[str, Key], skip=()) -> dict:
-        """The table's values in SI, by constructor parameter name; defaults filled in."""
+    def table(self, where: str, data, keys: dict[str, Key], skip=(), ctor=None) -> dict:
+        """The table's values in SI, by constructor parameter name; defaults filled in (``SIGNATURE`` ones from
+        the signature of ``ctor``, a constructor or a tuple of them)."""
         if not isinstance(data, dict):
             self.fail(where, f"must be a table; got {_describe(data)}")
         given = {}
@@ -170,14 +192,17 @@ class _Reader:
             given[base] = (raw, value, unit)
         out = {}
         for base, key in keys.items():
+            default = key.default
+            if default is SIGNATURE:
+                default = _signature_default(ctor, key.param or base)
             if base in given:
                 raw, value, unit = given[base]
                 out[key.param or base] = self.value(where, raw, value, key, unit)
-            elif key.default is REQUIRED:
+            elif default is REQUIRED:
                 suffixes = "/".join(f"{base}_{u}" for u in UNITS[key.dimension])
                 self.fail(where, f"missing required key {base!r}" + (f" (or {suffixes})" if suffixes else ""))
             else:
-                out[key.param or base] = key.default
+                out[key.param or base] = default
         return out
 
     def _split(self, where, raw: str, keys: dict[str, Key]):
@@ -187,6 +212,10 @@ class _Reader:
             for suffix, factor in UNITS[key.dimension].items():
                 if raw == f"{base}_{suffix}":
                     return base, factor
+        for old, new in RENAMED.get(where, {}).items():
+            if raw == old or raw.startswith(old + "_"):
+                self.fail(where, f"{raw!r}: the key is now {new + raw[len(old):]!r} (one name per concept: the "
+                                 f"sample pitch of a grid is dx; pitch is a pattern's period)")
         allowed = ", ".join(keys)
         self.fail(where, f"unknown key {raw!r}; allowed: {allowed} (lengths may end in _m/_mm/_um/_nm, angles in "
                          f"_rad/_deg, band in _per_mm)")
@@ -247,7 +276,7 @@ class _Reader:
         if kind not in kinds:
             self.fail(where, f"'type' must be one of {list(kinds)}; got {_describe(kind) if 'type' in data else 'none'}")
         cls, keys = kinds[kind]
-        params = self.table(where, data, keys, skip=("type",))
+        params = self.table(where, data, keys, skip=("type",), ctor=cls)
         try:
             if kind == "mesh":  # a mesh file, relative to the scene file
                 path = Path(params["path"])
@@ -266,13 +295,13 @@ def _scene_from(data: dict, source: str, base: Path | None = None) -> Scene:
     for name in ("viewer", "eye"):
         if name not in data:
             r.fail(f"[{name}]", "missing required section")
-    viewer = r.table("[viewer]", data["viewer"], SECTIONS["viewer"])
-    eye_args = r.table("[eye]", data["eye"], SECTIONS["eye"])
+    viewer = r.table("[viewer]", data["viewer"], SECTIONS["viewer"], ctor=SECTION_CONSTRUCTORS["viewer"])
+    eye_args = r.table("[eye]", data["eye"], SECTIONS["eye"], ctor=SECTION_CONSTRUCTORS["eye"])
     if eye_args["focus_distance"] is None:
         eye_args["focus_distance"] = viewer["distance"]  # focused on the front layer
-    light = r.table("[light]", data.get("light", {}), SECTIONS["light"])
-    window = r.table("[window]", data.get("window", {}), SECTIONS["window"])
-    options = r.table("[render]", data.get("render", {}), SECTIONS["render"])
+    light = r.table("[light]", data.get("light", {}), SECTIONS["light"], ctor=SECTION_CONSTRUCTORS["light"])
+    window = r.table("[window]", data.get("window", {}), SECTIONS["window"], ctor=SECTION_CONSTRUCTORS["window"])
+    options = r.table("[render]", data.get("render", {}), SECTIONS["render"], ctor=SECTION_CONSTRUCTORS["render"])
     layers = data.get("layer")
     if not isinstance(layers, list) or not layers:
         r.fail("[[layer]]", "missing: a scene needs at least one [[layer]] (front to back), one of them emitting")
@@ -294,9 +323,9 @@ def _scene_from(data: dict, source: str, base: Path | None = None) -> Scene:
             built.append(Layer(pattern, material, emitter=spec["emitter"], surface=surface))
         except ValueError as err:
             r.fail(where, str(err))
-    if (window["size"] is None) != (window["pitch"] is None):
-        r.fail("[window]", "give both 'size' and 'pitch' (or neither, for the planner to choose)")
-    win = None if window["size"] is None else Window(window["size"], window["pitch"], periodic=window["periodic"])
+    if (window["size"] is None) != (window["dx"] is None):
+        r.fail("[window]", "give both 'size' and 'dx' (or neither, for the planner to choose)")
+    win = None if window["size"] is None else Window(window["size"], window["dx"], periodic=window["periodic"])
     try:
         eye = Eye(**eye_args)
         return Scene(built, gaps, eye, viewer["distance"], wavelengths=light["wavelengths"],

@@ -16,10 +16,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._io import save_figure
-from .elements.aperture import circular_aperture, rect_aperture
-from .elements.lens import thin_lens
-from .propagation.transfer import asm
+from .io import save_figure
+from ..elements.aperture import circular_aperture, rect_aperture
+from ..elements.lens import thin_lens
+from ..propagation.transfer import asm
 
 
 @dataclass

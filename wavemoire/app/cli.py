@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from ._io import check_writable
+from .io import check_writable
 
 GRID_RANGE = (64, 8192)
 OUTPUT_SUFFIXES = (".png",)
@@ -52,7 +52,7 @@ def check_output(path: str) -> Path:
 
 
 def _range(text: str):
-    from .optimizer.job import parse_range
+    from .optimize_job import parse_range
 
     try:
         return parse_range("range", text)
@@ -68,7 +68,7 @@ def _param_range(text: str):
 
 
 def _bounds(text: str):
-    from .optimizer.job import parse_bounds
+    from .optimize_job import parse_bounds
 
     try:
         return parse_bounds("bounds", text)
@@ -94,8 +94,8 @@ class _Parser(argparse.ArgumentParser):
 def _render(args) -> None:
     import jax
 
-    from .layers.job import check_output_dir, run_render, summary, write_outputs
-    from .layers.scene_file import default_scene, load_scene
+    from .render_job import check_output_dir, run_render, summary, write_outputs
+    from .scene_file import default_scene, load_scene
 
     out = check_output_dir(args.out)
     scene = default_scene() if args.scene is None else load_scene(args.scene)
@@ -119,14 +119,14 @@ def _render(args) -> None:
                                                  f"the render's band gives {report['render']['visibility']:.4g}"))
         for c in report["components"]:
             print(f"  moiré component: period {c['period'] * 1e3:.4g} mm, orientation {c['orientation']:.4f} rad, "
-                  f"{c['cycles_per_degree']:.3g} c/deg, contrast {c['contrast']:.3e} ± {c['contrast_error']:.1e}, "
+                  f"{c['cycles_per_degree']:.3g} c/deg, contrast {c['contrast']:.3e} ± {c['error']:.1e}, "
                   f"{c['visibility']:.3g} thresholds")
     print(f"rendered in {seconds:.1f} s; wrote {', '.join(str(p) for p in paths)}")
 
 
 def _load(args):
-    from .layers.job import check_output_dir
-    from .layers.scene_file import default_scene, load_scene
+    from .render_job import check_output_dir
+    from .scene_file import default_scene, load_scene
 
     check_output_dir(args.out)
     return default_scene() if args.scene is None else load_scene(args.scene)
@@ -135,7 +135,7 @@ def _load(args):
 def _sweep(args) -> None:
     import numpy as np
 
-    from .optimizer.job import run_sweep
+    from .optimize_job import run_sweep
 
     axes = {}
     if args.angles is not None:
@@ -155,7 +155,7 @@ def _sweep(args) -> None:
     if not axes:
         raise ValueError("give at least one axis: --angles, --focus or --param PATH=START:STOP:COUNT")
     scene = _load(args)
-    from .optimizer.paths import parse_path
+    from ..optimizer.paths import parse_path
 
     for path in axes:
         if path != "view_angle":
@@ -171,8 +171,8 @@ def _sweep(args) -> None:
 
 
 def _optimize(args) -> None:
-    from .optimizer.job import run_optimize
-    from .optimizer.paths import parse_path
+    from .optimize_job import run_optimize
+    from ..optimizer.paths import parse_path
 
     params, bounds = args.param or [], args.bounds or []
     if not params:

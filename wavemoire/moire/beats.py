@@ -24,20 +24,9 @@ from functools import partial
 import equinox as eqx
 import numpy as np
 
-__all__ = ["Beat", "LayerSpectrum", "predicted_beats", "layer_harmonics"]
+from .component import MoireComponent
 
-
-@dataclass(frozen=True)
-class Beat:
-    """A predicted moiré beat: front-plane frequency ``(fx, fy)`` (cycles/m), its period (m) and orientation (rad,
-    of the wave vector, in [0, π)), its predicted retinal contrast (first order; ``amplitude``), and the two layers
-    that make it."""
-
-    frequency: tuple[float, float]
-    period: float
-    orientation: float
-    amplitude: float
-    layers: tuple[int, int]
+__all__ = ["LayerSpectrum", "predicted_beats", "layer_harmonics"]
 
 
 @dataclass(frozen=True)
@@ -62,8 +51,8 @@ def _propagator(f, z, wavelength):
 
 
 def predicted_beats(layers: list[LayerSpectrum], wavelength: float, cutoff: float, *, pupil_cutoff=None,
-                    defocus_phase: float = 0.0, limit: int = 16) -> list[Beat]:
-    """The strongest beats below ``cutoff`` (cycles/m) between every pair of layers (module docstring).
+                    defocus_phase: float = 0.0, limit: int = 16) -> list[MoireComponent]:
+    """The strongest beats (their first-order contrast and the pair of layers) below ``cutoff`` (cycles/m) between every pair of layers (module docstring).
 
     ``pupil_cutoff``: the eye's coherent cutoff (cycles/m, ``None``: no pupil); ``defocus_phase``: ``π W λ L²``
     (rad m², the eye's residual defocus phase per squared frequency). Frequencies a single layer has are left out.
@@ -120,11 +109,10 @@ def predicted_beats(layers: list[LayerSpectrum], wavelength: float, cutoff: floa
         if f[1] < 0 or (f[1] == 0 and f[0] < 0):
             continue  # one of each ±F
         contrast = 2 * abs(a_plus * np.conj(m0) + m0 * np.conj(a_minus)) / abs(m0) ** 2
-        norm = float(np.linalg.norm(f))
-        angle = float(np.mod(np.arctan2(f[1], f[0]), np.pi))
-        pair = _pair_of(layers, f)
-        out.append(Beat((float(f[0]), float(f[1])), 1 / norm, angle, float(contrast), pair))
-    return sorted(out, key=lambda b: -b.amplitude)[:limit]
+        out.append((float(contrast), f))
+    # The pair of layers is looked up for the strongest only (a search of both lattices per beat).
+    return [MoireComponent((float(f[0]), float(f[1])), c, layers=_pair_of(layers, f))
+            for c, f in sorted(out, key=lambda b: -b[0])[:limit]]
 
 
 def _pair_of(layers, f) -> tuple[int, int]:

@@ -10,8 +10,6 @@ away): ``"hann"`` (separable, smooth leakage, the peak within one bin of the tru
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import jax.numpy as jnp
 import numpy as np
 
@@ -19,9 +17,10 @@ from .._fft import lowpass
 from .._grid import coords
 from .._numerics import expi
 from .._types import Array, Float
-from .render import Retina
+from ..layers.render import Retina
+from .component import MoireComponent
 
-__all__ = ["moire_contrast", "moire_image", "spectrum_peaks", "Peak"]
+__all__ = ["moire_contrast", "moire_image", "spectrum_peaks"]
 
 WINDOWS = ("hann", None)
 
@@ -57,7 +56,7 @@ def moire_contrast(retina: Retina, frequency, *, channel: int | None = None, win
     if f.shape != (2,):
         raise ValueError(f"{fn}: frequency must be (fx, fy) cycles/m; got shape {f.shape}")
     ny, nx = image.shape
-    pitch = jnp.asarray(retina.plan.pitch, image.dtype)
+    pitch = jnp.asarray(retina.plan.dx, image.dtype)
     wy, wx = _window(ny, window, image.dtype), _window(nx, window, image.dtype)
     cd = jnp.result_type(image.dtype, jnp.complex64)
     ey = wy * expi(2 * jnp.pi * f[1] * coords(ny, pitch), cd)
@@ -74,7 +73,7 @@ def moire_image(retina: Retina, *, channel: int | None = None, cutoff: float | N
                 ) -> Float[Array, "ny nx"]:
     """The eye-visible moiré: the retinal intensity's low-frequency part relative to its mean, ``I_low / <I_low> - 1``,
     on the front layer's coordinates (upright: the eye's inversion undone; sample ``(i, j)`` at
-    ``((i - ny//2) p, (j - nx//2) p)`` with ``p = retina.plan.pitch``).
+    ``((i - ny//2) p, (j - nx//2) p)`` with ``p = retina.plan.dx``).
 
     ``cutoff`` (front-plane cycles/m; default the plan's low-frequency limit, half the finest layer's fundamental):
     frequencies below ``0.8 cutoff`` are kept, a raised cosine to zero at ``cutoff`` (the layers' own structure,
@@ -91,7 +90,7 @@ def moire_image(retina: Retina, *, channel: int | None = None, cutoff: float | N
     if cutoff is None and retina.low is not None:
         low = _channels(fn, retina, channel, retina.low)
     else:
-        low = lowpass(image, retina.plan.pitch, f_max)
+        low = lowpass(image, retina.plan.dx, f_max)
     # Sample j of the retina sees the front-plane point -x_j: j -> (n - j) mod n on even grids, n - 1 - j on odd.
     ny, nx = image.shape
     low = jnp.roll(low[::-1, ::-1], (1 - ny % 2, 1 - nx % 2), axis=(0, 1))
@@ -99,25 +98,15 @@ def moire_image(retina: Retina, *, channel: int | None = None, cutoff: float | N
     return low / jnp.mean(low) - 1
 
 
-@dataclass(frozen=True)
-class Peak:
-    """A spectral peak of a retinal intensity: front-plane frequency ``(fx, fy)`` (cycles/m, on the FFT grid), its
-    period (m) and orientation (rad, of the wave vector, in [0, π)), and its Hann-windowed contrast."""
-
-    frequency: tuple[float, float]
-    period: float
-    orientation: float
-    contrast: float
-
-
 def spectrum_peaks(retina: Retina, *, max_frequency: float | None = None, channel: int | None = None,
-                   count: int = 8) -> list[Peak]:
+                   count: int = 8) -> list[MoireComponent]:
     """The strongest local maxima of the Hann-windowed intensity spectrum below ``max_frequency`` (cycles/m; default
-    the plan's low-frequency limit), excluding DC and its leakage (``|k| <= 2`` bins on both axes); host-side."""
+    the plan's low-frequency limit), excluding DC and its leakage (``|k| <= 2`` bins on both axes); host-side. Each is a
+    :class:`~wavemoire.MoireComponent` at its FFT bin's frequency with its Hann-windowed contrast."""
     fn = "spectrum_peaks"
     image = np.asarray(_channels(fn, retina, channel), float)
     ny, nx = image.shape
-    pitch = retina.plan.pitch
+    pitch = retina.plan.dx
     fmax = retina.plan.low_frequency if max_frequency is None else float(max_frequency)
     w = np.outer(np.asarray(_window(ny, "hann", jnp.float64)), np.asarray(_window(nx, "hann", jnp.float64)))
     spec = np.abs(np.fft.fftshift(np.fft.fft2(image * w)))
@@ -130,9 +119,4 @@ def spectrum_peaks(retina: Retina, *, max_frequency: float | None = None, channe
     half = (ky > 0) | ((ky == 0) & (kx > 0))  # one of each ±f pair
     ok = (spec > neighbours) & half & (np.hypot(fx, fy) <= fmax) & ~((np.abs(ky) <= 2) & (np.abs(kx) <= 2))
     idx = np.argsort(-spec[ok])[:count]
-    out = []
-    for j in idx:
-        f = (float(fx[ok][j]), float(fy[ok][j]))
-        out.append(Peak(f, float(1 / np.hypot(*f)), float(np.mod(np.arctan2(f[1], f[0]), np.pi)),
-                        float(2 * spec[ok][j] / dc)))
-    return out
+    return [MoireComponent((float(fx[ok][j]), float(fy[ok][j])), float(2 * spec[ok][j] / dc)) for j in idx]

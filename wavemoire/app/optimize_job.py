@@ -1,5 +1,5 @@
 """The jobs behind ``wavemoire sweep`` and ``wavemoire optimize``: run on a scene, then write arrays (npz), a plot
-(PNG) and a JSON summary into a folder atomically (:func:`wavemoire._io.write_folder`)."""
+(PNG) and a JSON summary into a folder atomically (:func:`wavemoire.app.io.write_folder`)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from .._io import write_folder
+from .io import write_folder
 
 __all__ = ["parse_range", "parse_bounds", "run_sweep", "run_optimize", "SWEEP_OUTPUTS", "OPTIMIZE_OUTPUTS"]
 
@@ -81,8 +81,8 @@ def run_sweep(scene, axes: dict, out, *, quantity: str = "visibility", progress:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..layers.scene_file import scene_dict
-    from .sweep import sweep
+    from .scene_file import scene_dict
+    from ..optimizer.sweep import sweep
 
     t0 = time.perf_counter()
     result, info = sweep(scene, quantity=quantity, progress=progress, info=True, **axes)
@@ -140,13 +140,13 @@ def run_optimize(scene, params: list[str], bounds: list, out, *, starts: int = 8
     import matplotlib.pyplot as plt
 
     from ..layers.render import render
-    from ..layers.scene_file import scene_dict
-    from .optimize import optimize
+    from .scene_file import scene_dict
+    from ..optimizer.optimize import optimize
 
     design = optimize(scene, params, bounds, starts=starts, grid=grid, max_steps=max_steps, progress=progress)
     images = []
     if render_images:
-        from ..layers.job import image
+        from .render_job import image
 
         images = [image(render(s)) for s in (scene, design.scene)]
     summary = design.summary()
