@@ -33,6 +33,14 @@ COMMITTED = BENCH_DIR / "results"  # rewritten only with --write-results
 LOCAL = COMMITTED / "local"  # the default; git-ignored (its own .gitignore)
 MIB = 2.0**20
 
+# The tests' independent helpers (relative errors, centred grids, quadrature, Fresnel integrals, finite differences):
+# one copy of each reference, imported by the benchmarks from here.
+TESTS = BENCH_DIR.parent / "tests"
+if str(TESTS) not in sys.path:
+    sys.path.insert(0, str(TESTS))
+import helpers  # noqa: E402
+from helpers import centred, rel_l2  # noqa: E402,F401  (re-exported for the scripts)
+
 
 # --------------------------------------------------------------------------------------------------------------------
 # Timing

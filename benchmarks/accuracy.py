@@ -40,7 +40,7 @@ import numpy as np  # noqa: E402
 
 import _dense_moire  # noqa: E402
 import wavemoire as wm  # noqa: E402
-from _bench import Report, fmt_e, fmt_time, output_dir, pyplot, save_plot, script_args, time_jit  # noqa: E402
+from _bench import Report, fmt_e, fmt_time, output_dir, pyplot, rel_l2, save_plot, script_args, time_jit  # noqa: E402
 
 RTOLS = (1e-1, 3e-2, 1e-2, 3e-3, 1e-3)
 REFERENCE_RTOL = 1e-4
@@ -114,8 +114,7 @@ def part_closed_form(args, repeats, budget, report, data):
 
 
 def _retina_error(a, b):
-    a, b = np.asarray(a.intensity[0]), np.asarray(b.intensity[0])
-    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+    return rel_l2(np.asarray(a.intensity[0]), np.asarray(b.intensity[0]))
 
 
 def part_render(args, repeats, budget, report, data):

@@ -84,7 +84,7 @@ from tqdm import tqdm  # noqa: E402
 import wavemoire as wm  # noqa: E402
 
 from _bench import (  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
-    Report, Timing, add_output_args, output_dir, pyplot, sampling_notes, save_plot, time_jit,
+    Report, Timing, add_output_args, output_dir, pyplot, rel_l2, sampling_notes, save_plot, time_jit,
 )
 
 WAVELENGTH = 550e-9  # (m)
@@ -210,10 +210,6 @@ def common(u: np.ndarray, k: int, ref: np.ndarray) -> tuple[np.ndarray, np.ndarr
     keep = (j >= 0) & (j < nr)
     i, j = i[keep], j[keep]
     return u[np.ix_(i, i)], ref[np.ix_(j, j)]
-
-
-def rel_l2(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
 
 
 def errors1(u: np.ndarray, k: int, ref: np.ndarray, par: np.ndarray) -> tuple[float, float, float, float]:

@@ -97,7 +97,8 @@ import wavemoire as wm  # noqa: E402
 from wavemoire.facets.mesh_field import DEFAULT_MEMORY_BUDGET, _WORK_ARRAYS, _chunk_size  # noqa: E402
 
 from _bench import (  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
-    MIB, Report, Timing, add_output_args, output_dir, pyplot, sampling_notes, save_plot, time_jit, xla_memory,
+    MIB, Report, Timing, add_output_args, centred, helpers, output_dir, pyplot, rel_l2, sampling_notes, save_plot,
+    time_jit, xla_memory,
 )
 
 GB = 1e9
@@ -197,38 +198,6 @@ peak_of = xla_memory  # (temp bytes, argument + output bytes) of XLA's buffer pl
 time_group = time_jit  # compile (excluded), warm up once each, then time in alternation
 
 
-def rel_l2(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.linalg.norm((a - b).ravel()) / np.linalg.norm(b.ravel()))
-
-
-def centred(n: int, d: float) -> np.ndarray:
-    return (np.arange(n) - n // 2) * d
-
-
-def triangle_quadrature(m: int) -> tuple[np.ndarray, np.ndarray]:
-    """Barycentric points ``(K, 3)`` and weights ``(K,)`` (summing to 1) of a composite degree-4 six-point rule on
-    the ``m^2`` congruent sub-triangles of a triangle (as ``tests/helpers.py``)."""
-    a = np.array([0.445948490915965, 0.091576213509771])
-    wts = np.array([0.223381589678011, 0.109951743655322])
-    local, w = [], []
-    for ai, wi in zip(a, wts):
-        for perm in ((1 - 2 * ai, ai, ai), (ai, 1 - 2 * ai, ai), (ai, ai, 1 - 2 * ai)):
-            local.append(perm)
-            w.append(wi)
-    local, w = np.array(local), np.array(w)
-    pts, weights = [], []
-    for i in range(m):
-        for j in range(m - i):
-            tris = [((i, j), (i + 1, j), (i, j + 1))]
-            if i + j + 1 < m:
-                tris.append(((i + 1, j), (i + 1, j + 1), (i, j + 1)))
-            for tri in tris:
-                corners = np.array([[1 - (p + q) / m, p / m, q / m] for p, q in tri])
-                pts.append(local @ corners)
-                weights.append(w / m**2)
-    return np.concatenate(pts), np.concatenate(weights)
-
-
 # --------------------------------------------------------------------------------------------------------------------
 # Part 1: the textured facet
 # --------------------------------------------------------------------------------------------------------------------
@@ -279,7 +248,7 @@ def normal(vertices: np.ndarray) -> np.ndarray:
 
 def brute_force(vertices, uv, fx, fy, coef, freq, m: int) -> np.ndarray:
     """(n.k / w) int_T t(s(r)) exp(i2pi c.r / lambda) exp(-i2pi k.r) dS by quadrature, at flat fx, fy (numpy)."""
-    bary, wq = triangle_quadrature(m)
+    bary, wq = helpers.triangle_quadrature(m)
     area = np.linalg.norm(np.cross(vertices[1] - vertices[0], vertices[2] - vertices[0])) / 2
     r, s = bary @ vertices, bary @ uv
     c = np.asarray(ILLUMINATION, float) / np.linalg.norm(ILLUMINATION)

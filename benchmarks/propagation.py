@@ -79,7 +79,7 @@ from wavemoire._fft import fast_length
 # benchmarks/ is on sys.path when run as a script (and for speed.py, which imports this module: nothing here
 # configures jax or creates an array at import; main() turns x64 off)
 from _bench import (
-    Report, Timing, add_output_args, fmt_mib, median_times, output_dir, pyplot, sampling_notes, save_plot,
+    Report, Timing, add_output_args, fmt_mib, median_times, output_dir, pyplot, rel_l2, sampling_notes, save_plot,
     time_jit,
 )
 
@@ -264,10 +264,6 @@ def peer_propagator(name: str, u0: np.ndarray, z: float):
 # --------------------------------------------------------------------------------------------------------------------
 # Agreement check
 # --------------------------------------------------------------------------------------------------------------------
-
-
-def rel_l2(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
 
 
 def field_rel_l2(peer: np.ndarray, ref: np.ndarray) -> float:

@@ -77,7 +77,7 @@ from wavemoire.facets.mesh_field import DEFAULT_MEMORY_BUDGET, _chunk_size  # no
 
 import propagation  # noqa: E402  (its field, distances and FFT baselines; importing it configures nothing)
 from _bench import (  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
-    script_args, Report, fmt_e, fmt_spread, fmt_time, output_dir, pyplot, ratio, sampling_notes,
+    script_args, Report, fmt_e, fmt_spread, fmt_time, output_dir, pyplot, ratio, rel_l2, sampling_notes,
     save_plot, time_jit,
 )
 
@@ -201,11 +201,12 @@ def generic(t: np.ndarray) -> np.ndarray:
     return g >= GAP
 
 
-def rel_l2(a, b, mask=None) -> float:
+def masked_rel_l2(a, b, mask=None) -> float:
+    """The tests' relative L2 over the samples where ``mask`` holds (all without one)."""
     a, b = np.asarray(a, np.complex128), np.asarray(b, np.complex128)
     if mask is not None:
         a, b = a[np.broadcast_to(mask, a.shape)], b[np.broadcast_to(mask, b.shape)]
-    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+    return rel_l2(a, b)
 
 
 def cast(rd, *arrays):
@@ -284,8 +285,8 @@ def part_facets(s: Sizes, repeats: int, budget: float, report: Report, rows: lis
                     ref_cache[key] = ref
             finite = np.isfinite(ot)
             m = finite if mask is None else (mask & finite)
-            agree = rel_l2(ol, ot, m)
-            vs_ref = (None, None) if dtype == "complex128" else (rel_l2(ol, ref, m), rel_l2(ot, ref, m))
+            agree = masked_rel_l2(ol, ot, m)
+            vs_ref = (None, None) if dtype == "complex128" else (masked_rel_l2(ol, ref, m), masked_rel_l2(ot, ref, m))
             r = ratio(tl, tt)
             bad = int(np.sum(~finite))  # the textbook form divided by (nearly) zero there
             share = (f"{100 * np.mean(m):.1f}%" if mask is not None else "all") + (

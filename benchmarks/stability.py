@@ -95,13 +95,10 @@ import numpy as np  # noqa: E402
 import wavemoire as wm  # noqa: E402
 from wavemoire._grid import fft_freqs  # noqa: E402  (2c: the frequencies exactly as the kernels form them)
 
-from _bench import (  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
-    script_args, Report, fmt_e, output_dir, pyplot, sampling_notes, save_plot,
+from _bench import (  # noqa: E402  (benchmarks/ is on sys.path when run as a script; it puts tests/ there too)
+    script_args, Report, fmt_e, helpers, output_dir, pyplot, sampling_notes, save_plot,
 )
 
-TESTS = Path(__file__).resolve().parent.parent / "tests"
-sys.path.insert(0, str(TESTS))
-import helpers  # noqa: E402  (tests/helpers.py: quadrature, Fresnel integrals, finite differences)
 import test_precision as tp  # noqa: E402  (the acceptance cases and their gradient helpers: one home)
 
 TOL = tp.TOL

@@ -30,9 +30,20 @@ def pytest_configure(config):
 import pytest  # noqa: E402
 
 
-@pytest.fixture(autouse=True, scope="module")
+RELEASE_ABOVE = 1.5e9
+"""Resident bytes above which the compiled programs are dropped after a test."""
+
+
+def _resident_bytes() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+@pytest.fixture(autouse=True)
 def _release_compiled_programs():
-    """Drop JAX's compiled programs after each test module: the suite compiles hundreds of shapes, and keeping them
-    all would hold gigabytes for the whole run."""
+    """Drop JAX's compiled programs after a test once the process holds more than ``RELEASE_ABOVE``: the suite
+    compiles hundreds of shapes, and keeping them all would hold gigabytes for the whole run, while tests that share
+    programs (the default scene's closed form, its gradient, its render) reuse them until then."""
     yield
-    jax.clear_caches()
+    if not os.path.exists("/proc/self/statm") or _resident_bytes() > RELEASE_ABOVE:
+        jax.clear_caches()

@@ -9,12 +9,7 @@ import pytest
 
 import wavemoire as wm
 from helpers import central_difference, rel_l2
-
-@pytest.fixture(autouse=True)
-def _release_after_each_test():
-    """Each test here compiles its own scenes' shapes: drop them after it (the suite's peak memory)."""
-    yield
-    jax.clear_caches()
+from scenes import stack, two_gratings
 
 
 LAM = 532e-9
@@ -25,16 +20,6 @@ EYE_LENGTH = wm.DEFAULT_EYE_LENGTH
 # Whole periods of the green OLED lattice (162 x 174 µm, as seen on the front plane) and of the ITO (138 x 70 µm):
 # 23 x 162 = 27 x 138 µm along x (twice), 35 x 174 = 87 x 70 µm along y.
 WHOLE = wm.Window((35 * 174e-6, 2 * 23 * 162e-6), 6e-6, periodic=True)
-
-
-def eye(pupil=3e-3, focus=L):
-    return wm.Eye(pupil, focus)
-
-
-def two_gratings(p1, p2, theta, *, gap=0.5e-3, window=None):
-    front = wm.Layer(wm.Lines(p1, angle=0.0), wm.Amplitude(0.0))
-    rear = wm.Layer(wm.Lines(p2, angle=theta), emitter=True)
-    return wm.Scene([front, rear], gap, eye(), L, window=window)
 
 
 def numpy_asm(u, dx, lam, z):
@@ -92,7 +77,7 @@ def test_two_layers_against_direct_physical_propagation():
     ito = wm.ITOMesh((138e-6, 70e-6), angle=0.1, offset=(7e-6, -3e-6))
     film = wm.ThinFilm(50e-9, 1.9)
     oled = wm.PenTile((162e-6, 174e-6))
-    scene = wm.Scene([wm.Layer(ito, film), wm.Layer(oled, emitter=True)], gap, eye(), L, window=window)
+    scene = stack([wm.Layer(ito, film), wm.Layer(oled, emitter=True)], gap, window=window)
     retina = wm.render(scene)
     band = retina.plan.band
     R2 = L + gap
@@ -125,7 +110,7 @@ def test_three_layers_against_direct_physical_propagation():
     ito, film = wm.ITOMesh((138e-6, 70e-6), angle=0.1), wm.ThinFilm(50e-9, 1.9)
     lines, oled = wm.Lines(90e-6, angle=-0.2, duty=0.4), wm.PenTile((162e-6, 174e-6))
     layers = [wm.Layer(ito, film), wm.Layer(lines, wm.Amplitude(0.5)), wm.Layer(oled, emitter=True)]
-    retina = wm.render(wm.Scene(layers, [g1, g2], eye(), L, window=window))
+    retina = wm.render(stack(layers, [g1, g2], window=window))
     band = retina.plan.band
     R2, R3 = L + g1, L + g1 + g2
     x = (np.arange(n) - n // 2) * dx
@@ -148,13 +133,13 @@ def test_three_layers_against_direct_physical_propagation():
 def phase_over_oled(pupil, gap, window):
     ito = wm.Layer(wm.ITOMesh(), wm.Phase(50e-9, 1.9))
     oled = wm.Layer(seen_oled(gap), emitter=True)
-    return wm.Scene([ito, oled], gap, eye(pupil), L, window=window)
+    return stack([ito, oled], gap, pupil=pupil, window=window)
 
 
 def test_pure_phase_layer_in_focus_without_pupil_changes_nothing():
     window = wm.Window((1.2e-3, 1.2e-3), 6e-6)
     with_phase = wm.render(phase_over_oled(None, 0.0, window)).intensity
-    alone = wm.render(wm.Scene([wm.Layer(wm.PenTile(), emitter=True)], [], eye(None), L, window=window,
+    alone = wm.render(stack([wm.Layer(wm.PenTile(), emitter=True)], [], pupil=None, window=window,
                                band=phase_over_oled(None, 0.0, window).plan.band)).intensity
     err = rel_l2(with_phase, alone)
     print(f"phase layer, no pupil, zero gap: rel. change {err:.1e}")
@@ -163,7 +148,7 @@ def test_pure_phase_layer_in_focus_without_pupil_changes_nothing():
 
 def test_pure_phase_layer_makes_moire_with_a_pupil_and_a_gap():
     c = {gap: moire_bin_contrast(wm.render(phase_over_oled(3e-3, gap, WHOLE))) for gap in (0.0, 0.5e-3)}
-    alone = moire_bin_contrast(wm.render(wm.Scene([wm.Layer(wm.PenTile(), emitter=True)], [], eye(), L,
+    alone = moire_bin_contrast(wm.render(stack([wm.Layer(wm.PenTile(), emitter=True)], [],
                                                   window=WHOLE)))
     print(f"phase-only ITO (50 nm, n = 1.9 in air, 0.532 rad), 3 mm pupil: moiré contrast {c[0.5e-3]:.3e} with a "
           f"0.5 mm gap, {c[0.0]:.3e} with none; OLED alone {alone:.1e}")
@@ -171,7 +156,6 @@ def test_pure_phase_layer_makes_moire_with_a_pupil_and_a_gap():
 
 
 # --- The false-moiré floor and the paper's OLED + ITO ----------------------------------------------------------
-
 
 
 def low_frequency_content(image, pitch, fmax):
@@ -213,7 +197,7 @@ def test_false_moire_floor_of_one_oled_lattice():
     assert floor["point"] >= 1e-4 and floor["area"] >= 1e-6  # what the band-limited synthesis avoids
     assert abs(ours.mean() - spec["area"].mean()) <= 1e-6  # same fill fraction (40² / (162 x 174))
     # And on the retina: the eye adds nothing at low frequencies either.
-    retina = wm.render(wm.Scene([wm.Layer(oled, emitter=True)], [], eye(), L, window=WHOLE))
+    retina = wm.render(stack([wm.Layer(oled, emitter=True)], [], window=WHOLE))
     on_retina = low_frequency_content(np.asarray(retina.intensity[0]), retina.plan.dx, fmax)
     print(f"on the retina: {on_retina:.1e}")
     assert on_retina <= 1e-8
@@ -232,14 +216,14 @@ def seen_oled(gap):
 
 def paper_stack(film=True, window=WHOLE, coherence="coherent"):
     material = wm.ThinFilm(50e-9, 1.9) if film else wm.ThinFilm(50e-9, 1.5)  # n = 1.5 film: no ITO at all
-    return wm.Scene([wm.Layer(wm.ITOMesh(), material), wm.Layer(seen_oled(0.5e-3), emitter=True)], 0.5e-3, eye(),
-                    L, window=window, coherence=coherence)
+    return stack([wm.Layer(wm.ITOMesh(), material), wm.Layer(seen_oled(0.5e-3), emitter=True)], 0.5e-3,
+                 window=window, coherence=coherence)
 
 
 def test_paper_oled_under_ito_moire_contrast_and_its_removal():
     with_ito, without = (wm.render(paper_stack(film)) for film in (True, False))
-    in_air = wm.render(wm.Scene([wm.Layer(wm.ITOMesh(), wm.Phase(50e-9, 1.9)),
-                                 wm.Layer(seen_oled(0.5e-3), emitter=True)], 0.5e-3, eye(), L, window=WHOLE))
+    in_air = wm.render(stack([wm.Layer(wm.ITOMesh(), wm.Phase(50e-9, 1.9)),
+                              wm.Layer(seen_oled(0.5e-3), emitter=True)], 0.5e-3, window=WHOLE))
     ny, nx = WHOLE.shape
     # The moiré |1/138 - 1/162| µm⁻¹ = 1/931.5 µm is 8 periods of this 7.452 mm window; rectangular DFT at that bin.
     k = 8
@@ -284,7 +268,7 @@ def test_partial_coherence_tends_to_the_incoherent_path():
     front = wm.Layer(wm.Lines(60e-6), wm.Amplitude(0.3))
 
     def scene(coherence, k=1):
-        return wm.Scene([front, wm.Layer(wm.Lines(64e-6, angle=0.05), emitter=True)], 0.0, eye(), L, window=window,
+        return stack([front, wm.Layer(wm.Lines(64e-6, angle=0.05), emitter=True)], 0.0, window=window,
                         coherence=coherence, realizations=k)
 
     reference = np.asarray(wm.render(scene("incoherent")).intensity)
@@ -305,8 +289,8 @@ FREQ = (1 / 138e-6 - 1 / 162e-6, 0.0)
 
 def contrast_of(pitch_x, angle, offset_x, dtype=jnp.float64, route="plane"):
     ito = wm.ITOMesh((pitch_x, 70e-6), angle=angle, offset=(offset_x, 0.0))
-    scene = wm.Scene([wm.Layer(ito, wm.ThinFilm(50e-9, 1.9)), wm.Layer(wm.PenTile(), emitter=True)], 0.5e-3, eye(),
-                     L, window=GRAD_WINDOW, route=route)
+    scene = stack([wm.Layer(ito, wm.ThinFilm(50e-9, 1.9)), wm.Layer(wm.PenTile(), emitter=True)], 0.5e-3,
+                  window=GRAD_WINDOW, route=route)
     if dtype == jnp.float32:
         scene = jax.tree_util.tree_map(lambda a: a.astype(jnp.float32) if eqx.is_inexact_array(a) else a, scene)
     return scene
@@ -376,8 +360,8 @@ def test_render_jits_once_and_vmaps_over_focus(route):
 def test_surface_route_on_flat_layers_agrees_with_the_plane_route():
     window = wm.Window((1.5e-3, 1.5e-3), 8e-6)
     layers = [wm.Layer(wm.ITOMesh(angle=0.05), wm.ThinFilm(50e-9, 1.9)), wm.Layer(wm.PenTile(), emitter=True)]
-    plane = wm.render(wm.Scene(layers, 0.5e-3, eye(), L, window=window))
-    surface = wm.render(wm.Scene(layers, 0.5e-3, eye(), L, window=window, route="surface"))
+    plane = wm.render(stack(layers, 0.5e-3, window=window))
+    surface = wm.render(stack(layers, 0.5e-3, window=window, route="surface"))
     assert surface.plan.route == "surface" and plane.plan.route == "plane"
     n = window.shape[0]
     inner = slice(n // 4, 3 * n // 4)
@@ -399,7 +383,7 @@ def test_tilted_stack_foreshortens_the_moire():
     p1, p2, gap, theta = 100e-6, 110e-6, 0.5e-3, np.deg2rad(30.0)
     layers = [wm.Layer(wm.Lines(p1), wm.Amplitude(0.0)), wm.Layer(wm.Lines(p2), emitter=True)]
     window = wm.Window((1.2e-3, 6e-3), 10e-6)
-    retina = wm.render(wm.Scene(layers, gap, eye(), L, window=window, view_angle=(theta, 0.0)))
+    retina = wm.render(stack(layers, gap, window=window, view_angle=(theta, 0.0)))
     assert retina.plan.route == "surface"
     # Closed form at the window's centre: both gratings foreshortened (pitch p cos θ as seen), the rear one also
     # shrunk by its perspective (its centre L + g cos θ from the eye).
@@ -424,7 +408,7 @@ def _curved_stack():
 @pytest.mark.slow
 def test_surface_route_gradient_with_respect_to_the_viewing_angle():
     layers, window = _curved_stack()
-    scene = wm.Scene(layers, 0.5e-3, eye(), L, window=window, view_angle=(0.1, 0.3))
+    scene = stack(layers, 0.5e-3, window=window, view_angle=(0.1, 0.3))
 
     def contrast(s):
         return wm.moire_contrast(wm.render(s), jnp.asarray(FREQ))
@@ -439,13 +423,13 @@ def test_surface_route_gradient_with_respect_to_the_viewing_angle():
 def test_surface_route_refusals():
     layers, window = _curved_stack()
     with pytest.raises(ValueError, match="route: the plane route renders flat layers"):
-        wm.Scene(layers, 0.5e-3, eye(), L, window=window, route="plane")
+        stack(layers, 0.5e-3, window=window, route="plane")
     with pytest.raises(ValueError, match="the surface route .* renders coherently"):
-        wm.Scene(layers, 0.5e-3, eye(), L, window=window, coherence="partial")
+        stack(layers, 0.5e-3, window=window, coherence="partial")
     with pytest.raises(ValueError, match="does not fit in the window"):
-        wm.Scene(layers, 0.5e-3, eye(), L, window=wm.Window((0.5e-3, 0.5e-3), 4e-6))
+        stack(layers, 0.5e-3, window=wm.Window((0.5e-3, 0.5e-3), 4e-6))
     with pytest.raises(ValueError, match="window.center: the surface route renders windows on the eye's axis"):
-        wm.Scene(layers, 0.5e-3, eye(), L, window=wm.Window((0.96e-3, 0.96e-3), 8e-6, center=(0.0, 1e-4)))
+        stack(layers, 0.5e-3, window=wm.Window((0.96e-3, 0.96e-3), 8e-6, center=(0.0, 1e-4)))
 
 
 def test_a_tile_is_the_same_region_of_a_larger_window():
@@ -456,9 +440,9 @@ def test_a_tile_is_the_same_region_of_a_larger_window():
     dx, n, m = 10e-6, 200, 100
     rear = 125e-6 * (L + 0.5e-3) / L
     layers = [wm.Layer(wm.Lines(100e-6), wm.Amplitude(0.2)), wm.Layer(wm.Lines(rear), emitter=True)]
-    big = wm.render(wm.Scene(layers, 0.5e-3, eye(), L, window=wm.Window((n * dx, n * dx), dx, periodic=True)))
+    big = wm.render(stack(layers, 0.5e-3, window=wm.Window((n * dx, n * dx), dx, periodic=True)))
     cy, cx = 30, 17  # samples
-    tile = wm.render(wm.Scene(layers, 0.5e-3, eye(), L, band=big.plan.band,
+    tile = wm.render(stack(layers, 0.5e-3, band=big.plan.band,
                               window=wm.Window((m * dx, m * dx), dx, periodic=True, center=(cy * dx, cx * dx))))
     i = (np.arange(m) - m // 2 - cy) % n + n // 2 - n  # big-window index of the same front-plane point
     j = (np.arange(m) - m // 2 - cx) % n + n // 2 - n
@@ -470,8 +454,8 @@ def test_a_tile_is_the_same_region_of_a_larger_window():
     # points as one on it where they overlap (tile sample (a, b) is on-axis sample (a - cy, b - cx)). The same window
     # size, so the same pupil-edge spread over 1/W.
     lattice = dict(route="lattice", band=None)
-    axis = wm.render(wm.Scene(layers, 0.5e-3, eye(), L, window=wm.Window((n * dx, n * dx), dx), **lattice))
-    moved = wm.render(wm.Scene(layers, 0.5e-3, eye(), L, **lattice,
+    axis = wm.render(stack(layers, 0.5e-3, window=wm.Window((n * dx, n * dx), dx), **lattice))
+    moved = wm.render(stack(layers, 0.5e-3, **lattice,
                                window=wm.Window((n * dx, n * dx), dx, center=(cy * dx, cx * dx))))
     err = rel_l2(moved.intensity[0, cy:, cx:], axis.intensity[0, : n - cy, : n - cx])
     assert err <= 1e-5, err  # float32 phases

@@ -10,6 +10,7 @@ import pytest
 
 import wavemoire as wm
 from helpers import central_difference
+from scenes import stack
 
 # --- Lattice Fourier series ---------------------------------------------------------------------------------------
 
@@ -159,14 +160,10 @@ def test_thin_film_and_phase_materials():
 # --- The plan -----------------------------------------------------------------------------------------------------
 
 
-def eye():
-    return wm.Eye(3e-3, 0.3)
-
-
 def test_plan_leaves_out_what_the_scene_does_not_need():
     oled = wm.Layer(wm.PenTile(channels=("green",)), emitter=True)  # opaque backplane
     hidden = wm.Layer(wm.Lines(80e-6), wm.Amplitude(0.5))
-    scene = wm.Scene([wm.Layer(wm.ITOMesh(), wm.ThinFilm(50e-9, 1.9)), oled, hidden], [0.0, 1e-3], eye(), 0.3,
+    scene = stack([wm.Layer(wm.ITOMesh(), wm.ThinFilm(50e-9, 1.9)), oled, hidden], [0.0, 1e-3],
                      wavelengths=wm.RGB_WAVELENGTHS, route="plane")
     plan = scene.plan
     assert plan.layers == (0, 1)
@@ -179,34 +176,34 @@ def test_plan_leaves_out_what_the_scene_does_not_need():
     assert float(jnp.max(retina.intensity[0])) == 0 == float(jnp.max(retina.intensity[2]))
     assert float(jnp.min(retina.intensity[1])) >= 0 and float(jnp.max(retina.intensity[1])) > 0
     # A transmitting layer behind every emitter is not rendered either (no light crosses it).
-    lit = wm.Scene([wm.Layer(wm.Lines(90e-6), emitter=True, material=wm.Amplitude(1.0)), hidden], 1e-3, eye(), 0.3)
+    lit = stack([wm.Layer(wm.Lines(90e-6), emitter=True, material=wm.Amplitude(1.0)), hidden], 1e-3)
     assert lit.plan.layers == (0,) and any("behind every emitter" in s for s in lit.plan.skipped)
 
 
 def test_plan_refuses_wrong_sampling_and_warns_about_coarse():
     layers = [wm.Layer(wm.ITOMesh(), wm.ThinFilm(50e-9, 1.9)), wm.Layer(wm.PenTile(), emitter=True)]
     with pytest.raises(ValueError, match="window.dx .* too coarse .* use a pitch <="):
-        wm.Scene(layers, 5e-4, eye(), 0.3, window=wm.Window((2e-3, 2e-3), 60e-6))
+        stack(layers, 5e-4, window=wm.Window((2e-3, 2e-3), 60e-6))
     with pytest.warns(wm.SamplingWarning, match="keeps pattern harmonics only to"):
-        wm.Scene(layers, 5e-4, eye(), 0.3, window=wm.Window((2e-3, 2e-3), 25e-6))
+        stack(layers, 5e-4, window=wm.Window((2e-3, 2e-3), 25e-6))
     with pytest.raises(ValueError, match="band .* is more than the window's dx"):
-        wm.Scene(layers, 5e-4, eye(), 0.3, window=wm.Window((2e-3, 2e-3), 10e-6), band=1e5)
+        stack(layers, 5e-4, window=wm.Window((2e-3, 2e-3), 10e-6), band=1e5)
     with pytest.raises(ValueError, match="window: a scene without a pupil"):
         wm.Scene(layers, 5e-4, wm.Eye(None, 0.3), 0.3)
     with pytest.raises(ValueError, match="needs about .* GB"):
-        wm.Scene(layers, 5e-4, eye(), 0.3, window=wm.Window((0.3, 0.3), 5e-6))
+        stack(layers, 5e-4, window=wm.Window((0.3, 0.3), 5e-6))
     with pytest.raises(ValueError, match="no emitter emits at any"):
-        wm.Scene([wm.Layer(wm.PenTile(channels=("red",)), emitter=True)], [], eye(), 0.3)
+        stack([wm.Layer(wm.PenTile(channels=("red",)), emitter=True)], [])
     # The lattice route on a given grid: a pitch that undersamples the retinal intensity warns; a scene the closed
     # form does not describe is refused, naming the route.
     with pytest.warns(wm.SamplingWarning, match="below its Nyquist rate"):
-        wm.Scene(layers, 5e-4, eye(), 0.3, window=wm.Window((2e-3, 2e-3), 60e-6), route="lattice")
+        stack(layers, 5e-4, window=wm.Window((2e-3, 2e-3), 60e-6), route="lattice")
     with pytest.raises(ValueError, match="route='lattice': it is for coherent scenes"):
-        wm.Scene(layers, 5e-4, eye(), 0.3, coherence="partial", route="lattice")
+        stack(layers, 5e-4, coherence="partial", route="lattice")
     with pytest.raises(ValueError, match="route='lattice': it needs a pupil"):
         wm.Scene(layers, 5e-4, wm.Eye(None, 0.3), 0.3, window=wm.Window((2e-3, 2e-3), 5e-6), route="lattice")
     with pytest.raises(ValueError, match="route='lattice': it takes one emitter"):
-        wm.Scene([wm.Layer(wm.Lines(90e-6), wm.Amplitude(1.0), emitter=True), layers[1]], 5e-4, eye(), 0.3,
+        stack([wm.Layer(wm.Lines(90e-6), wm.Amplitude(1.0), emitter=True), layers[1]], 5e-4,
                  route="lattice")
 
 
@@ -239,11 +236,11 @@ def test_chosen_window_holds_whole_beat_periods_and_resolves_the_pupil():
     (lambda: wm.ThinFilm(50e-9, float("nan")), "ThinFilm: index"),
     (lambda: wm.Layer("lines"), "pattern must be a wavemoire pattern"),
     (lambda: wm.Layer(wm.Lines(1e-4), surface=object()), r"surface must be None \(flat\), a wavemoire.Surface"),
-    (lambda: wm.Scene([wm.Layer(wm.Lines(1e-4), wm.Amplitude(0.5))], [], eye(), 0.3), "at least one layer must emit"),
-    (lambda: wm.Scene([wm.Layer(wm.Lines(1e-4), emitter=True)] * 2, [1e-3, 1e-3], eye(), 0.3),
+    (lambda: stack([wm.Layer(wm.Lines(1e-4), wm.Amplitude(0.5))], []), "at least one layer must emit"),
+    (lambda: stack([wm.Layer(wm.Lines(1e-4), emitter=True)] * 2, [1e-3, 1e-3]),
      "one distance per pair"),
-    (lambda: wm.Scene([wm.Layer(wm.Lines(1e-4), emitter=True)], [], eye(), 0.3, coherence="laser"), "coherence"),
-    (lambda: wm.Scene([wm.Layer(wm.Lines(1e-4), emitter=True)], [], eye(), 0.3, wavelengths=(2e-6,)),
+    (lambda: stack([wm.Layer(wm.Lines(1e-4), emitter=True)], [], coherence="laser"), "coherence"),
+    (lambda: stack([wm.Layer(wm.Lines(1e-4), emitter=True)], [], wavelengths=(2e-6,)),
      "wavelengths must be"),
     (lambda: wm.Window((1e-3, -1e-3), 1e-5), "Window: size"),
 ])

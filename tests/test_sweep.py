@@ -26,12 +26,6 @@ THETA = np.radians(np.linspace(0.0, 30.0, 32))
 PHI = 0.3
 
 
-@pytest.fixture(autouse=True)
-def _release_after_each_test():
-    yield
-    jax.clear_caches()
-
-
 def test_a_sweep_of_32_viewing_angles_compiles_once_and_equals_a_loop():
     scene = wm.default_scene()
     angles = np.stack([THETA, np.full_like(THETA, PHI)], axis=-1)

@@ -12,12 +12,6 @@ import wavemoire as wm
 from helpers import central_difference
 
 
-@pytest.fixture(autouse=True)
-def _release_after_each_test():
-    yield
-    jax.clear_caches()
-
-
 L = 0.3
 
 

@@ -65,6 +65,18 @@ class EyeSampling:
         return "\n".join(lines + [f"PROBLEM: {p}" for p in self.problems] + [f"WARNING: {w}" for w in self.warnings])
 
 
+def _figures(n, d, lam, L, pd, ext):
+    """The eye's sampling figures, one formula for concrete (numpy) and traced (jax.numpy) values: the pupil-plane
+    pitch ``λL/(N dx)``, the object chirp's ratio ``2 x_max dx/(λL)`` (must be <= 1), the largest residual defocus
+    the pupil-plane grid carries (dioptres) and the samples across the pupil (``None`` without one). Arguments
+    broadcast: ``n``, ``d``, ``ext`` over the two axes, the rest over the batch."""
+    dp = lam * L / (n * d)
+    chirp = 2 * ext * d / (lam * L)
+    if pd is None:
+        return dp, chirp, lam / (n * dp**2), None
+    return dp, chirp, lam / (pd * dp), pd / dp
+
+
 def _report(shape, d, lam, L, w, pd, extent=None, object_chirp="input") -> EyeSampling:
     """Host-side report from concrete numpy values; ``d`` is (..., 2), the rest broadcast over the batch.
 
@@ -76,9 +88,10 @@ def _report(shape, d, lam, L, w, pd, extent=None, object_chirp="input") -> EyeSa
     d = np.asarray(d, float).reshape(-1, 2)
     lam, L, w = (np.asarray(a, float).reshape(-1, 1) for a in (lam, L, w))
     ext = np.floor(n / 2) * d if extent is None else np.asarray(extent, float).reshape(-1, 2)
-    dp = lam * L / (n * d)  # pupil-plane pitch (batch, 2)
+    D = None if pd is None else np.asarray(pd, float).reshape(-1, 1)
+    dp, chirp, carried, across = _figures(n, d, lam, L, D, ext)  # (batch, 2) each
     problems, warnings = [], []
-    ratio = float(np.max(2 * ext * d / (lam * L)))
+    ratio = float(np.max(chirp))
     if ratio > 1 and object_chirp != "none":
         dmax = float(np.min(lam * L / (2 * ext)))
         (warnings if object_chirp == "output" else problems).append(
@@ -86,8 +99,8 @@ def _report(shape, d, lam, L, w, pd, extent=None, object_chirp="input") -> EyeSa
             f"{dmax:.4g} m (or a smaller object), or check=False if the object's own phase cancels the chirp"
         )
     wabs = float(np.max(np.abs(w)))
+    limit = float(np.min(carried))
     if pd is None:
-        limit = float(np.min(lam / (n * dp**2)))
         samples = alias = None
         if wabs > limit:
             nmin = int(np.max(np.ceil(np.abs(w) * lam * L**2 / d**2)))
@@ -96,9 +109,7 @@ def _report(shape, d, lam, L, w, pd, extent=None, object_chirp="input") -> EyeSa
                 f"use N >= {nmin} samples per axis"
             )
     else:
-        D = np.asarray(pd, float).reshape(-1, 1)
-        limit = float(np.min(lam / (D * dp)))
-        samples = float(np.min(D / dp))
+        samples = float(np.min(across))
         alias = float(np.min(lam * L / (2 * D)))
         for need, bucket, why in ((HARD_PUPIL_SAMPLES, problems, "the Airy core would wrap around the window"),
                                   (MIN_PUPIL_SAMPLES, warnings, "the pupil edge is coarse")):
@@ -196,14 +207,12 @@ def check_eye_sampling(fn, u, d, lam, L, w, pd, *, object_chirp="input"):
         n = jnp.asarray([ny, nx], jnp.result_type(d))
         dd = d if d.ndim > 1 else lift(d, lam.ndim - 2)
         lam1, L1, w1 = lam[..., 0], L[..., 0], jnp.abs(w[..., 0])  # (..., 1)
-        dp = lam1 * L1 / (n * dd)
         ext = (jnp.floor(n / 2) if k is None else jnp.asarray(k, dd.dtype)) * dd
-        ok = jnp.all(2 * ext * dd <= lam1 * L1) if object_chirp == "input" else jnp.asarray(True)
-        if pd is None:
-            ok = ok & jnp.all(w1 <= lam1 / (n * dp**2))
-        else:
-            D = pd[..., 0]
-            ok = ok & jnp.all(D / dp >= HARD_PUPIL_SAMPLES) & jnp.all(w1 <= lam1 / (D * dp))
+        _, chirp, carried, across = _figures(n, dd, lam1, L1, None if pd is None else pd[..., 0], ext)
+        ok = jnp.all(chirp <= 1) if object_chirp == "input" else jnp.asarray(True)
+        ok = ok & jnp.all(w1 <= carried)
+        if across is not None:
+            ok = ok & jnp.all(across >= HARD_PUPIL_SAMPLES)
     return _checks.require(
         L, ok, f"{fn}: the grid under-samples the eye (pupil samples, residual defocus or object chirp); call "
         f"wavemoire.eye_sampling(...) for the numbers, or pass check=False"
