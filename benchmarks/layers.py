@@ -75,7 +75,7 @@ def part_default(args, repeats, budget, report, data):
 
     def raster(p, which):
         s = eqx.combine(p, static)
-        return s.layers[which].pattern.rasterize(plan.shape, plan.pitch, band=plan.band)
+        return s.layers[which].pattern.rasterize(plan.shape, plan.dx, band=plan.band)
 
     t0 = time.perf_counter()
     jax.block_until_ready(jax.jit(render_fn)(params))
