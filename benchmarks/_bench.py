@@ -38,7 +38,7 @@ MIB = 2.0**20
 TESTS = BENCH_DIR.parent / "tests"
 if str(TESTS) not in sys.path:
     sys.path.insert(0, str(TESTS))
-import helpers  # noqa: E402
+import helpers  # noqa: E402,F401  (re-exported for the scripts)
 from helpers import centred, rel_l2  # noqa: E402,F401  (re-exported for the scripts)
 
 
@@ -259,6 +259,21 @@ def script_args(doc: str, parts, quick_help: str, budget: tuple[float, float] | 
     ap.add_argument("--parts", nargs="+", choices=list(parts), default=list(parts), help="which parts to run")
     add_output_args(ap)
     return ap
+
+
+def run_parts(doc: str, name: str, title: str, parts: dict, plot, note: str, *, quick_help: str,
+              budget: tuple[float, float] = (20.0, 5.0), argv=None) -> None:
+    """``main()`` of a script made of parts: parse :func:`script_args`, then run each chosen part as
+    ``parts[part](args, repeats, budget_s, report, data)`` into one :class:`Report` (``note`` first, the plot from
+    ``plot(data, path)``)."""
+    args = script_args(doc, parts, quick_help, budget=budget).parse_args(argv)
+    repeats = args.repeats or (3 if args.quick else 5)
+    seconds = args.budget or (budget[1] if args.quick else budget[0])
+    data: dict = {}
+    report = Report(output_dir(args), name, title, plot=lambda path: plot(data, path), argv=argv)
+    report.text(note, flush=False)
+    report.run(args.parts, lambda part: parts[part](args, repeats, seconds, report, data))
+    print(f"\nwrote {report.written()}")
 
 
 def output_dir(args: argparse.Namespace) -> Path:

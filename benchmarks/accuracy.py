@@ -40,7 +40,7 @@ import numpy as np  # noqa: E402
 
 import _dense_moire  # noqa: E402
 import wavemoire as wm  # noqa: E402
-from _bench import Report, fmt_e, fmt_time, output_dir, pyplot, rel_l2, save_plot, script_args, time_jit  # noqa: E402
+from _bench import fmt_e, fmt_time, pyplot, rel_l2, run_parts, save_plot, time_jit  # noqa: E402
 
 RTOLS = (1e-1, 3e-2, 1e-2, 3e-3, 1e-3)
 REFERENCE_RTOL = 1e-4
@@ -240,17 +240,10 @@ def plot(data, path):
 
 
 def main(argv=None) -> None:
-    ap = script_args(__doc__, PARTS, "3 repeats", budget=(10.0, 3.0))
-    args = ap.parse_args(argv)
-    repeats = args.repeats or (3 if args.quick else 5)
-    budget = args.budget or (3.0 if args.quick else 10.0)
-    data: dict = {}
-    report = Report(output_dir(args), "accuracy", "Error against run time at the pipeline level",
-                    plot=lambda p: plot(data, p), argv=argv)
-    report.text("Times: medians, compile excluded, on a shared 2-core machine; definitions in the docstring of "
-                "`benchmarks/accuracy.py`.", flush=False)
-    report.run(args.parts, lambda part: PARTS[part](args, repeats, budget, report, data))
-    print(f"\nwrote {report.written()}")
+    run_parts(__doc__, "accuracy", "Error against run time at the pipeline level", PARTS, plot,
+              "Times: medians, compile excluded, on a shared 2-core machine; definitions in the docstring of "
+              "`benchmarks/accuracy.py`.",
+              quick_help="3 repeats", budget=(10.0, 3.0), argv=argv)
 
 
 if __name__ == "__main__":

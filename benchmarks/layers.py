@@ -39,8 +39,7 @@ import numpy as np  # noqa: E402
 
 import wavemoire as wm  # noqa: E402
 from _bench import (  # noqa: E402
-    Report, Timing, fmt_e, fmt_mib, fmt_spread, fmt_time, output_dir, pyplot, save_plot, script_args, time_jit,
-    xla_peak,
+    fmt_e, fmt_mib, fmt_spread, fmt_time, pyplot, run_parts, save_plot, time_jit,
 )
 
 KS = (4, 16, 64)
@@ -163,18 +162,11 @@ PARTS = {"default": part_default, "coherence": part_coherence}
 
 
 def main(argv=None) -> None:
-    ap = script_args(__doc__, PARTS, "2 seeds, 3 repeats", budget=(20.0, 5.0))
-    args = ap.parse_args(argv)
-    repeats = args.repeats or (3 if args.quick else 5)
-    budget = args.budget or (5.0 if args.quick else 20.0)
-    data: dict = {}
-    report = Report(output_dir(args), "layers", "Layered moiré scenes: render against its FFTs, memory, coherence",
-                    plot=lambda p: plot(data, p), argv=argv)
-    report.text("Times: medians of up to the given repeats, timed in alternation (`_bench.time_jit`), compile "
-                "excluded; spread = (max - min) / median, on a shared 2-core machine: compare ratios. See the "
-                "docstring of `benchmarks/layers.py` for the definitions.", flush=False)
-    report.run(args.parts, lambda part: PARTS[part](args, repeats, budget, report, data))
-    print(f"\nwrote {report.written()}")
+    run_parts(__doc__, "layers", "Layered moiré scenes: render against its FFTs, memory, coherence", PARTS, plot,
+              "Times: medians of up to the given repeats, timed in alternation (`_bench.time_jit`), compile "
+              "excluded; spread = (max - min) / median, on a shared 2-core machine: compare ratios. See the "
+              "docstring of `benchmarks/layers.py` for the definitions.",
+              quick_help="2 seeds, 3 repeats", budget=(20.0, 5.0), argv=argv)
 
 
 if __name__ == "__main__":

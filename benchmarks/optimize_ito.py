@@ -32,7 +32,7 @@ import numpy as np  # noqa: E402
 
 import wavemoire as wm  # noqa: E402
 from _bench import (  # noqa: E402
-    Report, fmt_e, output_dir, pyplot, save_plot, script_args,
+    fmt_e, pyplot, run_parts, save_plot,
 )
 
 PARAMS = ["layers[0].pattern.pitch[0]", "layers[0].pattern.pitch[1]", "layers[0].pattern.angle"]
@@ -174,17 +174,10 @@ def plot(data, path):
 
 
 def main(argv=None) -> None:
-    ap = script_args(__doc__, PARTS, "3 repeats", budget=(10.0, 3.0))
-    args = ap.parse_args(argv)
-    repeats = args.repeats or (3 if args.quick else 5)
-    budget = args.budget or (3.0 if args.quick else 10.0)
-    data: dict = {}
-    report = Report(output_dir(args), "optimize_ito", "ITO optimisation on the converged closed form",
-                    plot=lambda p: plot(data, p), argv=argv)
-    report.text("Times: medians, compile excluded, on a shared 2-core machine; see the docstring of "
-                "`benchmarks/optimize_ito.py` for the definitions.", flush=False)
-    report.run(args.parts, lambda part: PARTS[part](args, repeats, budget, report, data))
-    print(f"\nwrote {report.written()}")
+    run_parts(__doc__, "optimize_ito", "ITO optimisation on the converged closed form", PARTS, plot,
+              "Times: medians, compile excluded, on a shared 2-core machine; see the docstring of "
+              "`benchmarks/optimize_ito.py` for the definitions.",
+              quick_help="3 repeats", budget=(10.0, 3.0), argv=argv)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,5 @@
 """Angular-spectrum propagation against closed forms, identities and float32/float64 cross-checks."""
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
