@@ -375,3 +375,5 @@ def test_renamed_keywords_are_refused_naming_the_new_one():
         wm.sampled_facet_spectrum(TRI3, UV, 0.0, 0.0, 5e-7, GRID, texture_pitch=1e-6)
     with pytest.raises(TypeError, match="FourierTexture.sample: keyword 'pitch' is now 'dx'"):
         wm.FourierTexture([1.0], [[0.0, 0.0]]).sample((4, 4), pitch=1e-6)
+    with pytest.raises(AttributeError, match="wavemoire.MoirePeak is now wavemoire.MoireComponent"):
+        wm.MoirePeak

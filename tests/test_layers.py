@@ -11,6 +11,8 @@ import wavemoire as wm
 from helpers import central_difference, rel_l2
 from scenes import stack, two_gratings
 
+pytestmark = pytest.mark.usefixtures("release_after_each_test")
+
 
 LAM = 532e-9
 L = 0.3

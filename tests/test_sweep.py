@@ -20,6 +20,8 @@ import wavemoire as wm
 from wavemoire.optimizer.paths import parse_path
 from wavemoire.optimizer import sweep as sweep_module
 
+pytestmark = pytest.mark.usefixtures("release_after_each_test")
+
 ROOT = Path(__file__).resolve().parents[1]
 THETA = np.radians(np.linspace(0.0, 30.0, 32))
 PHI = 0.3

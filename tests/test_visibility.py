@@ -11,6 +11,8 @@ import pytest
 import wavemoire as wm
 from helpers import central_difference
 
+pytestmark = pytest.mark.usefixtures("release_after_each_test")
+
 
 L = 0.3
 

@@ -82,6 +82,15 @@ try:
 except PackageNotFoundError:  # running from a source tree that was never installed
     __version__ = "0+unknown"
 
+RENAMED = {"MoirePeak": "MoireComponent"}  # public names that were renamed (docs/conventions.md)
+
+
+def __getattr__(name: str):
+    if name in RENAMED:
+        raise AttributeError(f"wavemoire.{name} is now wavemoire.{RENAMED[name]}: one record of a moiré component "
+                             f"for the plan's beats, spectrum_peaks and moire_peaks")
+    raise AttributeError(f"module 'wavemoire' has no attribute {name!r}")
+
 __all__ = [
     "Field",
     "SamplingWarning",
