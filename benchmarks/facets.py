@@ -52,7 +52,7 @@ full mesh. The naive unchunked sum is compiled but not run: ``mesh_spectrum(chun
 ``jnp.sum(vmap(facet_spectrum)(faces), 0)`` (every face on the whole grid); a configuration
 whose planned peak exceeds ``--max-run-gb`` (4 GB) is not run either. "grid arrays per facet" is the temp bytes
 divided by chunk x (bytes of one complex grid): what one facet of a chunk costs, to compare with the
-``_WORK_ARRAYS = 24`` assumed by the default budget.
+``_memory.FACET_WORK_ARRAYS`` (6) that the default budget assumes.
 
 How to read: in part 1 lower-left is better (``facets.png``, left). Where ``err vs rasterised DTFT`` is far below
 ``err vs brute force`` the method is at its rasterisation floor, and a finer pad or tighter eps only costs time.
@@ -94,7 +94,8 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import wavemoire as wm  # noqa: E402
-from wavemoire.facets.mesh_field import DEFAULT_MEMORY_BUDGET, _WORK_ARRAYS, _chunk_size  # noqa: E402
+from wavemoire._memory import FACET_WORK_ARRAYS  # noqa: E402
+from wavemoire.facets.mesh_field import DEFAULT_MEMORY_BUDGET, _chunk_size  # noqa: E402
 
 from _bench import (  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
     MIB, Report, Timing, add_output_args, centred, helpers, output_dir, pyplot, rel_l2, sampling_notes, save_plot,
@@ -503,7 +504,7 @@ def part2(res: Results, repeats: int, budget_s: float, max_run_gb: float, report
         res.notes.append(f"part 2: the vmap naive sum did not compile: {type(exc).__name__}: {exc}")
     res.notes.append(
         f"part 2: grid arrays per facet = temp / (chunk x {grid_bytes / MIB:.0f} MiB); the default budget assumes "
-        f"{_WORK_ARRAYS} per facet, hence its chunk of {res.default_chunk} for this grid.")
+        f"{FACET_WORK_ARRAYS} per facet, hence its chunk of {res.default_chunk} for this grid.")
 
 
 def per_full(row: Row2, n_faces: int) -> float:

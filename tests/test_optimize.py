@@ -41,11 +41,21 @@ def _design_landscape(design, path, values):
     return np.asarray(f(jnp.asarray(values), design.scene))
 
 
-def test_optimising_the_ito_angle_ends_at_the_landscape_minimum():
+def _gratings():
+    """Two gratings, the front one's angle free: the default run's optimisation (seconds to compile)."""
+    return wm.Scene([wm.Layer(wm.Lines(100e-6, angle=0.1), wm.Amplitude(0.5)), wm.Layer(wm.Lines(104e-6),
+                     emitter=True)], 0.5e-3, wm.Eye(3e-3, 0.3), 0.3)
+
+
+@pytest.mark.parametrize("make", [_gratings, pytest.param(wm.default_scene, marks=pytest.mark.slow)],
+                         ids=["gratings", "default"])
+def test_optimising_the_angle_ends_at_the_landscape_minimum(make):
     """The optimum (polished on the scene planned at it) is the minimum of its own objective over a fine sweep of
     the angle; the library's sweep of the starting scene (one selection for the whole range, made to rtol 1e-2 of
-    the starting scene's V, so about 2.4x coarser relative to these V, 2.4x lower) agrees within 5 %."""
-    scene = wm.default_scene()
+    the starting scene's V, so about 2.4x coarser relative to these V, 2.4x lower on the default stack) agrees
+    within 5 %. The default stack's case (the paper's ITO over PenTile) is slow: the notebook optimize_ito.ipynb
+    checks the same on it in the default run (two parameters, the optimum no higher than a swept landscape)."""
+    scene = make()
     design = wm.optimize(scene, ANGLE, [(0.0, 0.8)], **SETTINGS)
     fine = np.linspace(0.0, 0.8, 81)  # the swept landscape, 10 mrad steps
     landscape = _design_landscape(design, ANGLE[0], fine)

@@ -93,8 +93,7 @@ def test_lattice_spectrum_equals_the_render_of_two_gratings_on_a_periodic_window
 def test_lattice_spectrum_agrees_with_the_rendered_default_scene():
     """The paper's OLED under the ITO (pupil, thin film, 0.5 mm): the strongest components' contrasts and the
     visibility from the closed form and from the rendered retina (Hann-windowed, 19 mm window): the default
-    (lattice) render against the converged closed form, the plane route's render against the closed form at its
-    band (an override, with its estimated error)."""
+    (lattice) render against the converged closed form."""
     default = wm.default_scene()
     assert default.plan.route == "lattice"
     retina = wm.render(default)
@@ -103,7 +102,19 @@ def test_lattice_spectrum_agrees_with_the_rendered_default_scene():
         assert abs(peak.contrast - measured) <= 0.05 * peak.contrast, (peak.contrast, measured)
     v, v_retina = float(wm.visibility(default)), float(wm.visibility(default, source="retina", count=16))
     assert abs(v - v_retina) <= 0.03 * v, (v, v_retina)
+    # A layer's own harmonics are not moiré: the ITO alone (over a flat emitter) has none.
+    flat = eqx.tree_at(lambda s: s.layers[1].pattern.green, default, jnp.asarray([162e-6, 174e-6]))
+    assert float(wm.visibility(flat)) <= 1e-6 * v
 
+
+@pytest.mark.slow
+def test_the_plane_route_render_agrees_with_the_closed_form_at_its_band():
+    """The plane route's render of the paper's stack (1600² samples, harmonics to 4x the eye's cutoff) against the
+    closed form at the same band (an override, which warns that it leaves V ~40 % low): the strongest contrasts
+    within 10 %, V within 6 %. Slow: the default route's agreement is the test above, and in the default run the
+    plane route's render is checked against direct propagation in plain numpy (test_layers.py) and against the
+    closed form on a periodic window of two gratings (below)."""
+    default = wm.default_scene()
     plane = default.rebuilt(route="plane")
     retina = wm.render(plane)
     scene = wm.Scene(default.layers, default.gaps, default.eye, default.distance, band=plane.plan.band, rtol=1e-3)
@@ -119,9 +130,6 @@ def test_lattice_spectrum_agrees_with_the_rendered_default_scene():
     print(f"visibility: theory {v_theory:.4f}, retina {v_retina:.4f}")
     assert abs(v_theory - v_retina) <= 0.06 * v_theory
     assert v_theory > 1  # the paper's stack shows moiré (above Barten's threshold)
-    # A layer's own harmonics are not moiré: the ITO alone (over a flat emitter) has none.
-    flat = eqx.tree_at(lambda s: s.layers[1].pattern.green, scene, jnp.asarray([162e-6, 174e-6]))
-    assert float(wm.visibility(flat)) <= 1e-6 * v_theory
 
 
 # --- Gradients -------------------------------------------------------------------------------------------------

@@ -81,6 +81,23 @@ def render_bytes(shape, layers: int, itemsize: int, route: str, margin: int = 0)
     return grid_bytes(work, 1, itemsize, 6 if route == "lattice" else 14 + 3 * layers)
 
 
+def lattice_bytes(pairs: int, window: int, components: int, combinations: int, itemsize: int = 16) -> float:
+    """Peak bytes of one closed-form evaluation (:mod:`wavemoire.moire.selection`): the ``pairs x window²`` pair
+    products, the components and the ``combinations x window`` amplitudes, with their gradient and a few copies
+    (8 arrays of each)."""
+    return float(itemsize) * 8 * (pairs * window * window + components + combinations * window)
+
+
+FACET_WORK_ARRAYS = 6
+"""Complex frequency-grid work arrays per facet of a mesh spectrum (benchmarks/facets.py measured 2.5 to 4.6)."""
+
+
+def facet_bytes(frequencies: int, terms: int, faces: int, itemsize: int) -> float:
+    """Bytes of a mesh spectrum's chunk of ``faces`` facets with ``terms`` texture terms on ``frequencies`` samples,
+    and the grids it accumulates into."""
+    return float(frequencies) * itemsize * (FACET_WORK_ARRAYS * terms * faces + 4)
+
+
 def require_field_memory(fn: str, u, arrays: float | int, batch=None) -> None:
     """Refuse a kernel call on the field ``u`` (``(..., ny, nx)``) that keeps ``arrays`` grids of its size and
     dtype alive at once per element of its batch (``batch``, default the field's own batch shape)."""
@@ -93,4 +110,5 @@ def require_field_memory(fn: str, u, arrays: float | int, batch=None) -> None:
     require_memory(fn, need, f"a {ny}x{nx} grid (batch {batch}, {arrays:g} work arrays)")
 
 
-__all__ = ["available_bytes", "require_memory", "require_field_memory", "grid_bytes", "render_bytes", "GB"]
+__all__ = ["available_bytes", "require_memory", "require_field_memory", "grid_bytes", "render_bytes", "lattice_bytes",
+           "facet_bytes", "FACET_WORK_ARRAYS", "GB"]

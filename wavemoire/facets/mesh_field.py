@@ -31,11 +31,10 @@ def _amplitude(fn, amplitude, cd, n):
     return jnp.broadcast_to(a, (n,))
 
 DEFAULT_MEMORY_BUDGET = 512 * 2**20  # bytes of facet-spectrum work arrays per chunk
-_WORK_ARRAYS = 6  # complex grid-sized work arrays per facet (benchmarks/facets.py measured 2.5 to 4.6)
 
 
 def _chunk_size(n_faces: int, n_freq: int, itemsize: int, budget: int) -> int:
-    return int(max(1, min(n_faces, budget // max(1, _WORK_ARRAYS * n_freq * itemsize))))
+    return int(max(1, min(n_faces, budget // max(1, _memory.FACET_WORK_ARRAYS * n_freq * itemsize))))
 
 
 def _check_chunking(fn, chunk, memory_budget):
@@ -104,7 +103,7 @@ def mesh_spectrum(
     n_terms = cm.shape[0] if textured else 1
     itemsize = jnp.dtype(cd).itemsize
     k = chunk or _chunk_size(n_faces, fx.size * n_terms, itemsize, memory_budget)
-    _memory.require_memory(fn, float(fx.size) * itemsize * (_WORK_ARRAYS * n_terms * min(k, n_faces) + 4),
+    _memory.require_memory(fn, _memory.facet_bytes(fx.size, n_terms, min(k, n_faces), itemsize),
                            f"{n_faces} faces x {n_terms} texture terms on a {fx.shape} frequency grid "
                            f"(chunk {min(k, n_faces)})")
     nb = fx.ndim

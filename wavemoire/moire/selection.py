@@ -99,9 +99,8 @@ class Selection:
         return len(self.deltas) * (2 * self.half[0] + 1) * (2 * self.half[1] + 1)
 
     def work_bytes(self, itemsize: int = 16) -> float:
-        """Peak bytes of one evaluation (the pair products and their gradient, a few copies)."""
-        w = len(self.window)
-        return float(itemsize) * 8 * (len(self.pair_s) * w * w + self.components + len(self.combo) * w)
+        """Peak bytes of one evaluation (:func:`wavemoire._memory.lattice_bytes`)."""
+        return _memory.lattice_bytes(len(self.pair_s), len(self.window), self.components, len(self.combo), itemsize)
 
     def describe(self) -> str:
         return (f"{len(self.combo)} front combinations x {len(self.window)} partner orders, {len(self.pair_s)} "
