@@ -30,23 +30,13 @@ def pytest_configure(config):
 import pytest  # noqa: E402
 
 
-RELEASE_ABOVE = 2.0e9
-"""Resident bytes above which the compiled programs are dropped after a test module."""
-
-
-def _resident_bytes() -> int:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-
-
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_programs():
-    """Drop JAX's compiled programs after a test module once the process holds more than ``RELEASE_ABOVE``: the
-    suite compiles hundreds of shapes, and keeping them all would hold gigabytes for the whole run; until then the
-    modules share what they compiled (the small eager operations, the default scene's programs)."""
+    """Drop JAX's compiled programs after each test module: the suite compiles hundreds of shapes, and keeping them
+    all would hold gigabytes for the whole run (tests within a module share theirs). Measured: dropping them only
+    once the process held 2 GB saved no time and raised the peak from 2.7 to 3.0 GB."""
     yield
-    if not os.path.exists("/proc/self/statm") or _resident_bytes() > RELEASE_ABOVE:
-        jax.clear_caches()
+    jax.clear_caches()
 
 
 @pytest.fixture

@@ -232,20 +232,35 @@ def test_annotation_violations_are_value_errors_unchecked(tmp_path):
     assert verdicts == {n: "ok" for n in names}
 
 
-def test_cli_bad_input_is_one_line_and_exits_nonzero(tmp_path):
-    for args, match in (
+def test_cli_bad_input_is_one_line_and_exits_nonzero(tmp_path, capsys):
+    """Each refusal is one line on stderr and exit status 2, before any work; the first as a real process
+    (``python -m wavemoire``), the others through the same ``main`` in this one (a process each costs seconds of
+    start-up)."""
+    from wavemoire.app.cli import main
+
+    cases = [
         (["demo", "--n", "abc"], "grid size must be an int in [64, 8192]"),
         (["demo", "--out", str(tmp_path / "x.jpg")], "--out must end in .png"),
         (["demo", "--out", "/proc/wavemoire/x.png"], "--out cannot be written under '/proc'"),
         (["demo", "--out", str(tmp_path)], "--out must end in .png"),
         (["render", "--out", "/proc/wavemoire/out"], "--out cannot be written under '/proc'"),
         (["render", "--seed", "-1", "--out", str(tmp_path / "o")], "seed must be an integer >= 0"),
-    ):
-        out = subprocess.run([sys.executable, "-m", "wavemoire", *args], capture_output=True, text=True, timeout=120)
-        assert out.returncode == 2, (args, out.stderr)
-        lines = out.stderr.strip().splitlines()
-        assert len(lines) == 1 and match in lines[0], (args, out.stderr)
-        assert out.stdout == ""
+    ]
+    (args, match), rest = cases[0], cases[1:]
+    out = subprocess.run([sys.executable, "-m", "wavemoire", *args], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, (args, out.stderr)
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and match in lines[0], (args, out.stderr)
+    assert out.stdout == ""
+    for args, match in rest:
+        try:
+            code = main(args)
+        except SystemExit as stop:  # argparse's own refusals
+            code = stop.code
+        captured = capsys.readouterr()
+        lines = captured.err.strip().splitlines()
+        assert code == 2 and len(lines) == 1 and match in lines[0], (args, captured.err)
+        assert captured.out == ""
     assert os.listdir(tmp_path) == []  # refused before any work: nothing written
 
 

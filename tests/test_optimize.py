@@ -47,6 +47,28 @@ def _gratings():
                      emitter=True)], 0.5e-3, wm.Eye(3e-3, 0.3), 0.3)
 
 
+# The same two gratings as a scene file, for the command line (which then reuses the programs compiled above).
+GRATINGS_FILE = """
+[viewer]
+distance_mm = 300
+[eye]
+pupil_mm = 3
+[[layer]]
+pattern = { type = "Lines", pitch_um = 100, angle_rad = 0.1 }
+material = { type = "Amplitude", transmission = 0.5 }
+gap_mm = 0.5
+[[layer]]
+emitter = true
+pattern = { type = "Lines", pitch_um = 104 }
+"""
+
+
+def _gratings_file(tmp_path):
+    path = tmp_path / "gratings.toml"
+    path.write_text(GRATINGS_FILE)
+    return str(path)
+
+
 @pytest.mark.parametrize("make", [_gratings, pytest.param(wm.default_scene, marks=pytest.mark.slow)],
                          ids=["gratings", "default"])
 def test_optimising_the_angle_ends_at_the_landscape_minimum(make):
@@ -161,21 +183,26 @@ def test_sweep_command_on_the_default_scene(tmp_path, capsys):
     assert np.load(out2 / "sweep.npz")["visibility"].shape == (3, 4)
 
 
-def test_optimize_command_on_the_default_scene(tmp_path, capsys):
+def test_optimize_command_on_a_scene_file(tmp_path, capsys):
+    """``wavemoire optimize SCENE``: the three outputs, a lower visibility, and a design that an independent
+    evaluation (a selection made at it, a 10x tighter tolerance) confirms within 2e-2; the optimum on its bound is
+    reported as active."""
     out = tmp_path / "opt"
-    assert cli.main(["optimize", "--param", "layers[0].pattern.angle", "--bounds", "0:0.8", *CLI_SETTINGS,
-                     "--out", str(out)]) == 0
+    scene_file = _gratings_file(tmp_path)
+    assert cli.main(["optimize", scene_file, "--param", "layers[0].pattern.angle", "--bounds", "0:0.8",
+                     *CLI_SETTINGS, "--out", str(out)]) == 0
     assert sorted(os.listdir(out)) == sorted(job.OPTIMIZE_OUTPUTS)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["visibility_after"] < summary["visibility_before"]
-    # An independent evaluation of the design (a selection made at it, a 10x tighter tolerance) agrees with the
-    # report within 2e-2.
-    optimum = eqx.tree_at(lambda s: s.layers[0].pattern.angle, wm.default_scene(),
+    optimum = eqx.tree_at(lambda s: s.layers[0].pattern.angle, wm.load_scene(scene_file),
                           jnp.asarray(summary["value"][0])).reselected(rtol=1e-3)
     check = float(wm.visibility(optimum))
     assert check == pytest.approx(summary["visibility_after"], rel=2e-2)
-    assert summary["optimality"] <= 1e-3 and summary["stopped"] == "optimal" and summary["visibility_error"] > 0
-    assert "lower" in capsys.readouterr().out
+    # The error estimate is reported (zero here: every harmonic of the two gratings that reaches the eye is kept).
+    assert summary["optimality"] <= 1e-3 and summary["stopped"] == "optimal" and summary["visibility_error"] >= 0
+    # V falls to the bound 0.8 rad (the gratings' landscape test): the summary says the bound is active.
+    assert summary["active_bounds"] == [["layers[0].pattern.angle", "upper"]]
+    assert "x lower" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("argv, words", [
@@ -209,12 +236,15 @@ def test_an_interrupted_run_leaves_no_partial_output(tmp_path, monkeypatch):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig", fail)  # the second of the three files
+    scene_dir = tmp_path / "scene"
+    scene_dir.mkdir()
+    scene_file = _gratings_file(scene_dir)
     for argv, name in ((["sweep", "--angles", "0:10:5"], "sweep"),
-                       (["optimize", "--param", "layers[0].pattern.angle", "--bounds", "0:0.8", *CLI_SETTINGS,
-                         "--no-images"], "opt")):
+                       (["optimize", scene_file, "--param", "layers[0].pattern.angle", "--bounds", "0:0.8",
+                         *CLI_SETTINGS, "--no-images"], "opt")):
         with pytest.raises(KeyboardInterrupt):
             cli.main(argv + ["--out", str(tmp_path / name)])
-        assert os.listdir(tmp_path) == []  # no folder, no staging folder
+        assert sorted(os.listdir(tmp_path)) == ["scene"]  # no folder, no staging folder
     existing = tmp_path / "old"
     existing.mkdir()
     (existing / "summary.json").write_text("previous")
