@@ -145,6 +145,7 @@ def test_the_sharded_sweep_on_four_devices_equals_one_device(tmp_path):
     np.testing.assert_allclose(out["v"], _reference(), rtol=1e-6)
 
 
+@pytest.mark.slow  # two more interpreters and a gloo handshake; the sharded engine is the test above's
 def test_two_processes_on_loopback_gather_the_one_process_sweep(tmp_path):
     outs = _run(tmp_path, devices=2, processes=2)
     ref = _reference()
