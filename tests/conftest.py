@@ -9,22 +9,26 @@ violate an annotation.
 
 import os
 
-# The suite's time is mostly XLA compiling small programs for the first time: LLVM's lowest optimisation level
-# compiles them 20-40 % faster, and XLA:CPU's classic emitters instead of its fusion emitters another 30 % (the
-# default scene's closed form, its gradient and a render: 10.3 s -> 6.6 s of compilation); the tests' arrays are
-# small enough that the slower code does not cost it back. Set before JAX starts its backend; notebooks and
-# subprocesses inherit it.
-os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=false").strip()
-
-import jax  # noqa: E402
+import jax
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
 
+FAST_COMPILE = "--xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=false"
+"""The default run's time is mostly XLA compiling small programs for the first time: LLVM's lowest optimisation
+level compiles them 20-40 % faster, and XLA:CPU's classic emitters instead of its fusion emitters another 30 % (the
+default scene's closed form, its gradient and a render: 10.3 s -> 6.6 s of compilation); its arrays are small enough
+that the slower code does not cost it back. The slow run executes large computations (the README's optimisation
+evaluates a dense 16³ sweep and eight BFGS starts), where the slower code did: 408 s with these flags, so it runs
+without them."""
 
 
 def pytest_configure(config):
     os.environ["WAVEMOIRE_TYPECHECKED"] = "1" if config.getoption("jaxtyping_packages", default=None) else "0"
+    # Before JAX starts its backend (at the first array, when the test modules are collected); notebooks and
+    # subprocesses inherit it.
+    if config.getoption("markexpr", default="") != "slow":
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + FAST_COMPILE).strip()
 
 
 import pytest  # noqa: E402
