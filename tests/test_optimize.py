@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import wavemoire as wm
+from scenes import stack
 from wavemoire.app import cli
 from wavemoire.app import optimize_job as job
 from wavemoire.optimizer.paths import parse_path
@@ -43,8 +44,8 @@ def _design_landscape(design, path, values):
 
 def _gratings():
     """Two gratings, the front one's angle free: the default run's optimisation (seconds to compile)."""
-    return wm.Scene([wm.Layer(wm.Lines(100e-6, angle=0.1), wm.Amplitude(0.5)), wm.Layer(wm.Lines(104e-6),
-                     emitter=True)], 0.5e-3, wm.Eye(3e-3, 0.3), 0.3)
+    return stack([wm.Layer(wm.Lines(100e-6, angle=0.1), wm.Amplitude(0.5)),
+                  wm.Layer(wm.Lines(104e-6), emitter=True)])
 
 
 # The same two gratings as a scene file, for the command line (which then reuses the programs compiled above).
@@ -109,9 +110,7 @@ def test_optimising_the_angle_ends_at_the_landscape_minimum(make):
 def test_a_start_that_fails_does_not_end_the_batch():
     """Two BFGS steps cannot converge: every start reports `nonlinear_max_steps_reached` (throw=False), none
     raises, and the best of them is still returned (two gratings: the result codes do not depend on the stack)."""
-    scene = wm.Scene([wm.Layer(wm.Lines(100e-6, angle=0.1), wm.Amplitude(0.5)), wm.Layer(wm.Lines(104e-6),
-                      emitter=True)], 0.5e-3, wm.Eye(3e-3, 0.3), 0.3)
-    design = wm.optimize(scene, ANGLE, [(0.0, 0.8)], starts=2, grid=8, max_steps=2)
+    design = wm.optimize(_gratings(), ANGLE, [(0.0, 0.8)], starts=2, grid=8, max_steps=2)
     assert set(design.starts["result"]) == {"nonlinear_max_steps_reached"}
     assert design.visibility_after == np.min(design.starts["visibility"])
 

@@ -251,8 +251,8 @@ NAMES = {
     "dx": "the sample pitch of a grid is 'dx' everywhere ('pitch' is a pattern's period)",
     "center": "the position of a grid's centre sample (or a shape's centre) is 'center' everywhere ('offset' "
               "shifts a pattern's lattice)",
-    "texture_dx": "the sample pitch of a grid is 'dx' everywhere ('pitch' is a pattern's period)",
 }
+"""Why each name was chosen, by concept (``texture_dx`` is a ``dx``)."""
 
 
 def renamed(fn: str, **old_to_new):
@@ -264,7 +264,7 @@ def renamed(fn: str, **old_to_new):
         def checked(*args, **kwargs):
             for old, new in old_to_new.items():
                 if old in kwargs:
-                    raise TypeError(f"{fn}: keyword {old!r} is now {new!r}: {NAMES[new]}")
+                    raise TypeError(f"{fn}: keyword {old!r} is now {new!r}: {NAMES[new.rsplit('_', 1)[-1]]}")
             return f(*args, **kwargs)
 
         return checked

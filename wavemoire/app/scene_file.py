@@ -106,9 +106,9 @@ SECTIONS = {
                "method": Key("choice", choices=METHODS),
                "line_filter": Key("bool", default=False), "rtol": Key("number", None, "rtol")},
 }
-# The constructor whose signature gives each section's defaults ([window] size and pitch have none: both or
-# neither; a bool line_filter stands for LineFilter() or None).
 RENAMED = {"[window]": {"pitch": "dx"}}  # keys renamed, refused with the new name
+# The constructors whose signatures give each section's defaults ([window] size and dx have none: both or neither;
+# a bool line_filter stands for LineFilter() or None).
 SECTION_CONSTRUCTORS = {"viewer": Scene, "eye": Eye, "light": Scene, "window": (Window, Scene), "render": Scene}
 LAYER = {"name": Key("string", default=""), "emitter": Key("bool", default=False),
          "gap": Key("number", LENGTH, "nonnegative", None), "pattern": Key("table", default=REQUIRED),

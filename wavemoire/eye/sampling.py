@@ -66,15 +66,15 @@ class EyeSampling:
 
 
 def _figures(n, d, lam, L, pd, ext):
-    """The eye's sampling figures, one formula for concrete (numpy) and traced (jax.numpy) values: the pupil-plane
-    pitch ``λL/(N dx)``, the object chirp's ratio ``2 x_max dx/(λL)`` (must be <= 1), the largest residual defocus
-    the pupil-plane grid carries (dioptres) and the samples across the pupil (``None`` without one). Arguments
-    broadcast: ``n``, ``d``, ``ext`` over the two axes, the rest over the batch."""
+    """The eye's sampling figures, one formula for concrete (numpy) and traced (jax.numpy) values: the object
+    chirp's ratio ``2 x_max dx/(λL)`` (must be <= 1), the largest residual defocus the pupil-plane grid (pitch
+    ``λL/(N dx)``) carries (dioptres) and the samples across the pupil (``None`` without one). Arguments broadcast:
+    ``n``, ``d``, ``ext`` over the two axes, the rest over the batch."""
     dp = lam * L / (n * d)
     chirp = 2 * ext * d / (lam * L)
     if pd is None:
-        return dp, chirp, lam / (n * dp**2), None
-    return dp, chirp, lam / (pd * dp), pd / dp
+        return chirp, lam / (n * dp**2), None
+    return chirp, lam / (pd * dp), pd / dp
 
 
 def _report(shape, d, lam, L, w, pd, extent=None, object_chirp="input") -> EyeSampling:
@@ -89,7 +89,7 @@ def _report(shape, d, lam, L, w, pd, extent=None, object_chirp="input") -> EyeSa
     lam, L, w = (np.asarray(a, float).reshape(-1, 1) for a in (lam, L, w))
     ext = np.floor(n / 2) * d if extent is None else np.asarray(extent, float).reshape(-1, 2)
     D = None if pd is None else np.asarray(pd, float).reshape(-1, 1)
-    dp, chirp, carried, across = _figures(n, d, lam, L, D, ext)  # (batch, 2) each
+    chirp, carried, across = _figures(n, d, lam, L, D, ext)  # (batch, 2) each
     problems, warnings = [], []
     ratio = float(np.max(chirp))
     if ratio > 1 and object_chirp != "none":
@@ -208,7 +208,7 @@ def check_eye_sampling(fn, u, d, lam, L, w, pd, *, object_chirp="input"):
         dd = d if d.ndim > 1 else lift(d, lam.ndim - 2)
         lam1, L1, w1 = lam[..., 0], L[..., 0], jnp.abs(w[..., 0])  # (..., 1)
         ext = (jnp.floor(n / 2) if k is None else jnp.asarray(k, dd.dtype)) * dd
-        _, chirp, carried, across = _figures(n, dd, lam1, L1, None if pd is None else pd[..., 0], ext)
+        chirp, carried, across = _figures(n, dd, lam1, L1, None if pd is None else pd[..., 0], ext)
         ok = jnp.all(chirp <= 1) if object_chirp == "input" else jnp.asarray(True)
         ok = ok & jnp.all(w1 <= carried)
         if across is not None:

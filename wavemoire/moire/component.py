@@ -56,9 +56,11 @@ class MoireComponent:
         out = {"period": self.period, "orientation": self.orientation}
         for f in fields(self):
             value = getattr(self, f.name)
-            if value is not None:
-                out[f.name] = [list(v) if isinstance(v, tuple) else v for v in value] if isinstance(value, tuple) \
-                    else value
+            if value is None:
+                continue
+            if isinstance(value, tuple):
+                value = [list(v) if isinstance(v, tuple) else v for v in value]
+            out[f.name] = value
         if self.weight is not None:
             out["visibility"] = self.visibility
         return out
