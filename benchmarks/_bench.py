@@ -184,6 +184,12 @@ def fmt_e(x: float | None, signed: bool = False) -> str:
     return f"{x:+.1e}" if signed else f"{x:.2e}"
 
 
+def error_text(exc: BaseException, n: int = 300) -> str:
+    """An exception as one table-safe line of at most ``n`` characters: ``"Type: message"``."""
+    msg = f"{type(exc).__name__}: {exc}".replace("\n", " ").replace("|", "/")
+    return msg if len(msg) <= n else msg[: n - 3] + "..."
+
+
 def _version(dist: str, module=None) -> str:
     try:
         return version(dist)
@@ -323,7 +329,11 @@ class Table:
         self.rows: list[list[object]] = []
 
     def add(self, *cells, flush: bool = True) -> None:
+        """Append a row, print it (progress on stdout) and rewrite the report's file."""
         self.rows.append(list(cells))
+        if len(self.rows) == 1:
+            print("\n" + "\n".join(md_table(self.headers, [], self.align)), flush=True)
+        print(md_table(self.headers, [cells], self.align)[-1], flush=True)
         if flush:
             self.report.flush()
 
