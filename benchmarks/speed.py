@@ -1,69 +1,18 @@
 """Kernel cost against textbook forms and against the FFTs they need, and the cost of their gradients: same-run
-ratios, never absolute times to assert on.
+ratios, never absolute times to assert on. 1: the facet kernels (complex64, complex128) against textbook closed
+forms written in jnp here, and their agreement; 2: the propagation kernels against the bare FFTs they need
+(``benchmarks/propagation.py``'s field, distances and baselines); 3: ``jax.grad`` of an intensity loss against the
+forward loss. Each function is jitted, inputs traced, and timed in alternation with its baseline; the definitions
+are in the sections of ``results/speed.md``.
 
-What is measured
-----------------
-Every function below is wrapped in ``jax.jit`` with its physical inputs traced (vertices, frequencies,
-wavelength, pitch, distances: the way a gradient-based fit calls them, so the library's value checks run as
-``error_if`` at run time); compilation is excluded (``lower(...).compile()``), one warm-up call, then the
-functions of one group are timed in alternation (A, B, A, B, ...; ``_bench.median_times``) so that they share the
-machine's momentary load, and the median of up to ``--repeats`` calls is reported (fewer when a group would take
-more than ``--budget`` s). The ratios are the result; the absolute times depend on the (shared) machine.
-
-**1. Facet kernels vs textbook closed forms** (complex64 = float32 inputs, and complex128; x64 on):
-
-* ``triangle_spectrum(vertices (T, 1, 3, 2), fx (1, P), fy (1, P))`` against the textbook symmetric form of the
-  2D triangle's Fourier transform, ``2|T| sum_i e^{a_i} / prod_{j != i} (a_i - a_j)``, ``a_i = -i2pi f.P_i``,
-  written in jnp here (three complex exponentials and two complex divisions per sample; singular wherever two
-  ``f.P_i`` coincide, which the library's form is not). Random triangles (vertices uniform in +-10 um) and
-  random frequencies (uniform in +-1e6 cycles/m, so ``f.P_i`` spans about +-20 cycles);
-* ``facet_spectrum(vertices (F, 1, 1, 3, 3), fx, fy (1, n, n), wavelength)`` against the textbook 3D form
-  ``H = a (n.k / w) 2|T| sum_i e^{a_i} / prod_{j != i} (a_i - a_j)``, ``a_i = -i2pi (k - c/lambda).P_i``,
-  ``k = (u, v, w)``, ``w = sqrt(1/lambda^2 - u^2 - v^2)``, the normal (``n_z > 0``) and area per facet, zero
-  where evanescent or ``n.k <= 0``; random facets (vertices in +-10 um, z in +-3 um), lambda = 0.5 um, lit along
-  +z, frequencies a grid over ``|u|, |v| <= 0.6/lambda``;
-* ``mesh_spectrum`` of ``curved_panel(200 um, 160 um, sag 10 um)`` (a few hundred faces) on an n x n frequency
-  grid against the textbook facet form summed over the faces, in a ``lax.scan`` over chunks of the size the
-  library's default memory budget picks (the same loop structure, so the ratio compares the per-facet work). The
-  grid is offset from the origin by a generic fraction of its pitch: at exactly ``u = v = 0`` the panel's edges
-  give coinciding ``a_i`` and the textbook form divides by zero.
-
-Reported: ns per (triangle or facet, frequency sample), ``wm/textbook``, and the agreement: the relative L2
-difference between the two, at *generic* pairs only for the first two (pairs whose three phases ``f.P_i`` are at
-least ``GAP`` = 0.02 cycles apart, away from the singular lines; their share is given). For complex64 each is also
-compared with the complex128 textbook form (the reference there), so that float32 rounding is told apart from a
-disagreement.
-
-**2. Propagation kernels vs their FFTs** (complex64, x64 on but float32 inputs): ``asm`` and
-``fresnel_transfer`` (z = 5 mm) and ``fresnel`` (z = 1.1 N dx^2 / lambda), N x N, dx = 4 um, lambda = 532 nm, a
-circular aperture (``benchmarks/propagation.py``'s field), with ``dx``, ``lambda`` and ``z`` traced, against the
-bare FFTs they need, which are ``benchmarks/propagation.py``'s baselines: for ``asm`` / ``fresnel_transfer``
-``fft2(u, s=(2N, 2N))``, ``ifft2`` and the crop (the textbook padded convolution without its transfer function),
-for ``fresnel`` one ``fft2`` of N x N. The same kernel with ``dx`` and ``lambda`` constant (``propagation.py``'s
-own table) is timed in the same alternation. Target: kernel / FFTs <= 1.3.
-
-**3. Gradient cost**: the time of ``jax.grad`` of an intensity loss ``sum(|out|^2 W)`` (``W`` fixed random
-weights, traced) against the forward loss, both jitted, for ``asm`` / ``fresnel`` w.r.t. ``(dx, lambda, z)``,
-``cdfr`` w.r.t. ``(dx, lambda, L, d, f, D)`` (a Gaussian object, the eye of ``benchmarks/eye.py``'s problem 1 at
-the widest object window its chirp allows), ``triangle_spectrum`` w.r.t. the vertices and ``facet_spectrum``
-w.r.t. the vertices and the wavelength, at the sizes of parts 1 and 2. Target: grad / forward <= 2.5.
-
-Results go to ``speed.md`` (rewritten atomically after every row) and ``speed.png`` (the ratios against their
-targets) in ``benchmarks/results/local/`` (git-ignored), or in ``benchmarks/results/`` with ``--write-results``.
-
-Usage::
-
-    .venv/bin/python benchmarks/speed.py [--quick] [--repeats 5] [--budget 20] [--parts facets propagation
-                                         gradients] [--write-results]
+Usage: ``.venv/bin/python benchmarks/speed.py [--quick] [--repeats 5] [--budget 20] [--parts ...] [--write-results]``
 """
 
 from __future__ import annotations
 
-import gc
 import math
 import sys
-from dataclasses import dataclass
-from pathlib import Path
+from collections import namedtuple
 
 import jax
 
@@ -72,47 +21,29 @@ jax.config.update("jax_enable_x64", True)  # complex128 rows; the complex64 rows
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
+import propagation  # noqa: E402  (its field, distances and FFT baselines; importing it configures nothing)
 import wavemoire as wm  # noqa: E402
+from _bench import (  # noqa: E402
+    centred, fmt_e, fmt_spread, fmt_time, pyplot, ratio, rel_l2, run_parts, sampling_notes, save_plot, time_jit,
+)
 from wavemoire.facets.mesh_field import DEFAULT_MEMORY_BUDGET, _chunk_size  # noqa: E402
 
-import propagation  # noqa: E402  (its field, distances and FFT baselines; importing it configures nothing)
-from _bench import (  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
-    script_args, Report, fmt_e, fmt_spread, fmt_time, output_dir, pyplot, ratio, rel_l2, sampling_notes,
-    save_plot, time_jit,
-)
-
-DTYPES = {"complex128": np.float64, "complex64": np.float32}  # output dtype -> real input dtype (complex128
-# first: its textbook output is the reference of the complex64 row)
+# output dtype -> real input dtype (complex128 first: its textbook output is the reference of the complex64 row)
+DTYPES = {"complex128": np.float64, "complex64": np.float32}
 GAP = 0.02  # cycles: pairs whose phases f.P_i are closer than this are left out of the agreement check
 LAM_FACET = 0.5e-6  # (m)
 F_MAX = 0.6  # facet frequencies |u|, |v| <= F_MAX / lambda
 PANEL = dict(width=200e-6, height=160e-6, sag=10e-6)
 TARGET_PROP = 1.3  # kernel / FFTs
 TARGET_GRAD = 2.5  # grad / forward
-
 # Eye for the cdfr gradient (benchmarks/eye.py problem 1): unit magnification, 0.5 mm pupil, in focus.
 EYE_LAM, EYE_L, EYE_PUPIL = 550e-9, wm.DEFAULT_EYE_LENGTH, 0.5e-3
 
-
-@dataclass
-class Sizes:
-    triangles: int  # T
-    tri_samples: int  # P (a square number: sqrt(P) x sqrt(P) random frequencies, flattened)
-    facets: int  # F
-    facet_grid: int  # n (n x n)
-    panel: tuple[int, int]  # (nx, ny) cells of the curved panel: 2 nx ny faces
-    mesh_grid: int
-    prop: tuple[int, ...]  # N for part 2
-    grad_n: int  # N for the asm / fresnel / cdfr gradients
-
-
+# Triangles T x samples P (a square number), facets F x an n x n grid, the panel's (nx, ny) cells (2 nx ny faces)
+# and its n x n grid, part 2's N, and N of the asm / fresnel / cdfr gradients.
+Sizes = namedtuple("Sizes", "triangles tri_samples facets facet_grid panel mesh_grid prop grad_n")
 NORMAL = Sizes(256, 64 * 64, 64, 128, (15, 10), 256, (1024, 2048), 1024)
 QUICK = Sizes(64, 32 * 32, 16, 48, (6, 5), 64, (256, 512), 256)
-
-
-# --------------------------------------------------------------------------------------------------------------------
-# Textbook forms (jnp)
-# --------------------------------------------------------------------------------------------------------------------
 
 
 def textbook_divided_difference(t):
@@ -149,27 +80,26 @@ def textbook_facet(v, fx, fy, lam, amp=1.0):
     return jnp.where(ok, amp * (nk / w) * norm * textbook_divided_difference(t), 0)  # norm = 2|T|
 
 
-def textbook_mesh(faces, fx, fy, lam, chunk: int):
-    """``sum_f textbook_facet(face f)`` on the grid, in a ``lax.scan`` over chunks of ``chunk`` faces (padding faces
-    repeat face 0 with amplitude 0, as ``mesh_spectrum`` does)."""
-    n_faces = faces.shape[0]
+def mesh_chunk(n_faces: int, n: int, dtype) -> int:
+    """Faces per scan step that ``mesh_spectrum``'s default memory budget picks for an n x n grid of ``dtype``."""
+    return _chunk_size(n_faces, n * n, np.dtype(dtype).itemsize, DEFAULT_MEMORY_BUDGET)
+
+
+def textbook_mesh(faces, fx, fy, lam):
+    """``sum_f textbook_facet(face f)`` on the grid, in a ``lax.scan`` over the chunks ``mesh_spectrum`` uses (padding
+    faces repeat face 0 with amplitude 0, as it does): the same loop, so the ratio compares the per-facet work."""
+    cd = jnp.result_type(faces.dtype, 1j)
+    n_faces, chunk = faces.shape[0], mesh_chunk(faces.shape[0], fx.shape[-1], cd)
     steps = -(-n_faces // chunk)
     pad = steps * chunk - n_faces
     v = jnp.concatenate([faces, jnp.broadcast_to(faces[:1], (pad, 3, 3))]).reshape(steps, chunk, 1, 1, 3, 3)
     amp = jnp.concatenate([jnp.ones(n_faces, faces.dtype), jnp.zeros(pad, faces.dtype)]).reshape(steps, chunk, 1, 1)
-    cd = jnp.result_type(faces.dtype, 1j)
 
     def step(total, block):
         vb, ab = block
         return total + jnp.sum(textbook_facet(vb, fx[None], fy[None], lam, ab), axis=0), None
 
-    total, _ = jax.lax.scan(step, jnp.zeros(fx.shape, cd), (v, amp))
-    return total
-
-
-# --------------------------------------------------------------------------------------------------------------------
-# Inputs
-# --------------------------------------------------------------------------------------------------------------------
+    return jax.lax.scan(step, jnp.zeros(fx.shape, cd), (v, amp))[0]
 
 
 def triangle_inputs(s: Sizes):
@@ -177,8 +107,7 @@ def triangle_inputs(s: Sizes):
     rng = np.random.default_rng(1)
     v = rng.uniform(-10e-6, 10e-6, (s.triangles, 1, 3, 2))
     fx, fy = (rng.uniform(-1e6, 1e6, (1, s.tri_samples)) for _ in range(2))
-    t = fx[..., None] * v[..., 0] + fy[..., None] * v[..., 1]
-    return v, fx, fy, t
+    return v, fx, fy, fx[..., None] * v[..., 0] + fy[..., None] * v[..., 1]
 
 
 def facet_inputs(s: Sizes):
@@ -188,25 +117,18 @@ def facet_inputs(s: Sizes):
                         rng.uniform(-3e-6, 3e-6, (s.facets, 1, 1, 3, 1))], axis=-1)
     f = np.linspace(-F_MAX, F_MAX, s.facet_grid) / LAM_FACET
     fx, fy = (a[None] for a in np.meshgrid(f, f))
-    w = np.sqrt(1 / LAM_FACET**2 - fx**2 - fy**2)
-    q = np.stack([fx, fy, w - 1 / LAM_FACET], axis=-1)
-    t = np.sum(q[..., None, :] * v, axis=-1)
-    return v, fx, fy, t
+    q = np.stack([fx, fy, np.sqrt(1 / LAM_FACET**2 - fx**2 - fy**2) - 1 / LAM_FACET], axis=-1)
+    return v, fx, fy, np.sum(q[..., None, :] * v, axis=-1)
 
 
 def generic(t: np.ndarray) -> np.ndarray:
     """Pairs whose three phases are at least GAP cycles apart (away from the textbook form's singular lines)."""
-    g = np.minimum(np.minimum(np.abs(t[..., 0] - t[..., 1]), np.abs(t[..., 1] - t[..., 2])),
-                   np.abs(t[..., 0] - t[..., 2]))
-    return g >= GAP
+    return np.min(np.abs(t[..., [0, 1, 0]] - t[..., [1, 2, 2]]), axis=-1) >= GAP
 
 
-def masked_rel_l2(a, b, mask=None) -> float:
-    """The tests' relative L2 over the samples where ``mask`` holds (all without one)."""
-    a, b = np.asarray(a, np.complex128), np.asarray(b, np.complex128)
-    if mask is not None:
-        a, b = a[np.broadcast_to(mask, a.shape)], b[np.broadcast_to(mask, b.shape)]
-    return rel_l2(a, b)
+def masked_rel_l2(a, b, mask) -> float:
+    """The tests' relative L2 over the samples where ``mask`` holds, in complex128."""
+    return rel_l2(np.asarray(a, np.complex128)[mask], np.asarray(b, np.complex128)[mask])
 
 
 def cast(rd, *arrays):
@@ -214,95 +136,64 @@ def cast(rd, *arrays):
 
 
 def bold(x: float | None, target: float) -> str:
-    if x is None:
-        return "-"
-    return f"**{x:.2f}**" if x > target else f"{x:.2f}"
+    return "-" if x is None else (f"**{x:.2f}**" if x > target else f"{x:.2f}")
 
 
-# --------------------------------------------------------------------------------------------------------------------
-# Part 1: facet kernels vs textbook forms
-# --------------------------------------------------------------------------------------------------------------------
-
-
-def part_facets(s: Sizes, repeats: int, budget: float, report: Report, rows: list) -> None:
+def part_facets(args, repeats, budget, report, data):
+    s = QUICK if args.quick else NORMAL
     report.section(
         "1. Facet kernels vs textbook closed forms",
+        "Textbook forms (jnp): the 2D triangle's `2|T| sum_i e^{a_i} / prod_{j != i} (a_i - a_j)`, `a_i = -i2pi "
+        "f.P_i` (singular where two `f.P_i` coincide), for random triangles (vertices in +-10 um) and frequencies "
+        "(in +-1e6 cycles/m); the facet's `(n.k / w)` times it with `a_i = -i2pi (k - c/lambda).P_i` (0 where "
+        f"evanescent or n.k <= 0), random facets (z in +-3 um, lambda = {LAM_FACET * 1e6:g} um, lit along +z) on "
+        f"|u|, |v| <= {F_MAX:g}/lambda; the mesh (`curved_panel(200 um, 160 um, sag 10 um)`): their sum scanned over "
+        "the library's default chunks, on a grid offset from u = v = 0 (where the panel's edges make it divide by 0).",
+        "",
         "`wm/textbook` is the library kernel's time over the textbook form's (both jitted, inputs traced, timed in "
         "alternation); ns per pair = time / (triangles or facets x frequency samples). Agreement: relative L2 "
         f"difference at the generic pairs (all three phases at least {GAP} cycles apart; their share in "
         "`generic`) for the single kernels, over the whole (offset) grid for the mesh, leaving out any sample "
         "where the textbook form is not finite; `vs c128 ref` compares a complex64 result with the complex128 "
         "textbook form. The library's form is also exact on and near the singular lines, where the textbook one "
-        "is not (not measured here beyond the count of non-finite textbook samples).",
-    )
-    table = report.table(
-        ["kernel", "dtype", "batch x samples", "wm (ms)", "spread", "textbook (ms)", "spread", "x", "wm ns/pair",
-         "textbook ns/pair", "wm/textbook", "wm vs textbook", "wm vs c128 ref", "textbook vs c128 ref",
-         "generic"],
-        "llrrrrrrrrrrrrr",
-    )
-
-    cases = []
-    v, fx, fy, t = triangle_inputs(s)
-    cases.append(("triangle_spectrum", f"{s.triangles} x {s.tri_samples}", s.triangles * s.tri_samples,
-                  lambda v, a, b: wm.triangle_spectrum(v, a, b), textbook_triangle, (v, fx, fy), generic(t)))
-    v, fx, fy, t = facet_inputs(s)
-    lam = np.float64(LAM_FACET)
-    cases.append(("facet_spectrum", f"{s.facets} x {s.facet_grid}^2", s.facets * s.facet_grid**2,
-                  lambda v, a, b, c: wm.facet_spectrum(v, a, b, c), textbook_facet, (v, fx, fy, lam), generic(t)))
-
-    faces, _, _ = wm.face_arrays(wm.curved_panel(**PANEL, nx=s.panel[0], ny=s.panel[1]))
-    n = s.mesh_grid
-    d = 1 / (n * 0.4e-6)  # frequency pitch of a 0.4 um hologram grid (as benchmarks/facets.py part 2)
-    f = (np.arange(n) - n // 2) * d
-    mx, my = np.meshgrid(f + 0.3137 * d, f + 0.2718 * d)  # generic offset: no sample at u = v = 0
-    for dtype, rd in DTYPES.items():
-        chunk = _chunk_size(len(faces), n * n, np.dtype(dtype).itemsize, DEFAULT_MEMORY_BUDGET)
-        cases.append((f"mesh_spectrum [chunk {chunk}]", f"{len(faces)} faces x {n}^2", len(faces) * n * n,
-                      lambda v, a, b, c: wm.mesh_spectrum(v, a, b, c),
-                      (lambda v, a, b, c, chunk=chunk: textbook_mesh(v, a, b, c, chunk)),
-                      (faces, mx, my, np.float64(LAM_FACET)), None, dtype))
-
-    ref_cache: dict[str, np.ndarray] = {}
-    for case in cases:
-        name, size, pairs, lib, tb, host, mask = case[:7]
-        dtypes = [case[7]] if len(case) > 7 else list(DTYPES)
-        for dtype in dtypes:
-            rd = DTYPES[dtype]
-            gc.collect()
-            args = cast(rd, *host)
-            with sampling_notes(report.note, f"{name} {dtype}"):
-                (tl, tt), (ol, ot) = time_jit([(lib, args), (tb, args)], repeats, budget, outputs=True)
+        "is not (not measured here beyond the count of non-finite textbook samples).")
+    table = report.table(["kernel", "dtype", "batch x samples", "wm (ms)", "spread", "textbook (ms)", "spread", "x",
+                          "wm ns/pair", "textbook ns/pair", "wm/textbook", "wm vs textbook", "wm vs c128 ref",
+                          "textbook vs c128 ref", "generic"], "llrrrrrrrrrrrrr")
+    faces = wm.face_arrays(wm.curved_panel(**PANEL, nx=s.panel[0], ny=s.panel[1]))[0]
+    n, d = s.mesh_grid, 1 / (s.mesh_grid * 0.4e-6)  # the pitch of a 0.4 um hologram grid (facets.py, part 2)
+    mx, my = np.meshgrid(centred(n, d) + 0.3137 * d, centred(n, d) + 0.2718 * d)  # no sample at u = v = 0
+    tv, tfx, tfy, t_tri = triangle_inputs(s)
+    fv, ffx, ffy, t_fac = facet_inputs(s)
+    cases = [  # (kernel, size, pairs, library, textbook, host inputs, generic mask or None)
+        ("triangle_spectrum", f"{s.triangles} x {s.tri_samples}", s.triangles * s.tri_samples,
+         lambda v, a, b: wm.triangle_spectrum(v, a, b), textbook_triangle, (tv, tfx, tfy), generic(t_tri)),
+        ("facet_spectrum", f"{s.facets} x {s.facet_grid}^2", s.facets * s.facet_grid**2,
+         lambda v, a, b, c: wm.facet_spectrum(v, a, b, c), textbook_facet, (fv, ffx, ffy, LAM_FACET), generic(t_fac)),
+        ("mesh_spectrum", f"{len(faces)} faces x {n}^2", len(faces) * n * n,
+         lambda v, a, b, c: wm.mesh_spectrum(v, a, b, c), textbook_mesh, (faces, mx, my, LAM_FACET), None)]
+    for name, size, pairs, lib, tb, host, mask in cases:
+        for dtype, rd in DTYPES.items():
+            label = f"{name} [chunk {mesh_chunk(len(faces), n, dtype)}]" if name == "mesh_spectrum" else name
+            with sampling_notes(report.note, f"{label} {dtype}"):
+                (tl, tt), (ol, ot) = time_jit([(lib, cast(rd, *host)), (tb, cast(rd, *host))], repeats, budget,
+                                              outputs=True)
             assert ol.dtype == np.dtype(dtype), (name, ol.dtype, dtype)
-            key = name.split(" ")[0]
             if dtype == "complex128":
-                ref_cache[key] = ot
-                ref = ot
-            else:
-                ref = ref_cache.get(key)
-                if ref is None:  # the complex128 textbook form, one untimed call
-                    ref = np.asarray(jax.jit(tb)(*cast(np.float64, *host)))
-                    ref_cache[key] = ref
+                ref = ot  # the complex64 row's reference
             finite = np.isfinite(ot)
             m = finite if mask is None else (mask & finite)
-            agree = masked_rel_l2(ol, ot, m)
-            vs_ref = (None, None) if dtype == "complex128" else (masked_rel_l2(ol, ref, m), masked_rel_l2(ot, ref, m))
-            r = ratio(tl, tt)
             bad = int(np.sum(~finite))  # the textbook form divided by (nearly) zero there
             share = (f"{100 * np.mean(m):.1f}%" if mask is not None else "all") + (
                 f"; {bad} textbook samples non-finite, left out" if bad else "")
-            table.add(f"`{name}`", dtype, size, fmt_time(tl), fmt_spread(tl), fmt_time(tt), fmt_spread(tt),
-                      tl.repeats, f"{tl.median_s / pairs * 1e9:.1f}", f"{tt.median_s / pairs * 1e9:.1f}",
-                      f"{r:.2f}", fmt_e(agree), fmt_e(vs_ref[0]), fmt_e(vs_ref[1]), share)
-            rows.append((f"{name.split(' ')[0]} {dtype}", "wm / textbook", r, None))
-            print(f"{name:28s} {dtype:10s} {size:>22s}  wm {tl.median_s * 1e3:9.2f} ms  textbook "
-                  f"{tt.median_s * 1e3:9.2f} ms  ({tl.median_s / pairs * 1e9:6.1f} vs {tt.median_s / pairs * 1e9:6.1f}"
-                  f" ns/pair)  wm/textbook {r:.2f}  agree {agree:.1e}", flush=True)
+            r = ratio(tl, tt)
+            c64 = dtype == "complex64"
+            table.add(f"`{label}`", dtype, size, fmt_time(tl), fmt_spread(tl), fmt_time(tt), fmt_spread(tt),
+                      tl.repeats, f"{tl.median_s / pairs * 1e9:.1f}", f"{tt.median_s / pairs * 1e9:.1f}", f"{r:.2f}",
+                      fmt_e(masked_rel_l2(ol, ot, m)), fmt_e(masked_rel_l2(ol, ref, m) if c64 else None),
+                      fmt_e(masked_rel_l2(ot, ref, m) if c64 else None), share)
+            data.setdefault("rows", []).append((f"{name} {dtype}", "wm / textbook", r, None))
 
-
-# --------------------------------------------------------------------------------------------------------------------
-# Part 2: propagation kernels vs their FFTs
-# --------------------------------------------------------------------------------------------------------------------
 
 # name -> (kernel of (u, dx, lambda, z), distance for N, propagation.py's baseline name)
 PROP = {
@@ -319,75 +210,31 @@ def prop_args(n: int, zf):
             jnp.asarray(f32(propagation.WAVELENGTH)), jnp.asarray(f32(zf(n))))
 
 
-def part_propagation(s: Sizes, repeats: int, budget: float, report: Report, rows: list) -> None:
+def part_propagation(args, repeats, budget, report, data):
     report.section(
         "2. Propagation kernels vs their FFTs",
         f"complex64; `benchmarks/propagation.py`'s field (circular aperture, dx = {propagation.DX * 1e6:g} um, "
-        f"lambda = {propagation.WAVELENGTH * 1e9:g} nm) and distances. `traced`: dx, lambda and z traced; "
+        f"lambda = {propagation.WAVELENGTH * 1e9:g} nm) and distances (z = {propagation.Z_SAME_GRID * 1e3:g} mm "
+        "for `asm` / `fresnel_transfer`, 1.1 N dx^2 / lambda for `fresnel`). `traced`: dx, lambda and z traced; "
         "`constant`: dx and lambda Python constants, z traced (`propagation.py`'s own table). Baselines are "
         "`propagation.py`'s: `fft2(u, s=(2N, 2N))` + `ifft2` + crop for `asm` / `fresnel_transfer`, one `fft2` "
-        f"for `fresnel`. The three are timed in alternation. Target kernel / FFTs <= {TARGET_PROP} (above: bold).",
-    )
-    table = report.table(
-        ["kernel", "N", "traced (ms)", "spread", "constant (ms)", "spread", "FFT baseline", "FFTs (ms)", "spread",
-         "x", "traced/FFTs", "constant/FFTs"],
-        "lrrrrrlrrrrr",
-    )
-    for n in s.prop:
+        f"for `fresnel`. The three are timed in alternation. Target kernel / FFTs <= {TARGET_PROP} (above: bold).")
+    table = report.table(["kernel", "N", "traced (ms)", "spread", "constant (ms)", "spread", "FFT baseline",
+                          "FFTs (ms)", "spread", "x", "traced/FFTs", "constant/FFTs"], "lrrrrrlrrrrr")
+    for n in (QUICK if args.quick else NORMAL).prop:
         for name, (fn, zf, base) in PROP.items():
-            gc.collect()
-            const = propagation.KERNELS[name][0]
             bfn, bargs = propagation.baseline_case(base, n)
             u, dx, lam, z = prop_args(n, zf)
             with sampling_notes(report.note, f"{name} N={n}"):
-                tk, tc, tb = time_jit([(fn, (u, dx, lam, z)), (const, (u, z)),
+                tk, tc, tb = time_jit([(fn, (u, dx, lam, z)), (propagation.KERNELS[name][0], (u, z)),
                                        (bfn, tuple(jnp.asarray(a) for a in bargs))], repeats, budget)
             r, rc = ratio(tk, tb), ratio(tc, tb)
             table.add(f"`{name}`", n, fmt_time(tk), fmt_spread(tk), fmt_time(tc), fmt_spread(tc), base,
                       fmt_time(tb), fmt_spread(tb), tk.repeats, bold(r, TARGET_PROP), bold(rc, TARGET_PROP))
-            rows.append((f"{name} N={n}", "kernel / FFTs", r, TARGET_PROP))
-            print(f"{name:18s} N={n:5d}  traced {tk.median_s * 1e3:8.1f} ms  constant {tc.median_s * 1e3:8.1f} ms  "
-                  f"FFTs {tb.median_s * 1e3:8.1f} ms  traced/FFTs {r:.2f}  constant/FFTs {rc:.2f}", flush=True)
+            data.setdefault("rows", []).append((f"{name} N={n}", "kernel / FFTs", r, TARGET_PROP))
 
 
-# --------------------------------------------------------------------------------------------------------------------
-# Part 3: gradient cost
-# --------------------------------------------------------------------------------------------------------------------
-
-
-def gaussian(n: int, dx: float) -> np.ndarray:
-    x = (np.arange(n) - n // 2) * dx
-    return np.exp(-((x[None, :] - 20e-6) ** 2 + (x[:, None] + 12e-6) ** 2) / (30e-6) ** 2).astype(np.complex64)
-
-
-def grad_cases(s: Sizes):
-    """(name, dtype, size label, function of the args -> complex output, host args, argnums, w.r.t. label)."""
-    f32 = np.float32
-    n = s.grad_n
-    out = []
-    for name in ("asm", "fresnel"):
-        fn, zf, _ = PROP[name]
-        u, dx, lam, z = prop_args(n, zf)
-        out.append((name, "complex64", f"N={n}", fn, (u, dx, lam, z), (1, 2, 3), "dx, lambda, z"))
-    f = float(wm.eye_focal_length(EYE_L, EYE_L))
-    dx = 0.99 * math.sqrt(EYE_LAM * EYE_L / n)  # the widest window the object chirp allows
-    cd = lambda u, dx, lam, L, de, f, D: wm.cdfr(u, dx, lam, L, de, f, D)[0]  # noqa: E731
-    out.append(("cdfr", "complex64", f"N={n}", cd,
-                (jnp.asarray(gaussian(n, dx)),) + tuple(jnp.asarray(f32(x)) for x in
-                                                         (dx, EYE_LAM, EYE_L, EYE_L, f, EYE_PUPIL)),
-                (1, 2, 3, 4, 5, 6), "dx, lambda, L, d, f, D"))
-    tv, tfx, tfy, _ = triangle_inputs(s)
-    fv, ffx, ffy, _ = facet_inputs(s)
-    for dtype, rd in DTYPES.items():
-        out.append(("triangle_spectrum", dtype, f"{s.triangles} x {s.tri_samples}",
-                    lambda v, a, b: wm.triangle_spectrum(v, a, b), cast(rd, tv, tfx, tfy), (0,), "vertices"))
-        out.append(("facet_spectrum", dtype, f"{s.facets} x {s.facet_grid}^2",
-                    lambda v, a, b, c: wm.facet_spectrum(v, a, b, c), cast(rd, fv, ffx, ffy, LAM_FACET), (0, 3),
-                    "vertices, lambda"))
-    return out
-
-
-def part_gradients(s: Sizes, repeats: int, budget: float, report: Report, rows: list) -> None:
+def part_gradients(args, repeats, budget, report, data):
     report.section(
         "3. Gradient cost",
         "`grad/forward`: the time of `jax.grad` of the loss `sum(|out|^2 W)` (W fixed random weights, an argument) "
@@ -395,51 +242,56 @@ def part_gradients(s: Sizes, repeats: int, budget: float, report: Report, rows: 
         f"in alternation. Target <= {TARGET_GRAD} (above: bold). The asm / fresnel fields are part 2's, the "
         "triangle and facet batches part 1's; cdfr: a Gaussian object (1/e radius 30 um) seen by the eye of "
         "`eye.py`'s problem 1 (L = d = 16.7 mm, lambda = 550 nm, pupil 0.5 mm, in focus) at the widest window "
-        "the object chirp allows (0.99 sqrt(lambda L / N) pitch).",
-    )
+        "the object chirp allows (0.99 sqrt(lambda L / N) pitch).")
     table = report.table(["kernel", "dtype", "size", "w.r.t.", "forward (ms)", "spread", "grad (ms)", "spread",
                           "x", "grad/forward"], "llllrrrrrr")
+    s = QUICK if args.quick else NORMAL
+    n = s.grad_n
+    cases = [(name, "complex64", f"N={n}", PROP[name][0], prop_args(n, PROP[name][1]), (1, 2, 3), "dx, lambda, z")
+             for name in ("asm", "fresnel")]  # (kernel, dtype, size, function -> complex output, args, argnums, w.r.t.)
+    focal = float(wm.eye_focal_length(EYE_L, EYE_L))
+    dx = 0.99 * math.sqrt(EYE_LAM * EYE_L / n)  # the widest window the object chirp allows
+    x = centred(n, dx)
+    obj = np.exp(-((x[None, :] - 20e-6) ** 2 + (x[:, None] + 12e-6) ** 2) / (30e-6) ** 2).astype(np.complex64)
+    cases.append(("cdfr", "complex64", f"N={n}", lambda u, dx, lam, L, de, f, D: wm.cdfr(u, dx, lam, L, de, f, D)[0],
+                  (jnp.asarray(obj),) + cast(np.float32, dx, EYE_LAM, EYE_L, EYE_L, focal, EYE_PUPIL),
+                  (1, 2, 3, 4, 5, 6), "dx, lambda, L, d, f, D"))
+    tv, tfx, tfy, _ = triangle_inputs(s)
+    fv, ffx, ffy, _ = facet_inputs(s)
+    for dtype, rd in DTYPES.items():
+        cases.append(("triangle_spectrum", dtype, f"{s.triangles} x {s.tri_samples}",
+                      lambda v, a, b: wm.triangle_spectrum(v, a, b), cast(rd, tv, tfx, tfy), (0,), "vertices"))
+        cases.append(("facet_spectrum", dtype, f"{s.facets} x {s.facet_grid}^2",
+                      lambda v, a, b, c: wm.facet_spectrum(v, a, b, c), cast(rd, fv, ffx, ffy, LAM_FACET), (0, 3),
+                      "vertices, lambda"))
     rng = np.random.default_rng(3)
-    for name, dtype, size, fn, args, argnums, wrt in grad_cases(s):
-        gc.collect()
-        shape = jax.eval_shape(fn, *args).shape
-        weights = jnp.asarray(rng.uniform(0.5, 1.5, shape), DTYPES[dtype])
+    for name, dtype, size, fn, fargs, argnums, wrt in cases:
+        weights = jnp.asarray(rng.uniform(0.5, 1.5, jax.eval_shape(fn, *fargs).shape), DTYPES[dtype])
 
         def loss(*a, fn=fn):
-            *a, wt = a
-            out = fn(*a)
-            return jnp.sum((out.real**2 + out.imag**2) * wt)
+            out = fn(*a[:-1])
+            return jnp.sum((out.real**2 + out.imag**2) * a[-1])
 
-        grad = jax.grad(loss, argnums=argnums)
-        full = tuple(args) + (weights,)
+        full = tuple(fargs) + (weights,)
         with sampling_notes(report.note, f"{name} {dtype} gradient"):
-            tf, tg = time_jit([(loss, full), (grad, full)], repeats, budget)
-        r = ratio(tg, tf)
+            tf, tg = time_jit([(loss, full), (jax.grad(loss, argnums=argnums), full)], repeats, budget)
         table.add(f"`{name}`", dtype, size, wrt, fmt_time(tf), fmt_spread(tf), fmt_time(tg), fmt_spread(tg),
-                  tf.repeats, bold(r, TARGET_GRAD))
-        rows.append((f"{name} {dtype}", "grad / forward", r, TARGET_GRAD))
-        print(f"{name:18s} {dtype:10s} {size:>16s}  forward {tf.median_s * 1e3:8.2f} ms  grad "
-              f"{tg.median_s * 1e3:8.2f} ms  grad/forward {r:.2f}", flush=True)
+                  tf.repeats, bold(ratio(tg, tf), TARGET_GRAD))
+        data.setdefault("rows", []).append((f"{name} {dtype}", "grad / forward", ratio(tg, tf), TARGET_GRAD))
 
 
-# --------------------------------------------------------------------------------------------------------------------
-# Output
-# --------------------------------------------------------------------------------------------------------------------
-
-
-def plot(rows: list, path: Path) -> None:
+def plot(data, path) -> None:
     """Horizontal bars of every ratio, one panel per kind, with the targets."""
-    plt = pyplot()
+    rows = data.get("rows", [])  # (label, kind, ratio, target)
     kinds = list(dict.fromkeys(k for _, k, _, _ in rows))
     if not kinds:
         return
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(kinds), figsize=(5.2 * len(kinds), 0.32 * max(len(rows), 8) + 1.5))
-    axes = np.atleast_1d(axes)
-    for ax, kind in zip(axes, kinds):
+    for ax, kind in zip(np.atleast_1d(axes), kinds):
         sel = [(label, r, target) for label, k, r, target in rows if k == kind and r is not None]
         y = np.arange(len(sel))
-        colours = ["C3" if target is not None and r > target else "C0" for _, r, target in sel]
-        ax.barh(y, [r for _, r, _ in sel], color=colours)
+        ax.barh(y, [r for _, r, _ in sel], color=["C3" if t is not None and r > t else "C0" for _, r, t in sel])
         ax.set_yticks(y, [label for label, _, _ in sel], fontsize=7)
         ax.invert_yaxis()
         targets = {t for _, _, t in sel if t is not None}
@@ -459,25 +311,14 @@ PARTS = {"facets": part_facets, "propagation": part_propagation, "gradients": pa
 
 
 def main(argv=None) -> None:
-    ap = script_args(__doc__, PARTS, "small sizes (64 triangles x 1024 samples, 16 facets x 48^2, 60 faces x 64^2, N = 256 512, "
-                         "gradients at N = 256) and 3 repeats", budget=(20.0, 5.0))
-    args = ap.parse_args(argv)
-    sizes = QUICK if args.quick else NORMAL
-    repeats = args.repeats or (3 if args.quick else 5)
-    budget = args.budget or (5.0 if args.quick else 20.0)
-
-    rows: list = []  # (label, kind, ratio, target) for the plot
-    report = Report(output_dir(args), "speed", "Kernel cost against textbook forms: same-run ratios",
-                    plot=lambda p: plot(rows, p), argv=argv)
-    report.text(
-        "Every function is jitted with its physical inputs traced, compile excluded, one warm-up, then the "
-        f"functions of a group are timed in alternation; medians of up to {repeats} calls (x = calls timed; "
-        f"fewer when a group would exceed {budget:g} s); spread = (max - min) / median. Only the ratios are meant "
-        "to be compared: the machine is shared, so absolute times vary from run to run. See the docstring of "
-        "`benchmarks/speed.py` for the exact forms.", flush=False)
-    report.run(args.parts, lambda part: PARTS[part](sizes, repeats, budget, report, rows), plot=True)
-    print(report.render())
-    print(f"wrote {report.written()}")
+    run_parts(__doc__, "speed", "Kernel cost against textbook forms: same-run ratios", PARTS, plot,
+              "Every function is jitted with its physical inputs traced, compile excluded, one warm-up, then the "
+              "functions of a group are timed in alternation; medians of up to 5 calls (3 with `--quick`, or "
+              "`--repeats`; x = calls timed), fewer when a group would exceed 20 s (5 s with `--quick`, or "
+              "`--budget`); spread = (max - min) / median. Only the ratios are meant to be compared: the machine is "
+              "shared, so absolute times vary from run to run. The exact forms are in the sections below.",
+              quick_help="small sizes (64 triangles x 1024 samples, 16 facets x 48^2, 60 faces x 64^2, N = 256 512, "
+                         "gradients at N = 256) and 3 repeats", budget=(20.0, 5.0), argv=argv)
 
 
 if __name__ == "__main__":
