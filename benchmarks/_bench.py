@@ -42,9 +42,6 @@ import helpers  # noqa: E402,F401  (re-exported for the scripts)
 from helpers import centred, rel_l2  # noqa: E402,F401  (re-exported for the scripts)
 
 
-# --------------------------------------------------------------------------------------------------------------------
-# Timing
-# --------------------------------------------------------------------------------------------------------------------
 
 
 def median_times(calls, repeats: int, budget_s: float, warm: list[float] | None = None) -> list[tuple[float, int, float]]:
@@ -138,9 +135,12 @@ def ratio(a: Timing | None, b: Timing | None) -> float | None:
     return a.median_s / b.median_s
 
 
-# --------------------------------------------------------------------------------------------------------------------
-# Markdown
-# --------------------------------------------------------------------------------------------------------------------
+def fmt_ratio(a: Timing | None, b: Timing | None) -> str:
+    """:func:`ratio` to two decimals, ``-`` when missing."""
+    r = ratio(a, b)
+    return "-" if r is None else f"{r:.2f}"
+
+
 
 
 def md_table(headers: Sequence[str], rows: Iterable[Sequence[object]], align: str | None = None) -> list[str]:
@@ -235,9 +235,6 @@ def machine_line(extra: Sequence[str] = ()) -> str:
     return f"{cpu_name()}, {cores()}, load average {load_average()} (1/5/15 min); " + ", ".join(versions)
 
 
-# --------------------------------------------------------------------------------------------------------------------
-# Results policy and files
-# --------------------------------------------------------------------------------------------------------------------
 
 
 def add_output_args(ap: argparse.ArgumentParser) -> None:
@@ -267,18 +264,20 @@ def script_args(doc: str, parts, quick_help: str, budget: tuple[float, float] | 
     return ap
 
 
-def run_parts(doc: str, name: str, title: str, parts: dict, plot, note: str, *, quick_help: str,
-              budget: tuple[float, float] = (20.0, 5.0), argv=None) -> None:
-    """``main()`` of a script made of parts: parse :func:`script_args`, then run each chosen part as
-    ``parts[part](args, repeats, budget_s, report, data)`` into one :class:`Report` (``note`` first, the plot from
-    ``plot(data, path)``)."""
-    args = script_args(doc, parts, quick_help, budget=budget).parse_args(argv)
-    repeats = args.repeats or (3 if args.quick else 5)
-    seconds = args.budget or (budget[1] if args.quick else budget[0])
+def run_parts(doc: str, name: str, title: str, parts: dict, plot, note, *, quick_help: str,
+              budget: tuple[float, float] | None = (20.0, 5.0), repeats: bool = True, machine: Sequence[str] = (),
+              redraw: bool = False, argv=None) -> None:
+    """``main()`` of a script made of parts: parse :func:`script_args` (``budget`` and ``repeats`` as there), then
+    run each chosen part as ``parts[part](args, repeats, budget_s, report, data)`` into one :class:`Report` (its
+    machine line extended by ``machine``; ``note``, a string or ``note(args, repeats, budget_s)``, first; the plot
+    from ``plot(data, path)``, redrawn between parts with ``redraw``)."""
+    args = script_args(doc, parts, quick_help, budget=budget, repeats=repeats).parse_args(argv)
+    count = getattr(args, "repeats", None) or (3 if args.quick else 5)
+    seconds = getattr(args, "budget", None) or (budget and budget[int(args.quick)])
     data: dict = {}
-    report = Report(output_dir(args), name, title, plot=lambda path: plot(data, path), argv=argv)
-    report.text(note, flush=False)
-    report.run(args.parts, lambda part: parts[part](args, repeats, seconds, report, data))
+    report = Report(output_dir(args), name, title, plot=lambda path: plot(data, path), machine=machine, argv=argv)
+    report.text(note(args, count, seconds) if callable(note) else note, flush=False)
+    report.run(args.parts, lambda part: parts[part](args, count, seconds, report, data), plot=redraw)
     print(f"\nwrote {report.written()}")
 
 
@@ -293,12 +292,6 @@ def output_dir(args: argparse.Namespace) -> Path:
             raise SystemExit(f"{out} holds the committed results: pass --write-results to rewrite them")
     out.mkdir(parents=True, exist_ok=True)
     return out
-
-
-def save_text(text: str, path: Path) -> None:
-    from wavemoire.app.io import save_text as _save
-
-    _save(text, path)
 
 
 def pyplot():
@@ -429,6 +422,8 @@ class Report:
     def flush(self, *, progress: str | None = None, plot: bool = False) -> None:
         if progress is not None:
             self.progress = progress
+        from wavemoire.app.io import save_text
+
         save_text(self.render(), self.path)
         if plot:
             self.draw()
@@ -483,9 +478,6 @@ class Report:
         return False
 
 
-# --------------------------------------------------------------------------------------------------------------------
-# Sampling warnings
-# --------------------------------------------------------------------------------------------------------------------
 
 
 @contextlib.contextmanager
