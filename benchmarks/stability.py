@@ -36,7 +36,7 @@ import wavemoire as wm  # noqa: E402
 from wavemoire._grid import fft_freqs  # noqa: E402  (2c: the frequencies exactly as the kernels form them)
 
 from _bench import (  # noqa: E402  (benchmarks/ is on sys.path when run as a script; it puts tests/ there too)
-    Report, error_text, fmt_e, helpers, output_dir, pyplot, sampling_notes, save_plot, script_args,
+    Report, error_text, fmt_e, helpers, pyplot, run_parts, sampling_notes, save_plot,
 )
 
 import test_precision as tp  # noqa: E402  (the acceptance cases and their gradient helpers: one home)
@@ -120,7 +120,7 @@ def gradient_rows(report: Report, t, data: dict, name: str, carrier: bool, compu
     for j, (k, (r, f, d, er, ef)) in enumerate(errs.items()):
         ok = verdict(er, ef, words=("yes", "no") if carrier else ("pass", "**FAIL**"))
         t.add(label, k, f"{r:.8g}", f"{f:.8g}", f"{d:.8g}", fmt_e(er), fmt_e(ef), ok, dt if j == 0 else "")
-        data["t1"].append((f"{name}{'+carrier' if carrier else ''}:{k}", er, ef, carrier))
+        data.setdefault("t1", []).append((f"{name}{'+carrier' if carrier else ''}:{k}", er, ef, carrier))
 
 
 def part_table1(report: Report, quick: bool, data: dict) -> None:
@@ -302,62 +302,22 @@ OFFSETS = (0.0, 1e-15, 1e-12, 1e-9, 1e-6, 1e-3)
 RHOS = (2e4, 2e5, 8e5)  # |f| (cycles/m)
 
 
-def _mp_E(g):
-    """``int_0^1 exp(-i2pi g x) dx`` (exact at g = 0, no cancellation near it)."""
-    if g == 0:
-        return mpmath.mpf(1)
-    c = -2j * mpmath.pi * g
-    return mpmath.expm1(c) / c
-
-
-def _mp_xexp(c):
-    """``int_0^1 x exp(c x) dx``: a series for small |c|, the closed form otherwise."""
-    if abs(c) < 0.5:
-        total, term, n = mpmath.mpf(0), mpmath.mpf(1), 0
-        eps = mpmath.mpf(10) ** (-mpmath.mp.dps - 5)
-        while True:
-            add = term / (n + 2)
-            total += add
-            if abs(add) < eps:
-                return total
-            n += 1
-            term = term * c / n
-    return mpmath.exp(c) / c - mpmath.expm1(c) / c**2
-
-
-def _mp_F(p, q):
-    """The reference triangle (0,0), (1,0), (1,1): ``F(p, q) = (E(p) - E(p + q)) / (i2pi q)``, limits at q = 0."""
-    if q == 0:
-        return _mp_xexp(-2j * mpmath.pi * p)
-    return (_mp_E(p) - _mp_E(p + q)) / (2j * mpmath.pi * q)
-
-
-def mp_triangle(v, fx, fy):
-    """``G(f) = |det A| exp(-i2pi f.a) F(A^T f)`` for ``r = a + A r_ref`` (affine theorem), in mpmath; ``v`` a 3 x 2
-    list of mpf, ``fx``, ``fy`` mpf."""
-    (x0, y0), (x1, y1), (x2, y2) = v
-    ax, ay, bx, by = x1 - x0, y1 - y0, x2 - x1, y2 - y1  # A's columns: P1 - P0 and P2 - P1
-    det = abs(ax * by - bx * ay)
-    return det * mpmath.exp(-2j * mpmath.pi * (fx * x0 + fy * y0)) * _mp_F(ax * fx + ay * fy, bx * fx + by * fy)
-
-
 def mp_reference(v, fx, fy):
-    """(value at 50 digits, |value(50) - value(80)|, vertex derivative (3, 2) complex at 80 digits)."""
+    """(value at 50 digits, |value(50) - value(80)| relative, vertex derivative (3, 2) complex at 80 digits) of
+    ``helpers.triangle_spectrum_mp``."""
+    G = helpers.triangle_spectrum_mp
     with mpmath.workdps(50):
-        vm = [[mpmath.mpf(float(c)) for c in row] for row in v]
-        g50 = mp_triangle(vm, mpmath.mpf(float(fx)), mpmath.mpf(float(fy)))
+        g50 = G(v, fx, fy)
     with mpmath.workdps(80):
+        g80 = G(v, fx, fy)
         vm = [[mpmath.mpf(float(c)) for c in row] for row in v]
-        fxm, fym = mpmath.mpf(float(fx)), mpmath.mpf(float(fy))
-        g80 = mp_triangle(vm, fxm, fym)
         h = mpmath.mpf(10) ** -25 * mpmath.mpf(float(np.max(np.abs(v))))
         d = np.zeros((3, 2), np.complex128)
         for k, c in np.ndindex(3, 2):
-            vp = [row[:] for row in vm]
-            vn = [row[:] for row in vm]
+            vp, vn = [row[:] for row in vm], [row[:] for row in vm]
             vp[k][c] += h
             vn[k][c] -= h
-            d[k, c] = complex((mp_triangle(vp, fxm, fym) - mp_triangle(vn, fxm, fym)) / (2 * h))
+            d[k, c] = complex((G(vp, fx, fy) - G(vn, fx, fy)) / (2 * h))
         diff = abs(g50 - g80)
     return complex(g50), float(diff / abs(g80)) if g80 != 0 else float(diff), d
 
@@ -439,7 +399,7 @@ def part_singular(report: Report, quick: bool, data: dict) -> None:
                       f"{len(idx)} points; textbook quotient ({name}): max rel err {tb_txt}; mpmath 50 vs 80 "
                       f"digits {fmt_e(max(refs[i][1] for i in idx))}; non-finite outputs: "
                       f"{nonfinite(g[idx], gr[idx], gf[idx])[0]}")
-                data["t2b"].append((label, name, ve, max(re_, fe)))
+                data.setdefault("t2b", []).append((label, name, ve, max(re_, fe)))
             report.note(f"2b {name}: jax (compile included) {t_jax:.1f} s, mpmath references {t_all - t_jax:.1f} s.")
 
 
@@ -555,7 +515,7 @@ def part_distance(report: Report, quick: bool, data: dict) -> None:
                     phase = float(np.angle(np.vdot(out.ravel(), ref.ravel())))
                     t.add(f"{kernel}, z = {z:g} m", name, f"{fmt_e(ie)} / {fmt_e(fe)}", gradient, since(t0),
                           f"global phase {phase:+.2e} rad; z/lambda = {zz / lam:.3g}; non-finite: {nonfinite(out)[0]}")
-                    data["t2d"].append((kernel, name, z, ie))
+                    data.setdefault("t2d", []).append((kernel, name, z, ie))
 
 
 def part_fresnel_number(report: Report, quick: bool, data: dict) -> None:
@@ -628,7 +588,7 @@ def part_cdfr(report: Report, quick: bool, data: dict) -> None:
 
 def plot(data: dict, path) -> None:
     plt = pyplot()
-    rows = data["t1"]
+    rows = data.get("t1", [])
     fig, axes = plt.subplots(1, 3, figsize=(17, max(5.5, 0.11 * len(rows) + 1.5)))
     ax = axes[0]
     if rows:
@@ -646,7 +606,7 @@ def plot(data: dict, path) -> None:
     ax = axes[1]
     for kernel, mk in (("asm", "o"), ("fresnel", "s")):
         for dn, ls in (("float32", "-"), ("float64", ":")):
-            pts = sorted((z, ie) for k, d, z, ie in data["t2d"] if k == kernel and d == dn)
+            pts = sorted((z, ie) for k, d, z, ie in data.get("t2d", []) if k == kernel and d == dn)
             if pts:
                 ax.plot([p[0] for p in pts], [max(p[1], 1e-17) for p in pts], ls, marker=mk, label=f"{kernel} {dn}")
     ax.set_xscale("log")
@@ -654,9 +614,9 @@ def plot(data: dict, path) -> None:
     ax.set_ylabel("intensity relative L2 vs closed form")
     ax.set_title("Table 2d: Gaussian beam at long distances", fontsize=9)
     ax = axes[2]
-    labels = list(dict.fromkeys(r[0] for r in data["t2b"]))
+    labels = list(dict.fromkeys(r[0] for r in data.get("t2b", [])))
     for dn, mk, colour in (("float32", "o", "C0"), ("float64", "s", "C1")):
-        vals = {r[0]: r for r in data["t2b"] if r[1] == dn}
+        vals = {r[0]: r for r in data.get("t2b", []) if r[1] == dn}
         xs = [i for i, lab in enumerate(labels) if lab in vals]
         ax.plot(xs, [max(vals[labels[i]][2], 1e-17) for i in xs], mk + "-", color=colour, label=f"value {dn}")
         ax.plot(xs, [max(vals[labels[i]][3], 1e-17) for i in xs], mk + "--", color=colour, mfc="none",
@@ -678,32 +638,34 @@ PARTS = {"table1": part_table1, "carrier": part_carrier, "grazing": part_grazing
          "edge": part_edge, "distance": part_distance, "fresnel-number": part_fresnel_number, "cdfr": part_cdfr}
 
 
-def main(argv=None) -> None:
-    args = script_args(__doc__, PARTS, "fewer cases: Table 1 on test_precision's default set, fewer tilts, offsets, "
-                       "distances, smaller grids", budget=None, repeats=False).parse_args(argv)
-    data: dict = {"t1": [], "t2b": [], "t2d": []}
-    report = Report(output_dir(args), "stability", "Numerical stability: float32 gradients and stiff cases",
-                    plot=lambda path: plot(data, path),
-                    machine=[f"scipy {scipy.__version__}", f"mpmath {mpmath.__version__}"], argv=argv)
-    report.text(
-        "float32 gradients of the acceptance cases against float64 central differences (Table 1), and stiff or "
+NOTE = ("float32 gradients of the acceptance cases against float64 central differences (Table 1), and stiff or "
         "extreme cases against references computed in the script with numpy, scipy and mpmath (Table 2); each "
         "section gives its set-up. Errors are relative unless said otherwise; times are wall times including "
-        "compilation, on a shared machine: a rough guide only.", flush=False)
+        "compilation, on a shared machine: a rough guide only.")
+TABLE2 = ("Each row: case, dtype, value error against the reference (never the kernel under test), gradient error "
+          "(or finiteness where there is no reference), wall time, note. For float32 rows the inputs are rounded to "
+          "float32 first and the reference is evaluated at the rounded inputs, so that the error is the kernel's "
+          "arithmetic, not the rounding of its inputs; where the float64 row uses the same rounded inputs the "
+          "section says so.")
 
-    def run(part):
-        if part not in ("table1", "carrier") and "table2" not in data:
+
+def part(name):
+    """``PARTS[name]`` as a part of ``run_parts``; Table 2's heading comes before its first part."""
+    def run(args, repeats, budget, report, data):
+        if name not in ("table1", "carrier") and "table2" not in data:
             data["table2"] = True
-            report.section("Table 2: stiff and extreme cases",
-                           "Each row: case, dtype, value error against the reference (never the kernel under "
-                           "test), gradient error (or finiteness where there is no reference), wall time, note. "
-                           "For float32 rows the inputs are rounded to float32 first and the reference is evaluated "
-                           "at the rounded inputs, so that the error is the kernel's arithmetic, not the rounding of "
-                           "its inputs; where the float64 row uses the same rounded inputs the section says so.")
-        PARTS[part](report, args.quick, data)
+            report.section("Table 2: stiff and extreme cases", TABLE2)
+        PARTS[name](report, args.quick, data)
 
-    report.run(args.parts, run, plot=True)
-    print(f"\nwrote {report.written()}")
+    return run
+
+
+def main(argv=None) -> None:
+    run_parts(__doc__, "stability", "Numerical stability: float32 gradients and stiff cases",
+              {name: part(name) for name in PARTS}, plot, NOTE,
+              quick_help="fewer cases: Table 1 on test_precision's default set, fewer tilts, offsets, distances, "
+              "smaller grids", budget=None, repeats=False,
+              machine=[f"scipy {scipy.__version__}", f"mpmath {mpmath.__version__}"], redraw=True, argv=argv)
 
 
 if __name__ == "__main__":

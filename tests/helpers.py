@@ -54,6 +54,43 @@ def plane_phase(z: float, wavelength: float):
     return np.exp(2j * np.pi * np.fmod(z / wavelength, 1.0))
 
 
+def triangle_spectrum_mp(vertices, fx, fy):
+    """``∫_T exp(-i2π f·r) d²r`` of a 2D triangle in mpmath at the working precision (``mpmath.workdps``),
+    independent of the library: the affine map of the triangle (0,0), (1,0), (1,1),
+    ``G(f) = |det A| exp(-i2π f·P0) F(Aᵀf)`` with ``A = [P1 - P0, P2 - P1]``,
+    ``F(p, q) = (E(p) - E(p + q)) / (i2π q)`` and ``E(g) = ∫_0^1 exp(-i2π g x) dx``: exact on the singular lines
+    (``q = 0``, ``g = 0``) and without cancellation near them. ``vertices`` (3, 2) and ``fx``, ``fy``: floats or
+    mpf (an mpf perturbation of a vertex is kept)."""
+    import mpmath
+
+    def mp(x):
+        return x if isinstance(x, mpmath.mpf) else mpmath.mpf(float(x))
+
+    def e(g):  # int_0^1 exp(-i2pi g x) dx
+        if g == 0:
+            return mpmath.mpf(1)
+        c = -2j * mpmath.pi * g
+        return mpmath.expm1(c) / c
+
+    def xexp(c):  # int_0^1 x exp(c x) dx: a series for small |c|, the closed form otherwise
+        if abs(c) >= 0.5:
+            return mpmath.exp(c) / c - mpmath.expm1(c) / c**2
+        total, term, n = mpmath.mpf(0), mpmath.mpf(1), 0
+        eps = mpmath.mpf(10) ** (-mpmath.mp.dps - 5)
+        while abs(term / (n + 2)) >= eps:
+            total += term / (n + 2)
+            n += 1
+            term = term * c / n
+        return total
+
+    (x0, y0), (x1, y1), (x2, y2) = ((mp(x), mp(y)) for x, y in vertices)
+    fx, fy = mp(fx), mp(fy)
+    ax, ay, bx, by = x1 - x0, y1 - y0, x2 - x1, y2 - y1
+    p, q = ax * fx + ay * fy, bx * fx + by * fy
+    f_ref = xexp(-2j * mpmath.pi * p) if q == 0 else (e(p) - e(p + q)) / (2j * mpmath.pi * q)
+    return abs(ax * by - bx * ay) * mpmath.exp(-2j * mpmath.pi * (fx * x0 + fy * y0)) * f_ref
+
+
 def triangle_quadrature(m: int):
     """Barycentric points ``(K, 3)`` and weights ``(K,)`` (summing to 1) of a composite degree-4 six-point rule on
     the ``m²`` congruent sub-triangles of a triangle (plain numpy; weights times the area integrate)."""

@@ -1,4 +1,5 @@
-"""Triangle spectra against a 40-digit evaluation of the closed form, sinc products, and finite differences."""
+"""Triangle spectra against a 40-digit evaluation of the closed form (``helpers.triangle_spectrum_mp``), sinc
+products, and finite differences."""
 
 import jax
 import jax.numpy as jnp
@@ -6,38 +7,9 @@ import mpmath
 import numpy as np
 import pytest
 
-from helpers import central_difference, refused
+from helpers import central_difference, refused, triangle_spectrum_mp
 
 import wavemoire as wm
-
-mpmath.mp.dps = 40
-
-
-def reference(vertices, fx, fy):
-    """2|T| Σ_i e^{a_i} / Π_{j≠i} (a_i - a_j), a_i = -i2π f·P_i, in 40-digit arithmetic (independent of the code)."""
-    p = [(mpmath.mpf(float(x)), mpmath.mpf(float(y))) for x, y in np.asarray(vertices, np.float64)]
-    area = abs((p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0])) / 2
-    a = [-2j * mpmath.pi * (mpmath.mpf(float(fx)) * x + mpmath.mpf(float(fy)) * y) for x, y in p]
-    return complex(2 * area * divided_difference(a))
-
-
-def divided_difference(a):
-    """exp[a0, a1, a2] in mpmath, with the confluent limits where points coincide exactly (points on the lines)."""
-    a = sorted(a, key=lambda z: (float(z.imag), float(z.real)))
-    if a[0] == a[1] == a[2]:
-        return mpmath.exp(a[0]) / 2
-    if a[0] == a[1] or a[1] == a[2]:
-        p, q = (a[0], a[2]) if a[0] == a[1] else (a[2], a[0])  # p doubled, q single
-        first = (mpmath.exp(q) - mpmath.exp(p)) / (q - p)
-        return (first - mpmath.exp(p)) / (q - p)
-    total = 0
-    for i in range(3):
-        den = 1
-        for j in range(3):
-            if j != i:
-                den *= a[i] - a[j]
-        total += mpmath.exp(a[i]) / den
-    return total
 
 
 def area2d(v):
@@ -77,7 +49,8 @@ def test_against_high_precision_closed_form(k, dtype, tol):
     got = np.asarray(wm.triangle_spectrum(jnp.asarray(v, dtype), jnp.asarray(f[:, 0], dtype), jnp.asarray(f[:, 1], dtype)))
     assert got.dtype == (np.complex128 if dtype == np.float64 else np.complex64)
     # float32 inputs are rounded: the reference uses the same rounded vertices and frequencies.
-    ref = np.array([reference(v.astype(dtype), fx, fy) for fx, fy in f.astype(dtype)])
+    with mpmath.workdps(40):
+        ref = np.array([complex(triangle_spectrum_mp(v.astype(dtype), fx, fy)) for fx, fy in f.astype(dtype)])
     assert np.max(np.abs(got - ref)) / area <= tol
     assert abs(got[-2] - area) <= tol * area  # G(0) = area
 
