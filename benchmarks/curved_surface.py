@@ -28,8 +28,8 @@ from wavemoire.retina.field import _sampled_texture  # noqa: E402  (the host-sid
 from wavemoire.retina.spectrum import surface_spectrum  # noqa: E402  (the retina route's spectrum)
 
 from _bench import (  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
-    Report, Timing, _version, centred, compile_jit, error_text, fmt_spread, fmt_time, median_times, output_dir,
-    pyplot, rel_l2, sampling_notes, save_plot, script_args, time_jit,
+    Timing, _version, centred, compile_jit, error_text, fmt_spread, fmt_time, median_times, pyplot, rel_l2,
+    run_parts, sampling_notes, save_plot, time_jit,
 )
 
 DISTANCE, PUPIL = 1.0, 3e-3
@@ -347,20 +347,9 @@ def plot(data, path):
 PARTS = {"methods": part_methods, "throughput": part_throughput}
 
 
-def main(argv=None) -> None:
-    import jax_finufft
-
-    args = script_args(__doc__, PARTS, "fewer settings (texels 128, eps 1e-6, pads 2 4, two filters, converged "
-                       "M = 12), throughput at 128^2 complex128 only, 3 repeats", budget=(10.0, 3.0)).parse_args(argv)
-    repeats = args.repeats or (3 if args.quick else 5)
-    budget = args.budget or (3.0 if args.quick else 10.0)
-    data: dict = {}
-    report = Report(output_dir(args), "curved_surface",
-                    "Curved textured surface seen by the eye: line defects, error and time of the facet methods",
-                    plot=lambda path: plot(data, path),
-                    machine=[f"jax-finufft {_version('jax-finufft', jax_finufft)}"], argv=argv)
+def note(args, repeats: int, budget: float) -> str:
     um_per_lam = [lam * EYE_LENGTH / PUPIL * 1e6 for lam in LAMS]  # lambda d / D in um
-    report.text(
+    return (
         f"Scene: `wm.cylindrical_cap(6 mm, 4.5 mm, radius 12 mm, 3, 4)` ({BASE.faces.shape[0]} facets, "
         f"{BASE.topology.n_shared} shared edges), `wm.Eye(3 mm, focus 1 m)` on the axis at 1 m, route `retina`. "
         "Texture per channel c = R, G, B (632, 532, 473 nm): vertical stripes, period 300 um (5 um on the retina), "
@@ -372,10 +361,17 @@ def main(argv=None) -> None:
         f"nm, {1.22 * um_per_lam[2]:.1f} um at 473 nm; 1 um <= lambda d / (2D) = {um_per_lam[2] / 2:.3g} um at 473 "
         f"nm: the intensity is not aliased). complex128 throughout part 1. Times: medians of up to {repeats} calls "
         f"(x = calls timed; fewer when a group would exceed {budget:g} s), spread = (max - min) / median, on a "
-        "shared 2-core machine: compare ratios, not absolute times. Each part's text gives its definitions.",
-        flush=False)
-    report.run(args.parts, lambda part: PARTS[part](args, repeats, budget, report, data), plot=True)
-    print(f"\nwrote {report.written()}")
+        "shared 2-core machine: compare ratios, not absolute times. Each part's text gives its definitions.")
+
+
+def main(argv=None) -> None:
+    import jax_finufft
+
+    run_parts(__doc__, "curved_surface",
+              "Curved textured surface seen by the eye: line defects, error and time of the facet methods", PARTS,
+              plot, note, quick_help="fewer settings (texels 128, eps 1e-6, pads 2 4, two filters, converged M = 12), "
+              "throughput at 128^2 complex128 only, 3 repeats", budget=(10.0, 3.0),
+              machine=[f"jax-finufft {_version('jax-finufft', jax_finufft)}"], redraw=True, argv=argv)
 
 
 if __name__ == "__main__":
