@@ -4,7 +4,7 @@
 * :func:`md_table` (markdown table lines) and :func:`machine_line` (CPU, cores, load average, versions);
 * :class:`Report`: a markdown results file rewritten atomically after every row or section, so that a timeout or a
   crash keeps everything measured so far (its status line says whether the run completed), plus its plot;
-* the results policy (:func:`add_output_args`, :func:`output_dir`): scripts write to ``benchmarks/results/local/``
+* the results policy (:func:`script_args`, :func:`output_dir`): scripts write to ``benchmarks/results/local/``
   (git-ignored) unless ``--write-results`` is given, which rewrites the committed files in ``benchmarks/results/``;
 * :func:`sampling_notes`: records the library's ``SamplingWarning`` s as notes of the report instead of printing them.
 
@@ -40,8 +40,6 @@ if str(TESTS) not in sys.path:
     sys.path.insert(0, str(TESTS))
 import helpers  # noqa: E402,F401  (re-exported for the scripts)
 from helpers import centred, rel_l2  # noqa: E402,F401  (re-exported for the scripts)
-
-
 
 
 def median_times(calls, repeats: int, budget_s: float, warm: list[float] | None = None) -> list[tuple[float, int, float]]:
@@ -141,8 +139,6 @@ def fmt_ratio(a: Timing | None, b: Timing | None) -> str:
     return "-" if r is None else f"{r:.2f}"
 
 
-
-
 def md_table(headers: Sequence[str], rows: Iterable[Sequence[object]], align: str | None = None) -> list[str]:
     """Lines of a markdown table; ``align`` has one letter per column, ``l`` or ``r`` (default: all left)."""
     headers = list(headers)
@@ -235,23 +231,11 @@ def machine_line(extra: Sequence[str] = ()) -> str:
     return f"{cpu_name()}, {cores()}, load average {load_average()} (1/5/15 min); " + ", ".join(versions)
 
 
-
-
-def add_output_args(ap: argparse.ArgumentParser) -> None:
-    """``--write-results`` and ``--out``, the same for every script."""
-    ap.add_argument("--write-results", action="store_true",
-                    help=f"rewrite the committed files in {COMMITTED.relative_to(BENCH_DIR.parent)}/ "
-                         f"(default: {LOCAL.relative_to(BENCH_DIR.parent)}/, git-ignored)")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="results directory (instead of the two above; the committed one still needs "
-                         "--write-results)")
-
-
-def script_args(doc: str, parts, quick_help: str, budget: tuple[float, float] | None = (20.0, 5.0),
-                repeats: bool = True) -> argparse.ArgumentParser:
+def script_args(doc: str, parts, quick_help: str, budget: tuple[float, float] | None,
+                repeats: bool) -> argparse.ArgumentParser:
     """The scripts' common command line: ``--quick`` (``quick_help``), ``--repeats`` and ``--budget`` (timed calls
     and seconds per group; ``budget = (normal, quick)`` defaults, ``None`` for scripts that time nothing),
-    ``--parts`` (the keys of ``parts``) and the results options of :func:`add_output_args`."""
+    ``--parts`` (the keys of ``parts``), ``--write-results`` and ``--out``."""
     ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help=quick_help)
     if repeats:
@@ -260,7 +244,12 @@ def script_args(doc: str, parts, quick_help: str, budget: tuple[float, float] | 
         ap.add_argument("--budget", type=float, default=None,
                         help=f"max seconds of timed calls per group (default {budget[0]:g}, quick {budget[1]:g})")
     ap.add_argument("--parts", nargs="+", choices=list(parts), default=list(parts), help="which parts to run")
-    add_output_args(ap)
+    ap.add_argument("--write-results", action="store_true",
+                    help=f"rewrite the committed files in {COMMITTED.relative_to(BENCH_DIR.parent)}/ "
+                         f"(default: {LOCAL.relative_to(BENCH_DIR.parent)}/, git-ignored)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="results directory (instead of the two above; the committed one still needs "
+                         "--write-results)")
     return ap
 
 
@@ -476,8 +465,6 @@ class Report:
             self.close(why or f"stopped by {kind.__name__}: {exc}")
             print(f"partial results written to {self.written()}", file=sys.stderr)
         return False
-
-
 
 
 @contextlib.contextmanager
