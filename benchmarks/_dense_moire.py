@@ -57,7 +57,7 @@ def lattice_spectrum(scene, band, *, fn: str = "visibility"):
     projection = jnp.linalg.inv(rot[:2, :2]).T
     window = min(plan.window)
     sigma = 1.0 / window
-    total, dc, orders_lo, shapes = None, 0.0, None, None
+    total, dc, shapes = None, 0.0, None
     for i, emitters in enumerate(plan.emitters):
         if not emitters:
             continue
@@ -65,7 +65,6 @@ def lattice_spectrum(scene, band, *, fn: str = "visibility"):
         channel = emitters[0][1]
         layers = [_dense(scene, k, band, lam, channel, radii[k], projection, cd) for k in used]
         shapes = [d.shape for d, _, _, _ in layers]
-        orders_lo = [lo for _, _, _, lo in layers]
         if i == next(j for j, e in enumerate(plan.emitters) if e):
             padded = tuple(fast_length(2 * s - 1) for shape in shapes for s in shape)
             _memory.require_memory(fn, 16 * 6 * float(np.prod(padded)), f"the lattice spectrum of {n} layers "

@@ -78,7 +78,7 @@ def refusal(rep: wm.EyeSampling) -> str:
 
 def gaussian(n: int, dx: float, dtype) -> np.ndarray:
     """The Gaussian object on a centred n x n grid of pitch dx (host array, computed in float64)."""
-    x = (np.arange(n) - n // 2) * dx
+    x = helpers.centred(n, dx)
     y0, x0 = OFFSET
     return np.exp(-((x[None, :] - x0) ** 2 + (x[:, None] - y0) ** 2) / W0**2).astype(dtype)
 
@@ -211,7 +211,7 @@ def airy_size(n: int, repeats: int, budget: float, table, curves: dict) -> None:
     inputs = [point.astype(dtype) for dtype in PRECISIONS.values()]
     fn = lambda u: wm.cdfr(u, dx, WAVELENGTH, L2, EYE_LENGTH, F2, PUPIL2)[0]  # noqa: E731
     timings, outputs = time_jit([(fn, (jnp.asarray(u),)) for u in inputs], repeats, budget, outputs=True)
-    x = (np.arange(n) - n // 2) * DR2
+    x = helpers.centred(n, DR2)
     r = np.hypot(x[None, :], x[:, None])
     v = np.maximum(np.pi * PUPIL2 * r / (WAVELENGTH * EYE_LENGTH), 1e-300)
     ref = np.where(r > 0, (2 * j1(v) / v) ** 2, 1.0)  # the Airy pattern

@@ -18,7 +18,7 @@ import wavemoire as wm
 from wavemoire._fft import fast_length
 
 from _bench import (  # benchmarks/ is on sys.path when run as a script
-    Timing, error_text, fmt_mib, fmt_spread, fmt_time, helpers, median_times, pyplot, ratio, rel_l2, run_parts,
+    Timing, error_text, fmt_mib, fmt_ratio, fmt_spread, fmt_time, helpers, median_times, pyplot, rel_l2, run_parts,
     sampling_notes, save_plot, time_jit,
 )
 
@@ -74,10 +74,6 @@ def baseline_case(name: str, n: int):
     fn = {"fft2+ifft2 (2N)^2": padded_pair, "fft2 N^2": jnp.fft.fft2,
           "fft2+ifft2 N^2": lambda a: jnp.fft.ifft2(jnp.fft.fft2(a))}[name]
     return fn, (aperture(n),)
-
-
-def fmt_ratio(a: Timing | None, b: Timing | None) -> str:
-    return "-" if ratio(a, b) is None else f"{ratio(a, b):.2f}"
 
 
 def part_kernels(args, repeats, budget, report, data):

@@ -89,7 +89,8 @@ def lattice_bytes(pairs: int, window: int, components: int, combinations: int, i
 
 
 FACET_WORK_ARRAYS = 6
-"""Complex frequency-grid work arrays per facet of a mesh spectrum (benchmarks/facets.py measured 2.5 to 4.6)."""
+"""Complex frequency-grid work arrays per facet of a mesh spectrum. A bound, not a fit: XLA plans 0.3 to 2.1 per
+facet since the face scan is checkpointed (``benchmarks/results/facets.md``, part 2), 2.5 to 4.6 before."""
 
 
 def facet_bytes(frequencies: int, terms: int, faces: int, itemsize: int) -> float:
