@@ -99,6 +99,36 @@ def test_gradients_finite_on_singular_lines_and_match_fd():
     np.testing.assert_allclose(np.asarray(g0), [[-0.5, 0.0], [0.5, -0.5], [0.0, 0.5]], atol=1e-12)  # d(area)/dP
 
 
+def test_forward_mode_on_a_singular_line_where_two_gaps_tie():
+    """A rectangle's fan triangle at a frequency on its singular line, both computed from two parameters inside one
+    jitted function: there two of the three phase gaps tie to the last bit. ``jacfwd`` (the tangents batched) equals
+    ``jvp`` one direction at a time and the central difference. (Before the phases were computed once into buffers,
+    XLA re-derived the choice of the largest gap in several fusions, rounding differently: the tangent then followed
+    another choice than the value, 15 % off here, while ``jvp`` alone was right.)"""
+    # The ITO cell's second fan triangle and its (3, 0) harmonic as the pattern forms them at px = 89 µm, angle 0.2
+    # (fy is the rotation's rounding residue), to first order in (px, angle) about that point.
+    x0 = np.array([89e-6, 0.2])
+
+    @jax.jit
+    def spectrum(x):
+        dp = x[0] - x0[0]
+        a = 34.5e-6 + dp / 2
+        b = jnp.full_like(a, 25e-6)
+        vertices = jnp.stack([jnp.stack([-a, -b]), jnp.stack([a, b]), jnp.stack([-a, b])])
+        fx = 3.3707865168539334e4 - 3.7874005807347566e8 * dp + 1.3569500749521142e-13 * (x[1] - x0[1])
+        fy = -2.0525529622862936e-12 + 1.6021422715247029e-08 * dp
+        return wm.triangle_spectrum(vertices, fx, fy)
+
+    x = jnp.asarray([89e-6, 0.2])
+    batched = np.asarray(jax.jacfwd(spectrum)(x))
+    single = [complex(jax.jvp(spectrum, (x,), (jnp.eye(2)[i],))[1]) for i in range(2)]
+    fd = central_difference(lambda p: spectrum(jnp.asarray([p, 0.2])).real, 89e-6, 1e-10) + 1j * central_difference(
+        lambda p: spectrum(jnp.asarray([p, 0.2])).imag, 89e-6, 1e-10)
+    print(f"d G / d pitch: jacfwd {batched[0]:.6e}, jvp {single[0]:.6e}, FD {fd:.6e}")
+    np.testing.assert_allclose(batched, single, rtol=1e-9, atol=1e-12 * abs(single[0]))
+    assert abs(single[0] - fd) <= 1e-6 * abs(fd)
+
+
 def test_bad_vertices():
     with refused(r"triangle_spectrum: vertices must have shape \(\.\.\., 3, 2\)", "vertices"):
         wm.triangle_spectrum(jnp.ones((4, 2)), 0.0, 0.0)

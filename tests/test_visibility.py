@@ -187,6 +187,29 @@ def test_visibility_gradients_agree_with_finite_differences_at_five_designs():
             np.testing.assert_allclose(g32[:3], fd, rtol=1e-3)
 
 
+def test_forward_and_reverse_mode_are_the_same_derivative_of_the_visibility():
+    """jacfwd and grad of V over (px, angle) of the default stack at px = 89 µm, angle = 13.5°: the two modes are
+    exact derivatives of one function, so they agree to rounding, and both match the central difference. (Forward
+    mode was 0.5-1.3 % off here, some components' tangents wholly wrong, while reverse mode was right: the triangle
+    kernel's choice of its largest phase gap, made again in several fusions, differed on a singular line;
+    tests/test_triangle.py.)"""
+    scene = wm.default_scene()
+
+    def v(x, s):
+        s = eqx.tree_at(lambda t: t.layers[0].pattern.pitch, s, s.layers[0].pattern.pitch.at[0].set(x[0]))
+        return wm.visibility(eqx.tree_at(lambda t: t.layers[0].pattern.angle, s, x[1]))
+
+    x = jnp.asarray([89e-6, 0.3 * np.pi / 4])
+    reverse = np.asarray(eqx.filter_jit(jax.grad(v))(x, scene))
+    forward = np.asarray(eqx.filter_jit(jax.jacfwd(v))(x, scene))
+    value = eqx.filter_jit(v)
+    fd = [central_difference(lambda t, i=i: float(value(x.at[i].set(t), scene)), float(x[i]), h)
+          for i, h in enumerate((2e-10, 2e-6))]
+    print(f"dV/d(px, angle): reverse {reverse}, forward {forward}, FD {fd}")
+    np.testing.assert_allclose(forward, reverse, rtol=1e-9)
+    np.testing.assert_allclose(reverse, fd, rtol=1e-6)
+
+
 def test_visibility_is_smooth_on_a_fine_grid_of_angles():
     """Second differences of V over the ITO angle fall as h² (C²): halving the step divides them by ~4, at 3
     angles; the landscape's slope from differences matches the gradient."""

@@ -57,6 +57,12 @@ def exp_divided_difference(
     arithmetic is real wherever the factors are purely real or imaginary: the divided-difference branch divides by
     the imaginary ``a_lo - a_hi`` as a real scale and a quarter turn, the series is assembled from real power sums.
     """
+    # Under differentiation the phases are computed once into buffers. XLA otherwise re-derives them, and the choice
+    # of the largest gap below, inside each fusion that needs them; where two gaps tie to the last bit (a frequency on
+    # a singular line) fusions that round the phases differently (contracted multiply-adds) choose differently, and
+    # a batched forward mode then paired the value of one choice with the tangent of another (jacfwd of a lattice
+    # spectrum 15 % off, jvp and reverse mode right; tests/test_triangle.py). A plain call fuses the choice once.
+    t1, t2, t3 = materialize_when_differentiated(t1, t2, t3)
     g12, g23, g13 = jnp.abs(t1 - t2), jnp.abs(t2 - t3), jnp.abs(t1 - t3)
     # The ends of the largest gap and the middle point, chosen without comparing floats for equality.
     use12 = (g12 >= g23) & (g12 >= g13)
