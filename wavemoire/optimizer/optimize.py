@@ -190,8 +190,14 @@ POLISH_STEPS = 40
 def _bounded_model(scene, paths, options, lo, hi, y):
     """``V``, its gradient and Hessian in the box coordinates ``y = (x - lo) / (hi - lo)``."""
     f = _box_objective(paths, options, lo, hi)
-    value, grad = jax.value_and_grad(f)(y, scene)
-    return value, grad, jax.hessian(f)(y, scene)
+
+    def gradient(y):
+        value, grad = jax.value_and_grad(f)(y, scene)
+        return grad, (value, grad)
+
+    # Forward over reverse, the value and gradient carried out of the same pass (one program, one reverse pass).
+    hessian, (value, grad) = jax.jacfwd(gradient, has_aux=True)(y)
+    return value, grad, hessian
 
 
 @eqx.filter_jit
