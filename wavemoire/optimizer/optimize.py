@@ -1,12 +1,10 @@
 """``optimize``: the parameters (dotted paths) that make a scene's moiré least visible, within bounds.
 
-1. A coarse sweep: the visibility at the centres of a grid of cells over the bounds (:func:`~wavemoire.sweep`, one
-   compiled program, sharded over the devices).
+1. A coarse sweep: the visibility at the centres of a grid of cells over the bounds (:func:`~wavemoire.sweep`).
 2. Starting points: the grid's local minima, lowest first (then the lowest other cells), ``starts`` of them.
 3. Refinement from every start at once (vmapped): optimistix BFGS in unbounded coordinates
-   ``x = lo + (hi - lo) sigmoid(u)`` (bounds by reparametrisation: every iterate is inside), ``throw=False`` so
-   that a start that fails (a non-finite value, the step limit) is reported by its result code and does not end the
-   batch.
+   ``x = lo + (hi - lo) sigmoid(u)`` (bounds by reparametrisation: every iterate is inside), ``throw=False``: a
+   start that fails (a non-finite value, the step limit) is reported by its result code and does not end the batch.
 4. A polish of every start in the bounded coordinates themselves (the sigmoid's slope vanishes at a bound, so BFGS
    stalls short of one): an active-set projected Newton method (Bertsekas 1982) in ``y = (x - lo) / (hi - lo)``
    with the exact Hessian, a projected Armijo line search, and the first-order optimality residual
@@ -188,14 +186,14 @@ POLISH_STEPS = 40
 
 @eqx.filter_jit
 def _bounded_model(scene, paths, options, lo, hi, y):
-    """``V``, its gradient and Hessian in the box coordinates ``y = (x - lo) / (hi - lo)``."""
-    f = _box_objective(paths, options, lo, hi)
+    """``V``, its gradient and Hessian in the box coordinates ``y = (x - lo) / (hi - lo)``: forward over reverse, the
+    value and gradient carried out of the same pass (one program, one reverse pass)."""
+    value_and_grad = jax.value_and_grad(_box_objective(paths, options, lo, hi))
 
     def gradient(y):
-        value, grad = jax.value_and_grad(f)(y, scene)
-        return grad, (value, grad)
+        v, g = value_and_grad(y, scene)
+        return g, (v, g)
 
-    # Forward over reverse, the value and gradient carried out of the same pass (one program, one reverse pass).
     hessian, (value, grad) = jax.jacfwd(gradient, has_aux=True)(y)
     return value, grad, hessian
 
