@@ -22,6 +22,15 @@ is then exact, so the error is the average's own statistics and must fall like `
 (the default OLED + ITO stack on a 1.2 mm window: the incoherent path is geometric across the gap, so the error
 falls like ``1/sqrt(K)`` to a floor set by the light cone's diffraction at the ITO's edges). The fitted slope of
 ``log error`` against ``log K`` is reported (``-0.5`` for ``1/sqrt(K)``).
+
+**3. Windows: a tile against a window twice as large.** The default stack on the plane route, non-periodic windows
+of width ``W`` (dx = 8 µm, one band for both) and ``2W`` on the same axis; ``rel L2`` over the inner half of the
+small window's retina against the same samples of the large one. ``render``: the library's circular eye (CdFr on
+the window). The other rows take the library's front-plane field ``M`` of both windows and image it in plain numpy,
+``|IFFT(FFT(M) P)|²`` in focus with ``P`` the pupil disc of cutoff ``D / (2 λ L)``: sharp, or with an edge of width
+``σ`` (``P = erfc((|f| - f_c) / (√2 σ)) / 2``), on the window (circular) or on a 2x zero-padded grid (linear); the
+large window always padded. It measures what removing the wrap-around needs: zero padding alone, or also a pupil
+edge of fixed width (the closed form's edge is spread over ``1/W``).
 """
 
 from __future__ import annotations
@@ -39,7 +48,7 @@ import numpy as np  # noqa: E402
 
 import wavemoire as wm  # noqa: E402
 from _bench import (  # noqa: E402
-    fmt_e, fmt_mib, fmt_spread, fmt_time, pyplot, run_parts, save_plot, time_jit,
+    fmt_e, fmt_mib, fmt_spread, fmt_time, pyplot, rel_l2, run_parts, save_plot, time_jit,
 )
 
 KS = (4, 16, 64)
@@ -140,6 +149,62 @@ def part_coherence(args, repeats, budget, report, data):
         data["coherence"][name] = errors
 
 
+WINDOWS = (1.024e-3, 1.536e-3, 2.048e-3)
+
+
+def _inner(a):
+    n = a.shape[-1]
+    return a[..., n // 4: n - n // 4, n // 4: n - n // 4]
+
+
+def _numpy_eye(m, dx, cutoff, sigma, pad):
+    """``|IFFT(FFT(M) P)|²`` cropped to the window; ``M`` zero-padded ``pad`` times."""
+    from scipy.special import erfc
+
+    n = m.shape[-1]
+    size = n * pad
+    o = (size - n) // 2
+    field = np.zeros((size, size), complex)
+    field[o:o + n, o:o + n] = m
+    f = np.fft.fftfreq(size, dx)
+    radius = np.hypot(f[:, None], f[None, :])
+    pupil = (radius <= cutoff).astype(float) if sigma == 0 else 0.5 * erfc((radius - cutoff) / (np.sqrt(2) * sigma))
+    return (np.abs(np.fft.ifft2(np.fft.fft2(field) * pupil)) ** 2)[o:o + n, o:o + n]
+
+
+def part_windows(args, repeats, budget, report, data):
+    from wavemoire.layers import render as render_module
+
+    report.section("3. Windows: a tile against a window twice as large")
+    base = wm.default_scene()
+    lit = next(i for i, e in enumerate(base.plan.emitters) if e)  # the channel the stack lights (green)
+    dx = 8e-6
+    table = report.table(["W (mm)", "N", "eye", "pupil edge", "rel L2, inner half vs 2W"], "rrllr")
+    fronts = {}
+    for w in WINDOWS[:1] if args.quick else WINDOWS:
+        small = base.rebuilt(window=wm.Window((w, w), dx), route="plane")
+        large = base.rebuilt(window=wm.Window((2 * w, 2 * w), dx), route="plane", band=small.plan.band)
+        n, big = small.plan.shape[0], large.plan.shape[0]
+        o = (big - n) // 2
+        a = np.asarray(intensity_of(small)[lit])
+        b = np.asarray(intensity_of(large)[lit])[o:o + n, o:o + n]
+        table.add(f"{w * 1e3:.3f}", n, "render (circular)", "library's disc", fmt_e(rel_l2(_inner(a), _inner(b))))
+        fronts[w] = (small, large, n, o)
+    w = WINDOWS[1] if not args.quick else WINDOWS[0]
+    small, large, n, o = fronts[w]
+    lam = jnp.asarray(base.wavelengths[lit])
+    cutoff = float(base.eye.pupil_diameter) / (2 * float(lam) * float(base.distance))
+    m = [np.asarray(render_module._front_field(s, s.plan, lam, render_module._emitted(s, s.plan, lit), None))
+         for s in (small, large)]
+    for sigma_w in (0.0, 0.5, 2.0, 8.0):
+        sigma = sigma_w / w
+        ref = _numpy_eye(m[1], dx, cutoff, sigma, 2)[o:o + n, o:o + n]
+        for pad, eye in ((1, "numpy, circular"), (2, "numpy, 2x padded")):
+            img = _numpy_eye(m[0], dx, cutoff, sigma, pad)
+            edge = "sharp" if sigma == 0 else f"σ = {sigma_w:g}/W ({sigma:.0f} /m)"
+            table.add(f"{w * 1e3:.3f}", n, eye, edge, fmt_e(rel_l2(_inner(img), _inner(ref))))
+
+
 def plot(data, path):
     if "coherence" not in data:
         return
@@ -158,7 +223,7 @@ def plot(data, path):
     save_plot(fig, path, dpi=110)
 
 
-PARTS = {"default": part_default, "coherence": part_coherence}
+PARTS = {"default": part_default, "coherence": part_coherence, "windows": part_windows}
 
 
 def main(argv=None) -> None:

@@ -35,9 +35,9 @@ class Window(eqx.Module):
 
     ``center = (y, x)`` (m) places the window off the eye's axis: a tile of a larger panel (the tile's retina lies
     at ``-center d / L``). The eye's frame is shift-invariant, so a periodic tile is exactly the same region of a
-    larger periodic window; a non-periodic tile differs from a larger window by the eye's circular convolution (the
-    coherent point spread's slow tails wrap around the window: 1-3 % for 1-3 mm tiles), which a padded eye with
-    overlapping tiles will remove (the full-panel work).
+    larger periodic window; a non-periodic tile differs from a larger window by the coherent point spread's slow
+    tails (2.5-4.9 % in the inner half of 1-2 mm tiles, ``benchmarks/results/layers.md``), which a pupil edge of
+    fixed width with overlapping tiles will remove (the full-panel work).
 
     ``periodic=True`` says the scene repeats with the window (every layer, as projected on the front plane, holds
     whole periods of it; the planner warns where one does not): the gaps are then propagated circularly, so the
