@@ -32,7 +32,7 @@ import numpy as np
 from .. import _checks, _memory
 from .._grid import coords
 from .._numerics import expi, safe_sqrt, sinc, taper
-from .._types import Array, Complex, Float, Param, PitchLike, PointLike, Shape2
+from .._types import Array, Float, Param, PitchLike, PointLike, Shape2
 from ..facets.texture import FourierTexture
 from ..facets.triangle import triangle_spectrum
 

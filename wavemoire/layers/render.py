@@ -107,7 +107,7 @@ def _emitted(scene, plan, lam_index):
 
 def _front_field(scene, plan, lam, sources, phases):
     """The field ``M`` on the front plane (eye's frame), back to front."""
-    L, R = scene.distance, scene.radii()
+    R = scene.radii()
     acc = None
     layers = plan.layers
     for i in range(len(layers) - 1, -1, -1):

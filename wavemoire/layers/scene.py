@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _checks
-from .._types import Param, PitchLike, PointLike
+from .._types import Param, PointLike
 from ..eye.model import Eye
 from ..retina.line_filter import LineFilter
 from ..retina.spectrum import METHODS

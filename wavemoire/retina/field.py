@@ -204,7 +204,6 @@ def retina_field(
 
 def _retina_route(v, uv, amp, shared, texture, method, eye, lam, L, d, dr, shape, line_filter, chunk, zhat, options):
     ny, nx = shape
-    rd = v.dtype
     D1 = L - v[..., 2]  # (F, 3)
     D2 = 1 / (_eye_power(eye, lam) - 1 / D1)
     m = D2 / D1
