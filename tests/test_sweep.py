@@ -19,6 +19,7 @@ import pytest
 import wavemoire as wm
 from wavemoire.optimizer.paths import parse_path
 from wavemoire.optimizer import sweep as sweep_module
+from scenes import two_gratings
 
 pytestmark = pytest.mark.usefixtures("release_after_each_test")
 
@@ -99,9 +100,11 @@ SCRIPT = textwrap.dedent("""
         jax.config.update("jax_cpu_collectives_implementation", "gloo")
         jax.distributed.initialize("127.0.0.1:{port}", num_processes={processes}, process_id=int(sys.argv[1]))
     import wavemoire as wm
+    sys.path.insert(0, "tests")
+    from scenes import two_gratings
     theta = np.radians(np.linspace(0.0, 30.0, 32))
     angles = np.stack([theta, np.full_like(theta, {phi})], axis=-1)
-    v, info = wm.sweep({scene}, view_angle=angles, chunk=8, info=True)
+    v, info = wm.sweep(two_gratings(*{gratings}), view_angle=angles, chunk=8, info=True)
     out = {{"v": v.tolist(), "devices": list(info.devices), "shards": [list(s) for s in info.shard_devices],
            "processes": info.processes, "local": jax.local_device_count()}}
     with open(sys.argv[2], "w") as fh:
@@ -116,7 +119,7 @@ def _run(tmp_path, devices, processes):
             s.bind(("127.0.0.1", 0))
             port = s.getsockname()[1]
     script = tmp_path / "sweep_script.py"
-    script.write_text(SCRIPT.format(processes=processes, port=port, phi=PHI, scene=ENGINE_SCENE))
+    script.write_text(SCRIPT.format(processes=processes, port=port, phi=PHI, gratings=GRATINGS))
     flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={devices}".strip()
     env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")
     procs = [subprocess.Popen([sys.executable, str(script), str(i), str(tmp_path / f"out{i}.json")], env=env,
@@ -132,15 +135,15 @@ def _run(tmp_path, devices, processes):
     return [json.loads((tmp_path / f"out{i}.json").read_text()) for i in range(processes)]
 
 
-ENGINE_SCENE = ("wm.Scene([wm.Layer(wm.Lines(100e-6), wm.Amplitude(0.0)), wm.Layer(wm.Lines(104e-6, angle=0.05), "
-                "emitter=True)], 0.5e-3, wm.Eye(3e-3, 0.3), 0.3)")
-"""Two line gratings: what is tested is the engine (sharding, gathering), so the scene that compiles fastest."""
+GRATINGS = (100e-6, 104e-6, 0.05)
+"""``scenes.two_gratings`` of the engine tests: what is tested is the sharding and gathering, so the scene that
+compiles fastest."""
 
 
 @functools.cache
 def _reference():
     angles = np.stack([THETA, np.full_like(THETA, PHI)], axis=-1)
-    return wm.sweep(eval(ENGINE_SCENE), view_angle=angles, chunk=8)
+    return wm.sweep(two_gratings(*GRATINGS), view_angle=angles, chunk=8)
 
 
 def test_the_sharded_sweep_on_four_devices_equals_one_device(tmp_path):

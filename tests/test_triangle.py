@@ -119,11 +119,11 @@ def test_forward_mode_on_a_singular_line_where_two_gaps_tie():
         fy = -2.0525529622862936e-12 + 1.6021422715247029e-08 * dp
         return wm.triangle_spectrum(vertices, fx, fy)
 
-    x = jnp.asarray([89e-6, 0.2])
+    x = jnp.asarray(x0)
     batched = np.asarray(jax.jacfwd(spectrum)(x))
     single = [complex(jax.jvp(spectrum, (x,), (jnp.eye(2)[i],))[1]) for i in range(2)]
-    fd = central_difference(lambda p: spectrum(jnp.asarray([p, 0.2])).real, 89e-6, 1e-10) + 1j * central_difference(
-        lambda p: spectrum(jnp.asarray([p, 0.2])).imag, 89e-6, 1e-10)
+    fd = sum(unit * central_difference(lambda p, part=part: part(spectrum(x.at[0].set(p))), x0[0], 1e-10)
+             for unit, part in ((1, jnp.real), (1j, jnp.imag)))
     print(f"d G / d pitch: jacfwd {batched[0]:.6e}, jvp {single[0]:.6e}, FD {fd:.6e}")
     np.testing.assert_allclose(batched, single, rtol=1e-9, atol=1e-12 * abs(single[0]))
     assert abs(single[0] - fd) <= 1e-6 * abs(fd)
