@@ -180,8 +180,9 @@ def part_windows(args, repeats, budget, report, data):
     lit = next(i for i, e in enumerate(base.plan.emitters) if e)  # the channel the stack lights (green)
     dx = 8e-6
     table = report.table(["W (mm)", "N", "eye", "pupil edge", "rel L2, inner half vs 2W"], "rrllr")
+    widths = WINDOWS[:1] if args.quick else WINDOWS
     fronts = {}
-    for w in WINDOWS[:1] if args.quick else WINDOWS:
+    for w in widths:
         small = base.rebuilt(window=wm.Window((w, w), dx), route="plane")
         large = base.rebuilt(window=wm.Window((2 * w, 2 * w), dx), route="plane", band=small.plan.band)
         n, big = small.plan.shape[0], large.plan.shape[0]
@@ -190,7 +191,7 @@ def part_windows(args, repeats, budget, report, data):
         b = np.asarray(intensity_of(large)[lit])[o:o + n, o:o + n]
         table.add(f"{w * 1e3:.3f}", n, "render (circular)", "library's disc", fmt_e(rel_l2(_inner(a), _inner(b))))
         fronts[w] = (small, large, n, o)
-    w = WINDOWS[1] if not args.quick else WINDOWS[0]
+    w = widths[len(widths) // 2]  # the numpy eyes on the middle width
     small, large, n, o = fronts[w]
     lam = jnp.asarray(base.wavelengths[lit])
     cutoff = float(base.eye.pupil_diameter) / (2 * float(lam) * float(base.distance))
