@@ -7,9 +7,14 @@ every annotation in the package is checked against the values the tests pass; ``
 violate an annotation.
 """
 
+import ctypes
+import gc
 import os
+import shutil
+import tempfile
 
 import jax
+import pytest
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
@@ -22,16 +27,65 @@ that the slower code does not cost it back. The slow run executes large computat
 evaluates a dense 16³ sweep and eight BFGS starts), where the slower code did: 408 s with these flags, so it runs
 without them."""
 
+ONE_THREAD = "--xla_cpu_multi_thread_eigen=false"
+"""A worker of a parallel run (``-n 2``) runs its Eigen operations (FFTs, matrix products) on one thread: two
+workers on two cores, each with a pool of two, only contend."""
+
 
 def pytest_configure(config):
     os.environ["WAVEMOIRE_TYPECHECKED"] = "1" if config.getoption("jaxtyping_packages", default=None) else "0"
     # Before JAX starts its backend (at the first array, when the test modules are collected); notebooks and
     # subprocesses inherit it.
-    if config.getoption("markexpr", default="") != "slow":
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + FAST_COMPILE).strip()
+    flags = os.environ.get("XLA_FLAGS", "").split()
+    wanted = (FAST_COMPILE.split() if config.getoption("markexpr", default="") != "slow" else []) + (
+        ONE_THREAD.split() if "PYTEST_XDIST_WORKER" in os.environ else [])
+    os.environ["XLA_FLAGS"] = " ".join(flags + [f for f in wanted if f not in flags])
+    # glibc's default of one malloc arena per thread holds freed memory in many arenas: two keep the workers', the
+    # notebooks' kernels' and the subprocesses' footprints down (they inherit it; this process has started already).
+    os.environ.setdefault("MALLOC_ARENA_MAX", "2")
+    # A compilation cache on disk for the run, the notebooks' kernels included (they inherit the environment): the
+    # modules drop their compiled programs (below) and the notebooks start fresh processes, so without it the same
+    # small programs are compiled again in each. Empty at the start of every run and removed at its end; one folder
+    # per process of a parallel run (pytest-xdist's workers), so that no two processes write one entry.
+    base = os.environ.get("WAVEMOIRE_TEST_CACHE")
+    if base is None:
+        base = config._wavemoire_cache = tempfile.mkdtemp(prefix="wavemoire-jax-cache-")
+        os.environ["WAVEMOIRE_TEST_CACHE"] = base
+    mine = os.path.join(base, os.environ.get("PYTEST_XDIST_WORKER", "main"))
+    os.environ.update(JAX_COMPILATION_CACHE_DIR=mine, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
+                      JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="-1")
+    jax.config.update("jax_compilation_cache_dir", mine)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
 
 
-import pytest  # noqa: E402
+def pytest_unconfigure(config):
+    if hasattr(config, "_wavemoire_cache"):
+        shutil.rmtree(config._wavemoire_cache, ignore_errors=True)
+
+
+def pytest_collection_modifyitems(config, items):
+    """For a parallel run (``-n 2 --dist loadgroup``, the README's command): each test module stays on one worker
+    (its tests share their compiled programs), and the notebooks run one after another on one worker (two kernels at
+    once beside two workers would pass 3 GB)."""
+    if config.pluginmanager.hasplugin("xdist"):
+        for item in items:
+            item.add_marker(pytest.mark.xdist_group("notebooks" if item.path.suffix == ".ipynb" else item.path.name))
+
+
+def _release():
+    """Drop JAX's compiled programs and hand the memory they held back to the system: glibc keeps freed memory in
+    its arenas, so without the trim a process's footprint only grows (886 -> 472 MB after test_visibility)."""
+    jax.clear_caches()
+    gc.collect()
+    if _LIBC is not None:
+        _LIBC.malloc_trim(0)
+
+
+try:
+    _LIBC = ctypes.CDLL("libc.so.6")
+except OSError:  # not glibc: nothing to trim
+    _LIBC = None
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -40,7 +94,7 @@ def _release_compiled_programs():
     all would hold gigabytes for the whole run (tests within a module share theirs). Measured: dropping them only
     once the process held 2 GB saved no time and raised the peak from 2.7 to 3.0 GB."""
     yield
-    jax.clear_caches()
+    _release()
 
 
 @pytest.fixture
@@ -49,4 +103,4 @@ def release_after_each_test():
     memory): ``pytestmark = pytest.mark.usefixtures("release_after_each_test")``. Measured: dropping them after
     every test of every module (once the process held 1.5 GB) was 3 minutes slower by 87 % of the run."""
     yield
-    jax.clear_caches()
+    _release()
