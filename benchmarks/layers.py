@@ -28,9 +28,12 @@ of width ``W`` (dx = 8 µm, one band for both) and ``2W`` on the same axis; ``re
 small window's retina against the same samples of the large one. ``render``: the library's circular eye (CdFr on
 the window). The other rows take the library's front-plane field ``M`` of both windows and image it in plain numpy,
 ``|IFFT(FFT(M) P)|²`` in focus with ``P`` the pupil disc of cutoff ``D / (2 λ L)``: sharp, or with an edge of width
-``σ`` (``P = erfc((|f| - f_c) / (√2 σ)) / 2``), on the window (circular) or on a 2x zero-padded grid (linear); the
-large window always padded. It measures what removing the wrap-around needs: zero padding alone, or also a pupil
-edge of fixed width (the closed form's edge is spread over ``1/W``).
+``σ``, on the window (circular) or on a 2x zero-padded grid (linear); the large window always padded. Two edge
+profiles (``r = |f|``): the closed form's ``erfc((r - f_c) / (√2 σ)) / 2`` ("erfc in r"), and the same edge written
+in ``r²``, ``erfc((r² - f_c²) / (2 f_c √2 σ)) / 2`` ("erfc in r²"). The first is a cone at ``f = 0`` (of slope
+``∝ exp(-f_c² / 2σ²) / σ``), which gives the point spread ``r⁻³`` tails once ``σ`` nears ``f_c``; the second
+is smooth everywhere. It measures what removing the wrap-around needs: zero padding alone, or also a pupil edge of
+fixed width (the closed form's edge is spread over ``1/W``), and of which profile.
 """
 
 from __future__ import annotations
@@ -157,8 +160,9 @@ def _inner(a):
     return a[..., n // 4: n - n // 4, n // 4: n - n // 4]
 
 
-def _numpy_eye(m, dx, cutoff, sigma, pad):
-    """``|IFFT(FFT(M) P)|²`` cropped to the window; ``M`` zero-padded ``pad`` times."""
+def _numpy_eye(m, dx, cutoff, sigma, pad, squared):
+    """``|IFFT(FFT(M) P)|²`` cropped to the window; ``M`` zero-padded ``pad`` times; the edge profile in ``|f|²``
+    when ``squared``."""
     from scipy.special import erfc
 
     n = m.shape[-1]
@@ -168,7 +172,12 @@ def _numpy_eye(m, dx, cutoff, sigma, pad):
     field[o:o + n, o:o + n] = m
     f = np.fft.fftfreq(size, dx)
     radius = np.hypot(f[:, None], f[None, :])
-    pupil = (radius <= cutoff).astype(float) if sigma == 0 else 0.5 * erfc((radius - cutoff) / (np.sqrt(2) * sigma))
+    if sigma == 0:
+        pupil = (radius <= cutoff).astype(float)
+    elif squared:
+        pupil = 0.5 * erfc((radius**2 - cutoff**2) / (2 * cutoff * np.sqrt(2) * sigma))
+    else:
+        pupil = 0.5 * erfc((radius - cutoff) / (np.sqrt(2) * sigma))
     return (np.abs(np.fft.ifft2(np.fft.fft2(field) * pupil)) ** 2)[o:o + n, o:o + n]
 
 
@@ -197,13 +206,16 @@ def part_windows(args, repeats, budget, report, data):
     cutoff = float(base.eye.pupil_diameter) / (2 * float(lam) * float(base.distance))
     m = [np.asarray(render_module._front_field(s, s.plan, lam, render_module._emitted(s, s.plan, lit), None))
          for s in (small, large)]
-    for sigma_w in (0.0, 0.5, 2.0, 8.0):
+    for sigma_w in (0.0, 0.5, 2.0, 4.0, 8.0):
         sigma = sigma_w / w
-        ref = _numpy_eye(m[1], dx, cutoff, sigma, 2)[o:o + n, o:o + n]
-        for pad, eye in ((1, "numpy, circular"), (2, "numpy, 2x padded")):
-            img = _numpy_eye(m[0], dx, cutoff, sigma, pad)
-            edge = "sharp" if sigma == 0 else f"σ = {sigma_w:g}/W ({sigma:.0f} /m)"
-            table.add(f"{w * 1e3:.3f}", n, eye, edge, fmt_e(rel_l2(_inner(img), _inner(ref))))
+        for squared in (False, True) if sigma else (False,):
+            ref = _numpy_eye(m[1], dx, cutoff, sigma, 2, squared)[o:o + n, o:o + n]
+            for pad, eye in ((1, "numpy, circular"), (2, "numpy, 2x padded")):
+                img = _numpy_eye(m[0], dx, cutoff, sigma, pad, squared)
+                profile = "r²" if squared else "r"  # r = |f| (a "|" would split the markdown table's cell)
+                edge = "sharp" if sigma == 0 else (f"σ = {sigma_w:g}/W ({sigma:.0f} /m, "
+                                                   f"f_c/σ = {cutoff / sigma:.1f}), erfc in {profile}")
+                table.add(f"{w * 1e3:.3f}", n, eye, edge, fmt_e(rel_l2(_inner(img), _inner(ref))))
 
 
 def plot(data, path):
