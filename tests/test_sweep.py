@@ -122,6 +122,7 @@ def _run(tmp_path, devices, processes):
     script.write_text(SCRIPT.format(processes=processes, port=port, phi=PHI, gratings=GRATINGS))
     flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={devices}".strip()
     env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)  # processes compiling at once must not write one cache folder
     procs = [subprocess.Popen([sys.executable, str(script), str(i), str(tmp_path / f"out{i}.json")], env=env,
                               cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
              for i in range(processes)]
