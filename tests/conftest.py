@@ -43,10 +43,13 @@ def pytest_configure(config):
     # glibc's default of one malloc arena per thread holds freed memory in many arenas: two keep the workers', the
     # notebooks' kernels' and the subprocesses' footprints down (they inherit it; this process has started already).
     os.environ.setdefault("MALLOC_ARENA_MAX", "2")
-    # A compilation cache on disk for the run, the notebooks' kernels included (they inherit the environment): the
-    # modules drop their compiled programs (below) and the notebooks start fresh processes, so without it the same
-    # small programs are compiled again in each. Empty at the start of every run and removed at its end; one folder
-    # per process of a parallel run (pytest-xdist's workers), so that no two processes write one entry.
+    # A compilation cache on disk for the default run, the notebooks' kernels included (they inherit the
+    # environment): the modules drop their compiled programs (below) and the notebooks start fresh processes, so
+    # without it the same small programs are compiled again in each. Empty at the start of every run and removed at
+    # its end; one folder per process of a parallel run (pytest-xdist's workers), so that no two processes write one
+    # entry. Not for the slow run, whose few large programs are not compiled twice: 7:06 with it, 6:05 without.
+    if config.getoption("markexpr", default="") == "slow":
+        return
     base = os.environ.get("WAVEMOIRE_TEST_CACHE")
     if base is None:
         base = config._wavemoire_cache = tempfile.mkdtemp(prefix="wavemoire-jax-cache-")
@@ -57,7 +60,6 @@ def pytest_configure(config):
     jax.config.update("jax_compilation_cache_dir", mine)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
-
 
 def pytest_unconfigure(config):
     if hasattr(config, "_wavemoire_cache"):
