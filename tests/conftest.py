@@ -61,6 +61,7 @@ def pytest_configure(config):
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
 
+
 def pytest_unconfigure(config):
     if hasattr(config, "_wavemoire_cache"):
         shutil.rmtree(config._wavemoire_cache, ignore_errors=True)
@@ -75,6 +76,12 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.xdist_group("notebooks" if item.path.suffix == ".ipynb" else item.path.name))
 
 
+try:
+    _LIBC = ctypes.CDLL("libc.so.6")
+except OSError:  # not glibc: nothing to trim
+    _LIBC = None
+
+
 def _release():
     """Drop JAX's compiled programs and hand the memory they held back to the system: glibc keeps freed memory in
     its arenas, so without the trim a process's footprint only grows (886 -> 472 MB after test_visibility)."""
@@ -82,12 +89,6 @@ def _release():
     gc.collect()
     if _LIBC is not None:
         _LIBC.malloc_trim(0)
-
-
-try:
-    _LIBC = ctypes.CDLL("libc.so.6")
-except OSError:  # not glibc: nothing to trim
-    _LIBC = None
 
 
 @pytest.fixture(autouse=True, scope="module")
