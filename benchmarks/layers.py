@@ -209,12 +209,12 @@ def part_windows(args, repeats, budget, report, data):
     for sigma_w in (0.0, 0.5, 2.0, 4.0, 8.0):
         sigma = sigma_w / w
         for squared in (False, True) if sigma else (False,):
+            profile = "r²" if squared else "r"  # r = |f| (a "|" would split the markdown table's cell)
+            edge = "sharp" if sigma == 0 else (f"σ = {sigma_w:g}/W ({sigma:.0f} /m, "
+                                               f"f_c/σ = {cutoff / sigma:.1f}), erfc in {profile}")
             ref = _numpy_eye(m[1], dx, cutoff, sigma, 2, squared)[o:o + n, o:o + n]
             for pad, eye in ((1, "numpy, circular"), (2, "numpy, 2x padded")):
                 img = _numpy_eye(m[0], dx, cutoff, sigma, pad, squared)
-                profile = "r²" if squared else "r"  # r = |f| (a "|" would split the markdown table's cell)
-                edge = "sharp" if sigma == 0 else (f"σ = {sigma_w:g}/W ({sigma:.0f} /m, "
-                                                   f"f_c/σ = {cutoff / sigma:.1f}), erfc in {profile}")
                 table.add(f"{w * 1e3:.3f}", n, eye, edge, fmt_e(rel_l2(_inner(img), _inner(ref))))
 
 

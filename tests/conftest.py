@@ -36,8 +36,9 @@ def pytest_configure(config):
     os.environ["WAVEMOIRE_TYPECHECKED"] = "1" if config.getoption("jaxtyping_packages", default=None) else "0"
     # Before JAX starts its backend (at the first array, when the test modules are collected); notebooks and
     # subprocesses inherit it.
+    slow = config.getoption("markexpr", default="") == "slow"
     flags = os.environ.get("XLA_FLAGS", "").split()
-    wanted = (FAST_COMPILE.split() if config.getoption("markexpr", default="") != "slow" else []) + (
+    wanted = ([] if slow else FAST_COMPILE.split()) + (
         ONE_THREAD.split() if "PYTEST_XDIST_WORKER" in os.environ else [])
     os.environ["XLA_FLAGS"] = " ".join(flags + [f for f in wanted if f not in flags])
     # glibc's default of one malloc arena per thread holds freed memory in many arenas: two keep the workers', the
@@ -48,7 +49,7 @@ def pytest_configure(config):
     # without it the same small programs are compiled again in each. Empty at the start of every run and removed at
     # its end; one folder per process of a parallel run (pytest-xdist's workers), so that no two processes write one
     # entry. Not for the slow run, whose few large programs are not compiled twice: 7:06 with it, 6:05 without.
-    if config.getoption("markexpr", default="") == "slow":
+    if slow:
         return
     base = os.environ.get("WAVEMOIRE_TEST_CACHE")
     if base is None:

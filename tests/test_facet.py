@@ -34,11 +34,12 @@ def rayleigh_sommerfeld(vertices, obs, illumination, m=90):
     pts, w = gauss_points(vertices, m)
     g = np.exp(1j * k * pts @ c) * w
     out = np.empty(len(obs), complex)
-    for s in range(0, len(obs), 32):  # 32 points x 48600 quadrature nodes: about 150 MB of temporaries
-        d = obs[s : s + 32, None, :] - pts[None, :, :]
+    step = 32  # observation points at a time: with 48600 quadrature nodes, about 150 MB of temporaries
+    for s in range(0, len(obs), step):
+        d = obs[s : s + step, None, :] - pts[None, :, :]
         r = np.sqrt(np.sum(d**2, axis=-1))
         cos = (d @ n) / r
-        out[s : s + 32] = np.sum(g * cos * (1 / r - 1j * k) * np.exp(1j * k * r) / r, axis=-1) / (2 * np.pi)
+        out[s : s + step] = np.sum(g * cos * (1 / r - 1j * k) * np.exp(1j * k * r) / r, axis=-1) / (2 * np.pi)
     return out
 
 
