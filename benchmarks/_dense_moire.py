@@ -55,8 +55,7 @@ def lattice_spectrum(scene, band, *, fn: str = "visibility"):
     rot = view_rotation(theta, phi)
     # Layer frame -> eye frame: x_eye = P x; frequencies G_eye = P^-T G.
     projection = jnp.linalg.inv(rot[:2, :2]).T
-    window = min(plan.window)
-    sigma = 1.0 / window
+    window = plan.window
     total, dc, shapes = None, 0.0, None
     for i, emitters in enumerate(plan.emitters):
         if not emitters:
@@ -69,7 +68,7 @@ def lattice_spectrum(scene, band, *, fn: str = "visibility"):
             padded = tuple(fast_length(2 * s - 1) for shape in shapes for s in shape)
             _memory.require_memory(fn, 16 * 6 * float(np.prod(padded)), f"the lattice spectrum of {n} layers "
                                    f"({' x '.join(str(s) for s in padded)} order combinations)")
-        amplitude = _combine(scene, used, layers, lam, radii, theta, phi, sigma, cd)
+        amplitude = _combine(scene, used, layers, lam, radii, theta, phi, window, cd)
         spectrum = jnp.fft.ifftn(jnp.abs(jnp.fft.fftn(amplitude, s=padded)) ** 2)
         total = spectrum if total is None else total + spectrum
         dc = dc + jnp.sum(jnp.abs(amplitude) ** 2)
@@ -83,7 +82,7 @@ def lattice_spectrum(scene, band, *, fn: str = "visibility"):
     return orders, freq, component
 
 
-def _combine(scene, used, layers, lam, radii, theta, phi, sigma, cd):
+def _combine(scene, used, layers, lam, radii, theta, phi, window, cd):
     """``A(i)`` on the ``2N``-axis grid of order combinations (module docstring)."""
     n = len(used)
     L = scene.distance
@@ -110,7 +109,7 @@ def _combine(scene, used, layers, lam, radii, theta, phi, sigma, cd):
     for j in range(n):
         f_eye = f_eye + expand(layers[j][2], j)
     f2 = jnp.sum(f_eye**2, axis=-1)
-    return amp * eye_transfer(scene, f2, lam, sigma, cd)
+    return amp * eye_transfer(scene, f2, lam, window, cd)
 
 
 def _moire_indices(shapes, padded):

@@ -3,9 +3,15 @@ each result carries an estimated truncation error.
 
 The reference is a brute force written here in plain numpy: every harmonic of both layers up to a hard band of
 ``10 f_c`` (the layers' exact coefficients: rectangle and line sinc products, and the thin film's characteristic
-matrix), every order combination inside the pupil (its edge spread over ``1/W`` as the library models a finite
-patch), the intensity's components as the autocorrelation over all pairs of combinations, grouped by the order
-difference, weighed by Barten's 2003 CSF (colour-science's formula is checked against it elsewhere)."""
+matrix), every order combination inside the pupil (its soft edge ``erfc((r² - R²)/(2√2 R s))/2`` at the pupil plane, the
+eye's ``pupil_edge``, or the spread of the pupil pixel ``λL/W`` of a finite patch where wider, as docs/eye.md models it), the intensity's components as the autocorrelation over all pairs of combinations, grouped by the order
+difference, weighed by Barten's 2003 CSF (colour-science's formula is checked against it elsewhere).
+
+The eyes here have a sharp pupil (``pupil_edge=0``: the library then spreads the edge over the pupil pixel of the
+window only). The default soft edge passes harmonics to about 1.5 f_c, whose pairs converge in the brute force's
+band only past 16 f_c (7.342 at 10 f_c, 7.390 at 16 f_c against the library's 7.396 at rtol 1e-3): more pairs than
+the brute force can hold in memory here. The closed form with the soft edge is checked against the rendered retina
+(tests/test_visibility.py), which carries the same pupil on its grid."""
 
 import math
 
@@ -85,14 +91,16 @@ def _barten(u, lum=100.0, x0=10.0):
     return np.where(u > 0, num / den, 0.0)
 
 
-def _plane_waves(front, back, window, theta=0.0):
+def _plane_waves(front, back, window, theta=0.0, edge=0.0):
     """The front-plane field's plane waves of a flat two-layer stack that reach the eye: amplitudes (with the gap's
     transfer and the pupil), eye-frame frequencies ``(P, 2)`` and the layers' orders ``(P, 4)``. ``front`` is
     (orders, G, coefficients) of the transmittance, ``back`` of the emitted field (front plane, the layer frame);
-    ``theta`` a viewing angle in the x-z plane (first order, as the library models it)."""
+    ``theta`` a viewing angle in the x-z plane (first order, as the library models it); ``window`` ``(Wy, Wx)``."""
     o0, g0, h0 = front
     o1, g1, h1 = back
-    sigma = 1 / window
+    pixel = math.sqrt((LAM * L) ** 2 * (1 / window[0] ** 2 + 1 / window[1] ** 2) / 24)
+    spread = max(edge, pixel)  # pupil plane, m
+    sigma = spread / (LAM * L)  # the same in front-plane frequency
     cos_t = math.cos(theta)
     r0, r1 = L, L + GAP / cos_t
     z = GAP * L**2 / (r0 * r1)
@@ -107,7 +115,8 @@ def _plane_waves(front, back, window, theta=0.0):
     phase = -2 * np.pi * (z / LAM) * lead / (root + cos_t)
     w0 = 1 / L + 1 / EYE - (1 / L + 1 / EYE)  # in focus on the front layer
     fij = f[i, j]
-    amp = (h0[i] * h1[j] * np.exp(1j * phase) * 0.5 * erfc((fij - FC) / (np.sqrt(2) * sigma))
+    r2 = (LAM * L * fij) ** 2  # at the pupil plane
+    amp = (h0[i] * h1[j] * np.exp(1j * phase) * 0.5 * erfc((r2 - (D / 2) ** 2) / (2 * np.sqrt(2) * (D / 2) * spread))
            * np.exp(1j * np.pi * w0 * LAM * L**2 * fij**2))
     return amp, f_eye[i, j], np.concatenate([o0[i], o1[j]], axis=1).astype(np.int64)
 
@@ -137,7 +146,7 @@ def _brute_force(front, back, window, theta=0.0, count=5):
 
 
 def _ito_scene(angle=0.0, kind="rect", view=0.0):
-    eye = wm.Eye(D, L, eye_length=EYE)
+    eye = wm.Eye(D, L, eye_length=EYE, pupil_edge=0.0)  # the module docstring: why the sharp pupil
     ito = wm.Layer(wm.ITOMesh((138e-6, 70e-6), angle=angle, kind=kind, gap=20e-6),
                    wm.ThinFilm(50e-9, 1.9, substrate=1.5, cover=1.5))
     oled = wm.Layer(wm.PenTile((162e-6, 174e-6), channels=("green",), green=(40e-6, 40e-6)), emitter=True)
@@ -155,8 +164,8 @@ def _ito_reference(scene, angle=0.0, kind="rect", view=0.0, count=5, waves=False
     scale = L / (L + GAP / math.cos(view))
     back = _rect_series((162e-6, 174e-6), (40e-6, 40e-6), 0.0, band, scale)
     if waves:
-        return _plane_waves((o0, g0, h0), back, min(scene.plan.window), theta=view)
-    return _brute_force((o0, g0, h0), back, min(scene.plan.window), theta=view, count=count)
+        return _plane_waves((o0, g0, h0), back, scene.plan.window, theta=view)
+    return _brute_force((o0, g0, h0), back, scene.plan.window, theta=view, count=count)
 
 
 def _check(scene, reference, rtol=1e-2):
@@ -197,14 +206,14 @@ def test_the_default_stack_at_a_15_degree_view_is_converged():
 
 def test_two_line_gratings_are_converged():
     """Amplitude gratings of 100 and 104 µm pitch, 3° apart, the front one half-transmitting."""
-    eye = wm.Eye(D, L, eye_length=EYE)
+    eye = wm.Eye(D, L, eye_length=EYE, pupil_edge=0.0)
     front = wm.Layer(wm.Lines(100e-6, angle=math.radians(3), duty=0.3), wm.Amplitude(0.5))
     back = wm.Layer(wm.Lines(104e-6, duty=0.4), emitter=True)
     scene = wm.Scene([front, back], GAP, eye, L)
     band = 10 * FC
     o0, g0, c0 = _lines_series(100e-6, math.radians(3), 0.3, band)
     h0 = (0.5 - 1.0) * c0 + np.where(o0[:, 0] == 0, 1.0, 0)
-    ref = _brute_force((o0, g0, h0), _lines_series(104e-6, 0.0, 0.4, band, L / (L + GAP)), min(scene.plan.window))
+    ref = _brute_force((o0, g0, h0), _lines_series(104e-6, 0.0, 0.4, band, L / (L + GAP)), scene.plan.window)
     _check(scene, ref)
 
 

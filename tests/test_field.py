@@ -45,7 +45,7 @@ def test_the_eye_through_fields_equals_the_kernels_and_the_eye_frame_round_trip(
     eye = wm.Eye(3e-3, 0.33, DE)
     u = spot(n, dx, 6 * dx)
     retina = eye.image(wm.Field(u, dx, LAM), L)
-    ref, d_r = wm.cdfr(u, dx, LAM, L, DE, eye.focal_length, 3e-3)
+    ref, d_r = wm.cdfr(u, dx, LAM, L, DE, eye.focal_length, 3e-3, pupil_edge=eye.pupil_edge)
     assert rel_l2(retina.values, ref) <= 1e-12
     np.testing.assert_allclose(np.asarray(retina.dx), [float(d_r)] * 2, rtol=1e-12)
     assert float(retina.path) == pytest.approx(L + DE, rel=1e-14)

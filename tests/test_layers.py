@@ -93,7 +93,8 @@ def test_two_layers_against_direct_physical_propagation():
     u1 = numpy_asm(u2, dx, LAM, gap)
     t, tb = complex(film.transmission(LAM)), complex(film.bare(LAM))
     u1 = u1 * (tb + (t - tb) * np.asarray(ito.rasterize((n, n), dx, band=band)))
-    u3, _ = wm.cdfr(jnp.asarray(u1), dx, LAM, L, EYE_LENGTH, wm.eye_focal_length(L, EYE_LENGTH), 3e-3)
+    u3, _ = wm.cdfr(jnp.asarray(u1), dx, LAM, L, EYE_LENGTH, wm.eye_focal_length(L, EYE_LENGTH), 3e-3,
+                    pupil_edge=scene.eye.pupil_edge)
     direct = np.abs(np.asarray(u3)) ** 2
     ours = np.asarray(retina.intensity[0])
     inner = slice(n // 4, 3 * n // 4)
@@ -121,7 +122,8 @@ def test_three_layers_against_direct_physical_propagation():
     u = numpy_asm(u, dx, LAM, g2) * (1 - 0.5 * np.asarray(lines.rasterize((n, n), dx, band=band * L / R2)))
     t, tb = complex(film.transmission(LAM)), complex(film.bare(LAM))
     u = numpy_asm(u, dx, LAM, g1) * (tb + (t - tb) * np.asarray(ito.rasterize((n, n), dx, band=band)))
-    u3, _ = wm.cdfr(jnp.asarray(u), dx, LAM, L, EYE_LENGTH, wm.eye_focal_length(L, EYE_LENGTH), 3e-3)
+    u3, _ = wm.cdfr(jnp.asarray(u), dx, LAM, L, EYE_LENGTH, wm.eye_focal_length(L, EYE_LENGTH), 3e-3,
+                    pupil_edge=wm.DEFAULT_PUPIL_EDGE)
     direct = np.abs(np.asarray(u3)) ** 2
     inner = slice(n // 4, 3 * n // 4)
     err = rel_l2(np.asarray(retina.intensity[0])[inner, inner], direct[inner, inner])

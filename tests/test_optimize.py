@@ -172,8 +172,10 @@ def test_sweep_command_on_the_default_scene(tmp_path, capsys):
     scene = wm.default_scene()
     ref = [float(wm.visibility(eqx.tree_at(lambda s: s.view_angle, scene, jnp.asarray([t, 0.0]))))
            for t in np.radians(np.linspace(0, 20, 5))]
-    np.testing.assert_allclose(data["visibility"], ref, rtol=1e-6)
-    assert summary["visibility_min"] == pytest.approx(min(ref), rel=1e-6)
+    # The sweep keeps one selection of harmonics for all its scenes (the union of theirs): the components the others
+    # add lie at the soft pupil's edge, so the values agree to 3e-5, far inside the estimated error (1.7e-3).
+    np.testing.assert_allclose(data["visibility"], ref, rtol=1e-4)
+    assert summary["visibility_min"] == pytest.approx(min(ref), rel=1e-4)
     assert "visibility" in capsys.readouterr().out
     # A parameter axis and focus, two axes: a 2D landscape.
     out2 = tmp_path / "grid"

@@ -250,8 +250,9 @@ def test_bad_layer_input_names_the_parameter(make, match):
 
 
 def test_moire_contrast_of_a_known_cosine():
-    # An emitter whose pattern is a cosine (a 50 % duty grating's fundamental passes, its harmonics do not).
-    scene = wm.Scene([wm.Layer(wm.Lines(400e-6), emitter=True)], [], wm.Eye(1e-3, 0.3), 0.3,
+    # An emitter whose pattern is a cosine (a 50 % duty grating's fundamental passes a sharp pupil whole, its
+    # harmonics not at all).
+    scene = wm.Scene([wm.Layer(wm.Lines(400e-6), emitter=True)], [], wm.Eye(1e-3, 0.3, pupil_edge=0.0), 0.3,
                      window=wm.Window((3.2e-3, 3.2e-3), 10e-6, periodic=True), band=4e3)
     retina = wm.render(scene)
     # p = 1/2 + (2/π) cos: intensity 1/4 + (2/π) cos + ..., contrast at 1/p = 2 (2/π)(1/2) / (1/4 + 2/π²)

@@ -38,7 +38,7 @@ def test_flat_textured_rectangle_routes_agree_with_the_kernel_composition(cells,
     u = wm.mesh_field(faces, (n, n), dx, LAM, zp, uv=uv, texture=TEXTURE)
     x = centred(n, dx)
     u = np.asarray(u) * np.exp(-1j * np.pi * (x[None, :] ** 2 + x[:, None] ** 2) / (LAM * (L - zp)))
-    direct, d_r = wm.cdfr(u, dx, LAM, L - zp, DE, eye.focal_length, D)
+    direct, d_r = wm.cdfr(u, dx, LAM, L - zp, DE, eye.focal_length, D, pupil_edge=eye.pupil_edge)
     assert float(d_r) == pytest.approx(dr, rel=1e-12)
     ref = np.abs(np.asarray(direct)) ** 2
     assert rel_l2(intensity(retina), ref) <= 1e-2

@@ -268,8 +268,11 @@ def test_visibility_minima_over_angle_are_where_the_beats_leave_the_csf_band():
     """The default stack with its ITO rotated: beat-frequency theory (plain numpy, first order) puts the minima of
     the CSF-weighted beats at 0° (by symmetry), ~15° and ~40°, where the strong beats move to frequencies the eye
     is least sensitive to, with a maximum between. The library's landscape has a local minimum within 2° of each
-    of the 3 (its exact spectrum adds finer structure: the OLED sidebands the first order leaves out)."""
-    scene = wm.default_scene()
+    of the 3 (its exact spectrum adds finer structure: the OLED sidebands the first order leaves out). The eye has
+    the theory's sharp pupil: with the default soft edge (0.2 mm) the landscape is smoother and its second minimum
+    a broad one at 19.5°, away from the first order's 15°."""
+    base = wm.default_scene()
+    scene = base.rebuilt(eye=wm.Eye(base.eye.pupil_diameter, base.eye.focus_distance, pupil_edge=0.0))
     alphas = np.radians(np.arange(-10.0, 45.01, 0.5))
     v = wm.sweep(scene, **{"layers[0].pattern.angle": alphas})
     theory = np.array([_first_order_visibility(a, scene) for a in alphas])

@@ -15,6 +15,7 @@ from .eye.cdfr import eye_focal_length as eye_focal_length
 from .eye.cdfr import icdfr as icdfr
 from .eye.chromatic import thibos_defocus as thibos_defocus
 from .eye.model import DEFAULT_EYE_LENGTH as DEFAULT_EYE_LENGTH
+from .eye.model import DEFAULT_PUPIL_EDGE as DEFAULT_PUPIL_EDGE
 from .eye.model import Eye as Eye
 from .eye.sampling import EyeSampling as EyeSampling
 from .eye.sampling import eye_sampling as eye_sampling
@@ -109,6 +110,7 @@ __all__ = [
     "EyeSampling",
     "Eye",
     "DEFAULT_EYE_LENGTH",
+    "DEFAULT_PUPIL_EDGE",
     "thibos_defocus",
     "triangle_spectrum",
     "facet_spectrum",

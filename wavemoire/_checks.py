@@ -9,6 +9,7 @@ the function's name and names the parameter and what is allowed.
 from __future__ import annotations
 
 import functools
+import math
 import numbers
 
 import equinox as eqx
@@ -138,6 +139,14 @@ def pitch(fn: str, dx, dtype, name: str = "dx"):
     if d.shape != (2,):
         raise ValueError(f"{fn}: {name} must be a scalar or a pair (dy, dx) in metres; got shape {d.shape}")
     return positive(fn, name, d, dtype)
+
+
+def static_float(fn: str, name: str, value, low: float = 0.0, high: float = math.inf, unit: str = "m") -> float:
+    """A Python (or numpy) real number in ``[low, high)``, returned as a float: a static setting, not a traced one."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not low <= value < high:
+        bounds = f">= {low:g}" if high == math.inf else f"in [{low:g}, {high:g})"
+        raise ValueError(f"{fn}: {name} must be a number {bounds} ({unit}); got {value!r}")
+    return float(value)
 
 
 def shape2(fn: str, shape, name: str = "shape") -> tuple[int, int]:

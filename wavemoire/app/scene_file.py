@@ -96,7 +96,8 @@ SECTIONS = {
     "eye": {"pupil": Key("number", LENGTH, "positive", param="pupil_diameter"),
             "focus": Key("number", LENGTH, "positive", None, param="focus_distance"),  # None: the viewing distance
             "eye_length": Key("number", LENGTH, "positive"),
-            "chromatic": Key("bool")},
+            "chromatic": Key("bool"),
+            "pupil_edge": Key("number", LENGTH, "nonnegative")},
     "light": {"wavelengths": Key("numbers", LENGTH, "positive"),
               "coherence": Key("choice", choices=COHERENCE),
               "realizations": Key("int", range="positive")},

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 import jax.numpy as jnp
+import jax.scipy.special
 
 from .. import _checks, _memory
 from .._grid import batch_params, coords, lift
@@ -145,6 +146,30 @@ def circle_coverage(y, x, radius, dy, dx):
     q_t = jnp.where(r2 > 0, safe_div(jnp.abs(x), r), 1.0) * dy
     sagitta = (p_t**2 + q_t**2) / (24 * radius)
     return _box_sum_cdf(radius - r - sagitta, a, b)
+
+
+def pupil_profile(y, x, radius, edge: float, dy, dx):
+    """The eye's pupil transmittance at pupil-plane samples ``(y, x)`` (metres from its centre), the one home of its
+    edge: the sharp disc's pixel coverage (:func:`circle_coverage`) for ``edge = 0``, else the soft disc
+    :func:`soft_disc` with the spread :func:`pupil_spread`. ``edge`` is a static float (metres)."""
+    if edge == 0:
+        return circle_coverage(y, x, radius, dy, dx)
+    return soft_disc(y**2 + x**2, radius, pupil_spread(edge, dy, dx))
+
+
+def pupil_spread(edge, dy, dx):
+    """The soft edge's width on a pupil grid of pitch ``(dy, dx)``: ``edge``, or the pixel's own spread
+    ``sqrt((dy² + dx²) / 24)`` (a box's standard deviation, averaged over the two axes) where that is wider, so that
+    an edge the grid does not resolve is the pixel-wide edge of a sampled disc rather than a staircase. A resolved
+    edge is the same on every grid: a periodic tile's pupil is that of a larger periodic window."""
+    return jnp.maximum(edge, jnp.sqrt((dy**2 + dx**2) / 24))
+
+
+def soft_disc(r2, radius, spread):
+    """The soft pupil ``erfc((r² - R²) / (2√2 R s)) / 2`` at ``r² = r2`` (``s = spread``). Near ``r = R`` it is an
+    error-function step of width ``s`` in ``r``; written in ``r²`` it is smooth at the centre (an edge written in
+    ``r`` is a cone there, whose point spread decays only as ``r⁻³``: docs/eye.md)."""
+    return 0.5 * jax.scipy.special.erfc((r2 - radius**2) / (2 * math.sqrt(2) * radius * spread))
 
 
 def _box_sum_cdf(s, a, b):

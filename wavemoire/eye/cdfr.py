@@ -24,7 +24,7 @@ from .. import _checks
 from .._grid import batch_broadcast, coords, lift, separable
 from .._numerics import carrier_factor, expi, real_dtype
 from .._types import Array, Complex, FieldLike, Float, Param, PitchLike
-from ..elements.aperture import circle_coverage
+from ..elements.aperture import pupil_profile
 from .._fft import centred_dft2
 from .focus import residual_defocus
 from .sampling import check_eye_sampling
@@ -60,8 +60,9 @@ def _prepare(fn, u, dx, wavelength, distance, eye_length, focal_length, pupil_di
     return u, d, lam, L, de, f, (pd if has_pupil else None), dw
 
 
-def _pupil_plane(u, d_pupil, lam, w_residual, pd, conjugate):
-    """Multiply by the pupil (if any) and the residual chirp ``exp(±iπ W |x2|²/λ)`` on the pupil grid."""
+def _pupil_plane(u, d_pupil, lam, w_residual, pd, edge, conjugate):
+    """Multiply by the pupil (if any; its edge ``edge`` m, :func:`~wavemoire.elements.aperture.pupil_profile`) and
+    the residual chirp ``exp(±iπ W |x2|²/λ)`` on the pupil grid."""
     ny, nx = u.shape[-2:]
     nb = u.ndim - 2
     rd = jnp.finfo(u.dtype).dtype
@@ -72,7 +73,7 @@ def _pupil_plane(u, d_pupil, lam, w_residual, pd, conjugate):
     wl = (w_residual / lam)[..., 0]  # (..., 1), 1/m²
     out = separable(u, expi(sign * jnp.pi * wl * y2**2, u.dtype), expi(sign * jnp.pi * wl * x2**2, u.dtype))
     if pd is not None:
-        p = circle_coverage(y2[..., :, None], x2[..., None, :], pd / 2, dpy[..., None], dpx[..., None])
+        p = pupil_profile(y2[..., :, None], x2[..., None, :], pd / 2, edge, dpy[..., None], dpx[..., None])
         out = out * p
     return out
 
@@ -86,6 +87,7 @@ def cdfr(
     focal_length: Param,
     pupil_diameter: Param | None = None,
     *,
+    pupil_edge: float = 0.0,
     defocus: Param = 0.0,
     check: bool = True,
     carrier: bool = False,
@@ -101,6 +103,8 @@ def cdfr(
         eye_length: lens-to-retina distance ``d`` in metres (air-equivalent, > 0).
         focal_length: eye focal length ``f`` in metres (> 0); see :func:`eye_focal_length`.
         pupil_diameter: pupil diameter in metres, or ``None`` for no pupil (the whole lens-plane window).
+        pupil_edge: width of the pupil's soft edge in metres (a static float >= 0; ``0``, the default here, is the
+            sharp disc with area-weighted pixels; :class:`~wavemoire.Eye` passes its own, 0.2 mm by default).
         defocus: extra defocus in dioptres added to ``W = 1/L + 1/d - 1/f`` (e.g. chromatic aberration).
         check: refuse grids that would give a wrong result and warn (:class:`~wavemoire.SamplingWarning`) about
             coarse ones (see :func:`~wavemoire.eye_sampling`; the object chirp is judged over the field's support);
@@ -119,14 +123,19 @@ def cdfr(
                                              pupil_diameter, defocus)
     ny, nx = u.shape[-2:]
     w = residual_defocus(L, de, f, dw)
+    edge = _edge(fn, pupil_edge)
     if check:
         L = check_eye_sampling(fn, u, d, lam, L, w, pd, object_chirp="none" if converging else "input")
-    out, d_retina = _cdfr_core(u, d, lam, L, de, w, pd, converging=converging, carrier=carrier)
+    out, d_retina = _cdfr_core(u, d, lam, L, de, w, pd, edge=edge, converging=converging, carrier=carrier)
     return out, _pitch_like(dx, d_retina, ny, nx)
 
 
-@partial(jax.jit, static_argnames=("converging", "carrier"))
-def _cdfr_core(u, d, lam, L, de, w, pd, *, converging: bool, carrier: bool):
+def _edge(fn, pupil_edge):
+    return _checks.static_float(fn, "pupil_edge", pupil_edge, low=0.0, unit="m")
+
+
+@partial(jax.jit, static_argnames=("edge", "converging", "carrier"))
+def _cdfr_core(u, d, lam, L, de, w, pd, *, edge: float, converging: bool, carrier: bool):
     """:func:`cdfr` on validated inputs: ``(u_retina, d_retina)`` with ``d_retina`` ``(..., 2)``."""
     ny, nx = u.shape[-2:]
     nb = u.ndim - 2
@@ -142,7 +151,7 @@ def _cdfr_core(u, d, lam, L, de, w, pd, *, converging: bool, carrier: bool):
         u = separable(u, expi(jnp.pi * y1**2 / lL, u.dtype), expi(jnp.pi * x1**2 / lL, u.dtype))
     g = centred_dft2(u, 1)
     # Pupil plane: only the residual chirp W, then the second centred DFT.
-    g = centred_dft2(_pupil_plane(g, d_pupil, lam, w, pd, conjugate=False), 1)
+    g = centred_dft2(_pupil_plane(g, d_pupil, lam, w, pd, edge, conjugate=False), 1)
     # Retina: the second SFT's output chirp exp(iπ|x3|²/(λd)) and the scale factors of both SFTs.
     ld = (lam * de)[..., 0]
     y3 = lift(coords(ny, one), nb) * d_retina[..., 0:1]
@@ -165,6 +174,7 @@ def icdfr(
     focal_length: Param,
     pupil_diameter: Param | None = None,
     *,
+    pupil_edge: float = 0.0,
     defocus: Param = 0.0,
     check: bool = True,
     carrier: bool = False,
@@ -188,14 +198,15 @@ def icdfr(
     nb = u.ndim - 2
     w = residual_defocus(L, de, f, dw)
     d_object = lift(d, nb) * (L / de)[..., 0]  # (..., 2)
+    edge = _edge(fn, pupil_edge)
     if check:
         L = check_eye_sampling(fn, u, d_object, lam, L, w, pd, object_chirp="none" if converging else "output")
-    out = _icdfr_core(u, d, d_object, lam, L, de, w, pd, converging=converging, carrier=carrier)
+    out = _icdfr_core(u, d, d_object, lam, L, de, w, pd, edge=edge, converging=converging, carrier=carrier)
     return out, _pitch_like(dx_retina, d_object, ny, nx)
 
 
-@partial(jax.jit, static_argnames=("converging", "carrier"))
-def _icdfr_core(u, d, d_object, lam, L, de, w, pd, *, converging: bool, carrier: bool):
+@partial(jax.jit, static_argnames=("edge", "converging", "carrier"))
+def _icdfr_core(u, d, d_object, lam, L, de, w, pd, *, edge: float, converging: bool, carrier: bool):
     """:func:`icdfr` on validated inputs."""
     ny, nx = u.shape[-2:]
     nb = u.ndim - 2
@@ -207,7 +218,7 @@ def _icdfr_core(u, d, d_object, lam, L, de, w, pd, *, converging: bool, carrier:
     y3, x3 = lift(coords(ny, d[0]), nb), lift(coords(nx, d[1]), nb)
     g = separable(u, expi(-jnp.pi * y3**2 / ld, u.dtype), expi(-jnp.pi * x3**2 / ld, u.dtype))
     g = centred_dft2(g, -1)
-    g = centred_dft2(_pupil_plane(g, d_pupil, lam, w, pd, conjugate=True), -1)
+    g = centred_dft2(_pupil_plane(g, d_pupil, lam, w, pd, edge, conjugate=True), -1)
     pre = -de / (ny * nx * L)  # dx_r² dx2² / ((-iλd)(-iλL)) with dx2 = λd/(N dx_r)
     if carrier:
         pre = pre * carrier_factor(-(L + de) / lam, u.dtype)

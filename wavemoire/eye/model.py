@@ -14,10 +14,16 @@ from .cdfr import cdfr, eye_focal_length, icdfr
 from .chromatic import thibos_defocus
 from .sampling import EyeSampling, eye_sampling
 
-__all__ = ["Eye", "DEFAULT_EYE_LENGTH"]
+__all__ = ["Eye", "DEFAULT_EYE_LENGTH", "DEFAULT_PUPIL_EDGE"]
 
 DEFAULT_EYE_LENGTH = 16.7e-3
 """Air-equivalent lens-to-retina distance (m): about 22.3 mm of vitreous at n = 1.336."""
+
+DEFAULT_PUPIL_EDGE = 0.2e-3
+"""Width (m) of the pupil's soft edge (docs/eye.md, "The pupil's edge"): the point spread then falls off fast enough
+that a window's image does not depend on the panel past a margin of about ``0.7 λL / edge`` (0.6 mm at 0.3 m in
+green), which is what makes tiles and non-periodic windows exact; the default stack's visibility moves by 1.8 %
+against a pixel-wide edge (``benchmarks/results/layers.md``)."""
 
 
 class Eye(eqx.Module):
@@ -28,6 +34,8 @@ class Eye(eqx.Module):
         focus_distance: distance in metres at which the eye is focused (accommodation).
         eye_length: air-equivalent lens-to-retina distance in metres (default 16.7 mm).
         chromatic: add the Thibos (1992) chromatic defocus to each wavelength (static).
+        pupil_edge: width of the pupil's soft edge in metres (static; default :data:`DEFAULT_PUPIL_EDGE`): the
+            transmittance ``erfc((r² - R²) / (2√2 R edge)) / 2``; ``0`` is the sharp disc (area-weighted pixels).
 
     Array attributes are traced leaves, so an ``Eye`` can be vmapped over focus or pupil and differentiated.
     """
@@ -36,6 +44,7 @@ class Eye(eqx.Module):
     focus_distance: Float[Array, "*f"]
     eye_length: Float[Array, "*e"]
     chromatic: bool = eqx.field(static=True)
+    pupil_edge: float = eqx.field(static=True)
 
     def __init__(
         self,
@@ -43,6 +52,7 @@ class Eye(eqx.Module):
         focus_distance: Param,
         eye_length: Param = DEFAULT_EYE_LENGTH,
         chromatic: bool = False,
+        pupil_edge: float = DEFAULT_PUPIL_EDGE,
     ):
         fn = "Eye"
         rd = real_dtype(pupil_diameter, focus_distance, eye_length)
@@ -53,6 +63,7 @@ class Eye(eqx.Module):
         if not isinstance(chromatic, bool):
             raise ValueError(f"{fn}: chromatic must be True or False; got {chromatic!r}")
         self.chromatic = chromatic
+        self.pupil_edge = _checks.static_float(fn, "pupil_edge", pupil_edge, low=0.0)
 
     @property
     def focal_length(self) -> Float[Array, "..."]:
@@ -86,11 +97,11 @@ class Eye(eqx.Module):
             field, distance = self._field_call("Eye.image", u, dx, wavelength, distance, carrier)
             values = field.on_axis("Eye.image", "the eye")
             out, d_r = cdfr(values, field.dx, field.wavelength, distance, self.eye_length, self.focal_length,
-                            self.pupil_diameter, defocus=self.defocus(field.wavelength), check=check,
-                            converging=field.frame == "eye")
+                            self.pupil_diameter, pupil_edge=self.pupil_edge, defocus=self.defocus(field.wavelength),
+                            check=check, converging=field.frame == "eye")
             return Field(out, d_r, field.wavelength, path=field.path + distance + self.eye_length)
         return cdfr(u, dx, wavelength, distance, self.eye_length, self.focal_length, self.pupil_diameter,
-                    defocus=self.defocus(wavelength), check=check, carrier=carrier)
+                    pupil_edge=self.pupil_edge, defocus=self.defocus(wavelength), check=check, carrier=carrier)
 
     def invert(
         self,
@@ -113,13 +124,13 @@ class Eye(eqx.Module):
                 raise ValueError("Eye.invert: the retinal field must be in the 'plane' frame")
             values = field.on_axis("Eye.invert", "the eye")
             out, d_o = icdfr(values, field.dx, field.wavelength, distance, self.eye_length, self.focal_length,
-                             self.pupil_diameter, defocus=self.defocus(field.wavelength), check=check,
-                             converging=converging)
+                             self.pupil_diameter, pupil_edge=self.pupil_edge,
+                             defocus=self.defocus(field.wavelength), check=check, converging=converging)
             return Field(out, d_o, field.wavelength, path=field.path - distance - self.eye_length,
                          frame="eye" if converging else "plane", radius=distance if converging else None)
         return icdfr(u_retina, dx_retina, wavelength, distance, self.eye_length, self.focal_length,
-                     self.pupil_diameter, defocus=self.defocus(wavelength), check=check, carrier=carrier,
-                     converging=converging)
+                     self.pupil_diameter, pupil_edge=self.pupil_edge, defocus=self.defocus(wavelength), check=check,
+                     carrier=carrier, converging=converging)
 
     def _field_call(self, fn, field, dx, wavelength, distance, carrier):
         """Validate a ``Field`` call: ``(field, distance)``; the pitch and wavelength come from the field."""

@@ -130,7 +130,7 @@ def _front_field(scene, plan, lam, sources, phases):
 def _eye(scene, plan, field, lam, extra_defocus=0.0):
     eye = scene.eye
     return cdfr(field, plan.dx, lam, scene.distance, eye.eye_length, eye.focal_length, eye.pupil_diameter,
-                defocus=eye.defocus(lam) + extra_defocus, check=False, converging=True)
+                pupil_edge=eye.pupil_edge, defocus=eye.defocus(lam) + extra_defocus, check=False, converging=True)
 
 
 def _coherent(scene, plan, lam, sources, phases=None):

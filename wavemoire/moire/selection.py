@@ -2,7 +2,7 @@
 
 The front-plane field is a sum of plane waves over combinations ``i = (i_0, ..., i_{N-1})`` of the layers' lattice
 orders, at ``F(i) = Σ_k G_k(i_k)``, with amplitude bounded by ``Π_k |h_k(i_k)|``; only ``|F(i)|`` below the eye's
-cutoff ``f_c = D / (2 λ L)`` (plus the pupil edge's spread over ``1/W``) reaches the retina. Box and line coefficients
+cutoff ``f_c = D / (2 λ L)`` (plus the spread of the pupil's soft edge) reaches the retina. Box and line coefficients
 fall only like ``1/(π n)`` per axis, so pairs of high orders of two layers land in the pupil and carry moiré: no fixed
 band is converged. The selection keeps instead
 
@@ -33,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _memory
+from ..elements.aperture import pupil_spread
 from ..layers.geometry import stack_radii
 
 __all__ = ["Selection", "selection", "TAU_PER_RTOL", "PAIR_RATIO", "FINER", "BANK_FACTOR"]
@@ -45,8 +46,9 @@ FINER = 2.0
 """The finer level's tolerances are this many times smaller (the error estimate)."""
 BANK_FACTOR = 64.0
 """Harmonics are examined up to this multiple of the eye's cutoff (far past any kept)."""
-MARGIN = 6.0
-"""The pupil disc is widened by this many widths of its edge spread (``1/W``)."""
+MARGIN = 4.0
+"""The pupil disc is widened by this many widths of its soft edge (``spectrum.eye_transfer``): the transmittance
+there is below 3e-5 (2e-7 with the default 0.2 mm edge of a 3 mm pupil)."""
 MAX_BANK = 400_000
 """Most harmonics of one layer examined (a huge cell lowers the bank's band, and says so)."""
 
@@ -112,7 +114,7 @@ def _concrete_key(scene) -> str:
     h = hashlib.sha256()
     for leaf in jax.tree_util.tree_leaves(scene):
         h.update(np.asarray(leaf).tobytes())
-    h.update(repr((scene.nominal, scene.plan.window, scene.plan.layers, scene.plan.emitters, scene.wavelengths,
+    h.update(repr((scene.nominal, scene.eye.pupil_edge, scene.plan.window, scene.plan.layers, scene.plan.emitters, scene.wavelengths,
                    scene.band, scene.rtol, [(type(layer.pattern).__name__, layer.pattern.nominal,
                                              getattr(layer.pattern, "channels", None),
                                              getattr(layer.pattern, "kind", None), layer.emitter,
@@ -197,7 +199,9 @@ def _geometry(scene):
         band = 1.05 * limit / min(L / r for r in radii[: len(used)])
         return L, radii, len(used) * band / math.cos(theta), band
     fc = float(v["pupil"]) / (2 * lam * L)
-    return L, radii, (fc + MARGIN / min(plan.window)) / math.cos(theta), BANK_FACTOR * fc
+    wy, wx = plan.window
+    spread = float(pupil_spread(scene.eye.pupil_edge, lam * L / wy, lam * L / wx)) / (lam * L)  # cycles/m
+    return L, radii, (fc + MARGIN * spread) / math.cos(theta), BANK_FACTOR * fc
 
 
 def _build(scenes, key) -> Selection:

@@ -46,6 +46,7 @@ import numpy as np
 
 from .. import _checks
 from .._numerics import direction_cosine_root, expi, safe_sqrt, taper
+from ..elements.aperture import pupil_spread, soft_disc
 from ..eye.focus import residual_defocus
 from ..layers.geometry import front_gap, stack_radii
 from ..retina.view import view_rotation
@@ -152,7 +153,7 @@ class Lattice:
     cd: object
     radii: jax.Array
     projection: jax.Array
-    sigma: float
+    window: tuple
     recip_w: jax.Array
     scale_w: jax.Array
     front_g: list
@@ -205,7 +206,7 @@ def lattice(scene) -> Lattice:
     total = f_front[:, None] + g_last  # (K, W, 2) layer frame
     channels = tuple(i for i, emitters in enumerate(plan.emitters) if emitters)
     return Lattice(sel=sel, used=used, rd=rd, cd=cd, radii=radii, projection=projection,
-                   sigma=1.0 / min(plan.window), recip_w=recip_w, scale_w=scale_w, front_g=front_g, f_front=f_front,
+                   window=tuple(plan.window), recip_w=recip_w, scale_w=scale_w, front_g=front_g, f_front=f_front,
                    f_delta=f_delta, anchor=anchor, partner=partner, g_last=g_last, total=total, channels=channels,
                    anchor_of=anchor_of)
 
@@ -229,7 +230,7 @@ def channel_amplitude(scene, lat: Lattice, i: int, bands=(None,)) -> list[jax.Ar
     _, h_last = last.coefficients(jnp.reshape(lat.partner, (-1, 2)), lam, channel=channel, scale=lat.scale_w)
     coefficients.append(jnp.reshape(h_last, (-1, len(sel.window))).astype(cd))
     return [_amplitude(scene, used, coefficients, lat.front_g, lat.g_last, lat.total, lat.projection, lam,
-                       lat.radii, scene.view_angle[0], scene.view_angle[1], lat.sigma, cd, band) for band in bands]
+                       lat.radii, scene.view_angle[0], scene.view_angle[1], lat.window, cd, band) for band in bands]
 
 
 def _box(sel):
@@ -275,16 +276,22 @@ def gap_transfer(behind, carrier, root0, lam, z, cd):
     return jnp.where(propagating, expi(phase, cd), 0)
 
 
-def eye_transfer(scene, f2, lam, sigma, cd):
-    """The eye's coherent transfer at front-plane ``|F|² = f2`` (eye frame): the pupil, its edge spread over
-    ``sigma`` (erfc), and the residual defocus phase ``π W λ L² |F|²``."""
+def eye_transfer(scene, f2, lam, window, cd):
+    """The eye's coherent transfer at front-plane ``|F|² = f2`` (eye frame): the pupil at ``x2 = λ L F`` with its
+    soft edge (:func:`~wavemoire.elements.aperture.soft_disc`), and the residual defocus phase ``π W λ L² |F|²``.
+
+    The edge is the eye's ``pupil_edge``, or the pupil pixel of a window ``window`` (m, ``(Wy, Wx)`` or a scalar)
+    where that is wider, as :func:`~wavemoire.elements.aperture.pupil_spread` sets it on the render's pupil grid
+    (pitch ``λL/W``)."""
     L = scene.distance
     eye = scene.eye
-    out = expi(jnp.pi * _residual_defocus(scene, lam) * lam * L**2 * f2, cd)
+    ll = lam * L
+    out = expi(jnp.pi * _residual_defocus(scene, lam) * ll * L * f2, cd)
     if eye.pupil_diameter is None:
         return out
-    cutoff = jnp.reshape(eye.pupil_diameter, ()) / (2 * lam * L)
-    return out * 0.5 * jax.scipy.special.erfc((safe_sqrt(f2) - cutoff) / (math.sqrt(2) * sigma))
+    wy, wx = np.broadcast_to(np.asarray(window, float), (2,))
+    spread = pupil_spread(eye.pupil_edge, ll / wy, ll / wx)
+    return out * soft_disc(ll**2 * f2, jnp.reshape(eye.pupil_diameter, ()) / 2, spread)
 
 
 def _residual_defocus(scene, lam):
@@ -293,7 +300,7 @@ def _residual_defocus(scene, lam):
                             jnp.reshape(eye.defocus(lam), ()))
 
 
-def _amplitude(scene, used, coefficients, front_g, g_last, total, projection, lam, radii, theta, phi, sigma, cd,
+def _amplitude(scene, used, coefficients, front_g, g_last, total, projection, lam, radii, theta, phi, window, cd,
                band):
     """``A`` of every front combination and partner order ``(K, W)`` (module docstring)."""
     n = len(used)
@@ -315,4 +322,4 @@ def _amplitude(scene, used, coefficients, front_g, g_last, total, projection, la
         z = front_gap(scene.gaps[k], radii[j - 1], radii[j], L)
         amp = amp * gap_transfer(behind, carrier, root0, lam, z, cd)
     f2 = jnp.sum((total @ projection.T) ** 2, axis=-1)
-    return (amp * eye_transfer(scene, f2, lam, sigma, cd)).astype(cd)
+    return (amp * eye_transfer(scene, f2, lam, window, cd)).astype(cd)

@@ -31,7 +31,7 @@ from .. import _checks, _sampling
 from .._grid import coords
 from .._numerics import expi, propagation_residual
 from .._types import Param, PitchLike, PointLike, Shape2
-from ..elements.aperture import circle_coverage
+from ..elements.aperture import pupil_profile
 from ..eye.cdfr import cdfr
 from ..eye.model import Eye
 from ..facets.texture import FourierTexture, SampledTexture
@@ -197,8 +197,8 @@ def retina_field(
     phase, ok = propagation_residual(lam**2 * (FX**2 + FY**2), zp / lam)
     H = jnp.where(ok, H * expi(phase, cd), 0)
     u_plane = centred_dft2(H, -1) * (1 / (ny * dxo[0] * nx * dxo[1]))
-    out, _ = cdfr(u_plane, dxo, lam, Lp, d, eye.focal_length, eye.pupil_diameter, defocus=eye.defocus(lam),
-                  check=check, converging=illumination == "converging")
+    out, _ = cdfr(u_plane, dxo, lam, Lp, d, eye.focal_length, eye.pupil_diameter, pupil_edge=eye.pupil_edge,
+                  defocus=eye.defocus(lam), check=check, converging=illumination == "converging")
     return Field(out, dr, lam, path=L + d)
 
 
@@ -214,7 +214,8 @@ def _retina_route(v, uv, amp, shared, texture, method, eye, lam, L, d, dr, shape
     H = surface_spectrum(mapped, uv, amp, shared, texture, method, FX, FY, lam, zhat, line_filter, chunk, **options)
     if eye.pupil_diameter is not None:
         ld = lam * d
-        H = H * circle_coverage(ld * FY, ld * FX, eye.pupil_diameter / 2, ld / (ny * dr[0]), ld / (nx * dr[1]))
+        H = H * pupil_profile(ld * FY, ld * FX, eye.pupil_diameter / 2, eye.pupil_edge, ld / (ny * dr[0]),
+                              ld / (nx * dr[1]))
     out = centred_dft2(H, -1) * (1 / (ny * dr[0] * nx * dr[1]))
     y, x = coords(ny, dr[0]), coords(nx, dr[1])
     return out * expi(jnp.pi * y[:, None] ** 2 / (lam * d), out.dtype) * expi(jnp.pi * x[None, :] ** 2 / (lam * d),
