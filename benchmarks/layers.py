@@ -24,16 +24,20 @@ falls like ``1/sqrt(K)`` to a floor set by the light cone's diffraction at the I
 ``log error`` against ``log K`` is reported (``-0.5`` for ``1/sqrt(K)``).
 
 **3. Windows: a tile against a window twice as large.** The default stack on the plane route, non-periodic windows
-of width ``W`` (dx = 8 µm, one band for both) and ``2W`` on the same axis; ``rel L2`` over the inner half of the
-small window's retina against the same samples of the large one. ``render``: the library's circular eye (CdFr on
-the window). The other rows take the library's front-plane field ``M`` of both windows and image it in plain numpy,
-``|IFFT(FFT(M) P)|²`` in focus with ``P`` the pupil disc of cutoff ``D / (2 λ L)``: sharp, or with an edge of width
-``σ``, on the window (circular) or on a 2x zero-padded grid (linear); the large window always padded. Two edge
-profiles (``r = |f|``): the closed form's ``erfc((r - f_c) / (√2 σ)) / 2`` ("erfc in r"), and the same edge written
-in ``r²``, ``erfc((r² - f_c²) / (2 f_c √2 σ)) / 2`` ("erfc in r²"). The first is a cone at ``f = 0`` (of slope
-``∝ exp(-f_c² / 2σ²) / σ``), which gives the point spread ``r⁻³`` tails once ``σ`` nears ``f_c``; the second
-is smooth everywhere. It measures what removing the wrap-around needs: zero padding alone, or also a pupil edge of
-fixed width (the closed form's edge is spread over ``1/W``), and of which profile.
+of width ``W`` (dx = 8 µm, one band for both) and ``2W`` on the same axis; ``rel L2`` of the small window's retina
+(its inner half, and all of it) against the same samples of the large one. ``render``: the library with its default
+soft pupil edge (0.2 mm), whose plane route renders a non-periodic window with the margin of the linear eye
+(``plan.margin``), and with a sharp pupil (``pupil_edge=0``: no margin, the eye circular on the window). The other
+rows take the library's front-plane field ``M`` of both windows and image it in plain numpy, ``|IFFT(FFT(M) P)|²``
+in focus with ``P`` the pupil of radius ``R = D/2`` at the pupil plane (``r = λ L |f|``): sharp, or with an edge of
+width ``s``, on the window (circular) or on a 2x zero-padded grid (linear); the large window always padded. Two
+edge profiles: ``erfc((r - R) / (√2 s)) / 2`` ("erfc in r") and the library's ``erfc((r² - R²) / (2√2 R s)) / 2``
+("erfc in r²"). The first is a cone at ``r = 0``, which gives the point spread ``r⁻³`` tails once ``s`` nears
+``R``; the second is smooth everywhere.
+
+**4. The pupil edge and the visibility.** The default scene's visibility (lattice route, the closed form with its
+estimated error) for ``pupil_edge`` = 0 (the sharp disc; the closed form spreads its edge over the pupil pixel of the
+19 mm window), 0.05, 0.1, 0.2 (the default) and 0.4 mm, and the first call's time (selection and compile included).
 """
 
 from __future__ import annotations
@@ -160,9 +164,9 @@ def _inner(a):
     return a[..., n // 4: n - n // 4, n // 4: n - n // 4]
 
 
-def _numpy_eye(m, dx, cutoff, sigma, pad, squared):
-    """``|IFFT(FFT(M) P)|²`` cropped to the window; ``M`` zero-padded ``pad`` times; the edge profile in ``|f|²``
-    when ``squared``."""
+def _numpy_eye(m, dx, radius, ll, edge, pad, squared):
+    """``|IFFT(FFT(M) P)|²`` cropped to the window; ``M`` zero-padded ``pad`` times; ``P`` of radius ``radius`` at the
+    pupil plane (``r = ll |f|``), its edge profile in ``r²`` when ``squared``."""
     from scipy.special import erfc
 
     n = m.shape[-1]
@@ -171,14 +175,23 @@ def _numpy_eye(m, dx, cutoff, sigma, pad, squared):
     field = np.zeros((size, size), complex)
     field[o:o + n, o:o + n] = m
     f = np.fft.fftfreq(size, dx)
-    radius = np.hypot(f[:, None], f[None, :])
-    if sigma == 0:
-        pupil = (radius <= cutoff).astype(float)
+    r = ll * np.hypot(f[:, None], f[None, :])
+    if edge == 0:
+        pupil = (r <= radius).astype(float)
     elif squared:
-        pupil = 0.5 * erfc((radius**2 - cutoff**2) / (2 * cutoff * np.sqrt(2) * sigma))
+        pupil = 0.5 * erfc((r**2 - radius**2) / (2 * radius * np.sqrt(2) * edge))
     else:
-        pupil = 0.5 * erfc((radius - cutoff) / (np.sqrt(2) * sigma))
+        pupil = 0.5 * erfc((r - radius) / (np.sqrt(2) * edge))
     return (np.abs(np.fft.ifft2(np.fft.fft2(field) * pupil)) ** 2)[o:o + n, o:o + n]
+
+
+EDGES = (0.05e-3, 0.1e-3, 0.2e-3, 0.4e-3)
+
+
+def _with_edge(scene, edge, **changes):
+    eye = scene.eye
+    return scene.rebuilt(eye=wm.Eye(eye.pupil_diameter, eye.focus_distance, eye.eye_length, pupil_edge=edge),
+                         **changes)
 
 
 def part_windows(args, repeats, budget, report, data):
@@ -188,34 +201,52 @@ def part_windows(args, repeats, budget, report, data):
     base = wm.default_scene()
     lit = next(i for i, e in enumerate(base.plan.emitters) if e)  # the channel the stack lights (green)
     dx = 8e-6
-    table = report.table(["W (mm)", "N", "eye", "pupil edge", "rel L2, inner half vs 2W"], "rrllr")
+    table = report.table(["W (mm)", "N", "eye", "pupil edge", "rel L2, inner half vs 2W", "rel L2, window vs 2W"],
+                         "rrllrr")
     widths = WINDOWS[:1] if args.quick else WINDOWS
     fronts = {}
-    for w in widths:
-        small = base.rebuilt(window=wm.Window((w, w), dx), route="plane")
-        large = base.rebuilt(window=wm.Window((2 * w, 2 * w), dx), route="plane", band=small.plan.band)
-        n, big = small.plan.shape[0], large.plan.shape[0]
-        o = (big - n) // 2
-        a = np.asarray(intensity_of(small)[lit])
-        b = np.asarray(intensity_of(large)[lit])[o:o + n, o:o + n]
-        table.add(f"{w * 1e3:.3f}", n, "render (circular)", "library's disc", fmt_e(rel_l2(_inner(a), _inner(b))))
-        fronts[w] = (small, large, n, o)
+    for edge in (base.eye.pupil_edge, 0.0):
+        for w in widths:
+            small = _with_edge(base, edge, window=wm.Window((w, w), dx), route="plane")
+            large = _with_edge(base, edge, window=wm.Window((2 * w, 2 * w), dx), route="plane",
+                               band=small.plan.band)
+            n, big = small.plan.shape[0], large.plan.shape[0]
+            o = (big - n) // 2
+            a = np.asarray(intensity_of(small)[lit])
+            b = np.asarray(intensity_of(large)[lit])[o:o + n, o:o + n]
+            how = (f"render, linear ({small.plan.margin} samples a side)" if small.plan.margin else
+                   "render, circular")
+            table.add(f"{w * 1e3:.3f}", n, how, f"{edge * 1e3:g} mm" if edge else "sharp (library's disc)",
+                      fmt_e(rel_l2(_inner(a), _inner(b))), fmt_e(rel_l2(a, b)))
+            if edge == 0:
+                fronts[w] = (small, large, n, o)
     w = widths[len(widths) // 2]  # the numpy eyes on the middle width
     small, large, n, o = fronts[w]
-    lam = jnp.asarray(base.wavelengths[lit])
-    cutoff = float(base.eye.pupil_diameter) / (2 * float(lam) * float(base.distance))
-    m = [np.asarray(render_module._front_field(s, s.plan, lam, render_module._emitted(s, s.plan, lit), None))
-         for s in (small, large)]
-    for sigma_w in (0.0, 0.5, 2.0, 4.0, 8.0):
-        sigma = sigma_w / w
-        for squared in (False, True) if sigma else (False,):
-            profile = "r²" if squared else "r"  # r = |f| (a "|" would split the markdown table's cell)
-            edge = "sharp" if sigma == 0 else (f"σ = {sigma_w:g}/W ({sigma:.0f} /m, "
-                                               f"f_c/σ = {cutoff / sigma:.1f}), erfc in {profile}")
-            ref = _numpy_eye(m[1], dx, cutoff, sigma, 2, squared)[o:o + n, o:o + n]
+    lam = float(base.wavelengths[lit])
+    radius, ll = float(base.eye.pupil_diameter) / 2, lam * float(base.distance)
+    m = [np.asarray(render_module._front_field(s, s.plan, jnp.asarray(lam), render_module._emitted(s, s.plan, lit),
+                                               None)) for s in (small, large)]
+    for edge in (0.0,) + EDGES:
+        for squared in (False, True) if edge else (False,):
+            label = "sharp" if edge == 0 else f"{edge * 1e3:g} mm, erfc in {'r²' if squared else 'r'}"
+            ref = _numpy_eye(m[1], dx, radius, ll, edge, 2, squared)[o:o + n, o:o + n]
             for pad, eye in ((1, "numpy, circular"), (2, "numpy, 2x padded")):
-                img = _numpy_eye(m[0], dx, cutoff, sigma, pad, squared)
-                table.add(f"{w * 1e3:.3f}", n, eye, edge, fmt_e(rel_l2(_inner(img), _inner(ref))))
+                img = _numpy_eye(m[0], dx, radius, ll, edge, pad, squared)
+                table.add(f"{w * 1e3:.3f}", n, eye, label, fmt_e(rel_l2(_inner(img), _inner(ref))), "")
+
+
+def part_edge(args, repeats, budget, report, data):
+    report.section("4. The pupil edge and the visibility")
+    base = wm.default_scene()
+    table = report.table(["pupil edge", "V", "estimated error", "first call (s)"], "lrrr")
+    for edge in (0.0,) + EDGES:
+        scene = _with_edge(base, edge)
+        start = time.perf_counter()
+        value, error = (float(x) for x in wm.visibility(scene, error=True))
+        elapsed = time.perf_counter() - start
+        default = " (default)" if edge == base.eye.pupil_edge else ""
+        table.add(f"{edge * 1e3:g} mm{default}" if edge else "sharp (pixel of the window)", f"{value:.4f}",
+                  f"{error:.2g}", fmt_time(elapsed, "s"))
 
 
 def plot(data, path):
@@ -236,7 +267,7 @@ def plot(data, path):
     save_plot(fig, path, dpi=110)
 
 
-PARTS = {"default": part_default, "coherence": part_coherence, "windows": part_windows}
+PARTS = {"default": part_default, "coherence": part_coherence, "windows": part_windows, "edge": part_edge}
 
 
 def main(argv=None) -> None:

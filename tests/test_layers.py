@@ -436,6 +436,23 @@ def test_surface_route_refusals():
         stack(layers, 0.5e-3, window=wm.Window((0.96e-3, 0.96e-3), 8e-6, center=(0.0, 1e-4)))
 
 
+def test_a_window_is_the_same_region_of_a_window_twice_as_large():
+    # The default stack (PenTile under ITO, 0.5 mm apart) on non-periodic windows of 1 mm and 2 mm at 8 µm: with the
+    # soft pupil edge the plane route renders each with the margin of the linear eye, so the small window's image
+    # is the large one's same region, edges included (a sharp pupil's circular eye: 2.5 % on the inner half).
+    # Float32, as a user renders it.
+    base = wm.default_scene()
+    dx, n = 8e-6, 128
+    small = base.rebuilt(window=wm.Window((n * dx, n * dx), dx), route="plane")
+    large = base.rebuilt(window=wm.Window((2 * n * dx, 2 * n * dx), dx), route="plane", band=small.plan.band)
+    assert small.plan.margin > 0
+    a = np.asarray(wm.render(small).intensity)
+    b = np.asarray(wm.render(large).intensity)[:, n // 2: n // 2 + n, n // 2: n // 2 + n]
+    err = rel_l2(a, b)
+    print(f"a 1 mm window against the same region of a 2 mm one: rel. L2 {err:.1e}")
+    assert err <= 1e-5
+
+
 def test_a_tile_is_the_same_region_of_a_larger_window():
     # A periodic scene (gratings of 100 µm and, as projected, 125 µm: their harmonics on multiples of 2 cycles/mm,
     # none within a pupil-grid cell of the 9.4 cycles/mm cutoff): a 1 mm tile centred off the axis and a 2 mm

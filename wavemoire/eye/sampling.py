@@ -30,6 +30,21 @@ from .focus import residual_defocus
 
 MIN_PUPIL_SAMPLES = 16
 HARD_PUPIL_SAMPLES = 4
+PSF_REACH = 0.75
+"""With a soft pupil edge ``s`` (m), the eye's point spread is negligible past ``PSF_REACH λL/s`` from its centre: a
+window's image differs from the infinite panel's by about ``exp(-21 x)`` (relative L2) at a margin of ``x λL/s``
+(``benchmarks/results/layers.md``, part 3), 1e-7 at this reach."""
+
+
+def psf_reach(wavelength: float, distance: float, pupil_diameter: float | None, pupil_edge: float,
+              defocus: float = 0.0) -> float | None:
+    """Object-side radius (m) past which the eye's coherent point spread is negligible (host-side floats):
+    ``PSF_REACH λL/s`` for the soft edge ``s = pupil_edge``, plus the geometric blur ``(D/2) L |W|`` of a residual
+    defocus ``W`` (dioptres). ``None`` where it does not fall off: a sharp pupil (``pupil_edge = 0``) spreads as
+    ``r^-3/2`` in amplitude; without a pupil the eye passes the whole grid."""
+    if pupil_diameter is None or pupil_edge == 0:
+        return None
+    return PSF_REACH * wavelength * distance / pupil_edge + pupil_diameter / 2 * distance * abs(defocus)
 
 
 @dataclass(frozen=True)
@@ -219,4 +234,5 @@ def check_eye_sampling(fn, u, d, lam, L, w, pd, *, object_chirp="input"):
     )
 
 
-__all__ = ["EyeSampling", "eye_sampling", "check_eye_sampling", "MIN_PUPIL_SAMPLES", "HARD_PUPIL_SAMPLES"]
+__all__ = ["psf_reach", "EyeSampling", "eye_sampling", "check_eye_sampling", "MIN_PUPIL_SAMPLES",
+           "HARD_PUPIL_SAMPLES"]

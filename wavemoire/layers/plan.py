@@ -46,7 +46,8 @@ class Plan:
         beats: the strongest predicted moiré beats (front plane), strongest first.
         low_frequency: beats below this (half the smallest layer fundamental) are moiré, not the layers' own
             structure.
-        margin: samples synthesised past each edge of the window for the moiré image (lattice route; else 0).
+        margin: samples synthesised past each edge of the window and cropped: on the lattice route for the moiré
+            image's filter; on the plane route (a non-periodic window, a soft pupil) for the linear eye; else 0.
         realizations, batch: partial-coherence realizations and how many run at once.
         computed, skipped: what is computed, and what is left out and why (one line each).
     """

@@ -21,7 +21,7 @@ from .._fft import fast_length
 from .._sampling import warn
 from ..eye.cdfr import eye_focal_length
 from ..eye.focus import residual_defocus
-from ..eye.sampling import _report
+from ..eye.sampling import _report, psf_reach
 from ..moire.beats import LayerSpectrum, layer_harmonics, predicted_beats
 from .geometry import front_gap, stack_radii
 from .patterns import PenTile
@@ -55,6 +55,7 @@ class _Draft:
     scene: object
     computed: list = field(default_factory=list)
     skipped: list = field(default_factory=list)
+    margin: int = 0
 
     def __post_init__(self):
         nom = self.scene.nominal
@@ -357,12 +358,37 @@ def _lines(d: _Draft) -> None:
                           f"cycles/mm ({how})")
 
 
+def _linear_eye(d: _Draft) -> None:
+    """The plane route's margin: a non-periodic window is rendered on a grid widened by the reach of the eye's point
+    spread and of the gaps' light, then cropped, so that its image is that of the panel (no wrap-around)."""
+    scene = d.scene
+    if d.route != "plane" or d.periodic:
+        return
+    lam = float(max(d.lam[i] for i in d.lit))
+    w = max(abs(float(residual_defocus(d.L, d.nom["eye_length"], eye_focal_length(d.nom["focus_distance"],
+                                                                                  d.nom["eye_length"]),
+                                       np.asarray(scene.eye.defocus(d.lam[i]))))) for i in d.lit)
+    reach = psf_reach(lam, d.L, d.D, scene.eye.pupil_edge, w)
+    if reach is None:
+        why = "without a pupil" if d.D is None else "with a sharp pupil (eye.pupil_edge=0) its tails fall as r^-3/2"
+        d.skipped.append(f"linear eye: the eye is a circular convolution on the window ({why}); the image wraps "
+                         f"around at its edges")
+        return
+    sine = min(lam / (2 * d.dx), 0.9)  # the steepest light the grid carries
+    depth = sum(front_gap(d.nom["gaps"][k], d.radii[k], d.radii[k + 1], d.L) for k in d.used[:-1])
+    spread = depth * sine / math.sqrt(1 - sine**2)
+    d.margin = int(math.ceil((reach + spread) / d.dx))
+    d.computed.append(f"linear eye: the window rendered {d.margin} samples ({d.margin * d.dx * 1e3:.3g} mm) wider a "
+                      f"side, the reach of the eye's point spread (soft pupil edge {scene.eye.pupil_edge * 1e3:g} mm) "
+                      f"and of the gaps' light, and cropped: the image is the panel's, without wrap-around")
+
+
 def _memory_check(d: _Draft) -> None:
     """The work arrays of one channel per realization (_memory.render_bytes), refused before any work if they do
     not fit; the realizations batched to a budget."""
     scene = d.scene
-    d.margin = int(math.ceil(LATTICE_MARGIN / (d.low * d.dx))) if d.route == "lattice" else 0
-    if d.margin:
+    if d.route == "lattice":
+        d.margin = int(math.ceil(LATTICE_MARGIN / (d.low * d.dx)))
         d.computed.append(f"the moiré image filtered on the window widened by {d.margin} samples a side (the panel "
                           f"goes on past it: no edge effects)")
     per = _memory.render_bytes(d.shape, d.n, complex_itemsize(scene), d.route, d.margin)
@@ -380,7 +406,8 @@ def plan_render(scene) -> Plan:
     (:class:`~wavemoire.SamplingWarning`) about a coarse one.
     """
     d = _Draft(scene)
-    for stage in (_layers, _channels, _route, _sampling, _beats, _window, _route_parts, _eye, _lines, _memory_check):
+    for stage in (_layers, _channels, _route, _sampling, _beats, _window, _route_parts, _eye, _lines, _linear_eye,
+                  _memory_check):
         stage(d)
     return Plan(shape=tuple(int(s) for s in d.shape), dx=float(d.dx),
                 retina_dx=float(d.dx * d.nom["eye_length"] / d.L), band=float(d.band), cutoff=tuple(d.cut),

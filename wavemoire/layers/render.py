@@ -18,12 +18,16 @@ frame (``converging=True``), at any focus and pupil. Coherence:
   PSF of its own plane (defocus ``1/R_e - 1/L`` added): exact for incoherent light where a layer varies little over
   the light cone a point sends to the pupil (``D g / R`` wide, 5 µm for a 3 mm pupil 0.5 mm behind at 0.3 m).
 
-The window is periodic for the eye (CdFr is a circular convolution in its frame); the gaps are propagated with zero
-padding (linear), or circularly for a periodic window (``Window(periodic=True)``: a scene that repeats with it).
+A periodic window (``Window(periodic=True)``: a scene that repeats with it) is rendered as it is: the gaps are
+propagated circularly and the eye (CdFr, a circular convolution in its frame) sees the repeating panel. Any other
+window is rendered on a grid ``plan.margin`` samples wider a side (the reach of the eye's point spread with its soft
+pupil edge and of the gaps' light: the linear eye), the gaps propagated with zero padding, and cropped: its image is
+that of the panel around it, as a larger window's or a neighbouring tile's.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import equinox as eqx
@@ -238,12 +242,17 @@ def _channel(scene, plan, lam_index, key):
         return wide[inner], lowpass(wide, plan.dx, plan.low_frequency, even=False)[inner]
     if plan.route == "surface":
         return jnp.abs(_eye(scene, plan, _surface_front_field(scene, plan, lam, lam_index), lam)[0]) ** 2, None
-    sources = _emitted(scene, plan, lam_index)
+    # The plane route: on the window widened by the plan's margin (the linear eye), cropped to the window.
+    m = plan.margin
+    grid = dataclasses.replace(plan, shape=(plan.shape[0] + 2 * m, plan.shape[1] + 2 * m)) if m else plan
+    sources = _emitted(scene, grid, lam_index)
     if plan.coherence == "incoherent":
-        return _incoherent(scene, plan, lam, sources), None
-    if plan.coherence == "partial":
-        return _partial(scene, plan, lam, sources, key), None
-    return _coherent(scene, plan, lam, sources), None
+        out = _incoherent(scene, grid, lam, sources)
+    elif plan.coherence == "partial":
+        out = _partial(scene, grid, lam, sources, key)
+    else:
+        out = _coherent(scene, grid, lam, sources)
+    return out[m:m + plan.shape[0], m:m + plan.shape[1]], None
 
 
 def render(scene: Scene, *, key: jax.Array | None = None, progress: Callable[[int], object] | None = None
