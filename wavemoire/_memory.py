@@ -64,6 +64,17 @@ def require_memory(fn: str, nbytes: float | int, what: str) -> None:
         )
 
 
+def require_disk(fn: str, nbytes: float | int, path: str, what: str) -> None:
+    """Raise ``ValueError`` when ``nbytes`` would not fit on the disk holding ``path`` (a folder that exists), with
+    5 % to spare."""
+    import shutil
+
+    free = shutil.disk_usage(path).free
+    if nbytes > 0.95 * free:
+        raise ValueError(f"{fn}: {what} needs about {_gb(nbytes)} GB on disk, more than the {_gb(free)} GB free "
+                         f"at {path!r}; choose another folder or a smaller panel")
+
+
 def grid_bytes(shape, batch: int, itemsize: int, arrays: float | int) -> float:
     """Bytes of ``arrays`` grid-sized work arrays of ``itemsize`` bytes over a batch."""
     n = 1

@@ -18,7 +18,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
-import sys
+import tomllib
 from importlib import resources
 from pathlib import Path
 
@@ -34,10 +34,6 @@ from ..layers.materials import Amplitude, Phase, ThinFilm
 from ..layers.patterns import COLOURS, ITOMesh, Lines, PenTile
 from ..layers.scene import COHERENCE, ROUTES, Scene, Window
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
 
 __all__ = ["load_scene", "default_scene", "scene_dict", "SceneFileError", "DEFAULT_SCENE"]
 

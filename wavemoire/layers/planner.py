@@ -29,7 +29,7 @@ from .flat_sizes import surface_sizes
 from .plan import Plan, colour_of
 
 __all__ = ["plan_render", "complex_itemsize", "BAND_FACTOR", "WINDOW_PERIODS", "LATTICE_SAMPLING",
-           "LATTICE_MARGIN"]
+           "LATTICE_MARGIN", "DEFAULT_TILE"]
 
 BAND_FACTOR = 4.0
 """Harmonics kept up to this multiple of the eye's coherent cutoff, by default (plane and surface routes)."""
@@ -44,6 +44,8 @@ LATTICE_MARGIN = 8.0
 that the moiré image is filtered there without edge effects (``Retina.low``; measured in the tests: 2 % of the
 default stack's moiré contrast at 7.3 periods)."""
 MAX_SAMPLES = 4096
+DEFAULT_TILE = 1024
+"""Samples a side of a tile of the tiles route by default (its margin comes on top)."""
 WORK_BUDGET = 1.0e9  # bytes of work arrays per batch of partial-coherence realizations
 FN = "render"
 
@@ -156,7 +158,7 @@ def _route(d: _Draft) -> None:
     d.route = scene.route or _auto_route(scene, d.used, d.curved, d.tilted)
     if d.route == "lattice":
         _check_lattice(FN, scene, d.used, d.curved)
-    if d.route == "plane" and (d.curved or d.tilted):
+    if d.route in ("plane", "tiles") and (d.curved or d.tilted):
         raise ValueError(f"{FN}: route: the plane route renders flat layers facing the eye; this scene has "
                          f"{f'curved layers {d.curved}' if d.curved else 'a viewing angle'}: use route='surface' "
                          f"(or None)")
@@ -303,8 +305,8 @@ def _route_parts(d: _Draft) -> None:
 
 
 def _eye(d: _Draft) -> None:
-    """The eye's sampling on this grid (in its own frame: no object-side chirp is formed); the lattice route forms
-    no eye transform."""
+    """The eye's sampling on the grid it runs on (the window, widened by the linear eye's margin; in its own frame:
+    no object-side chirp is formed); the lattice route forms no eye transform."""
     if d.route == "lattice":
         return
     nom = d.nom
@@ -312,7 +314,8 @@ def _eye(d: _Draft) -> None:
     for i in d.lit:
         wl = float(d.lam[i])
         w = float(residual_defocus(d.L, nom["eye_length"], f, np.asarray(d.scene.eye.defocus(wl))))
-        rep = _report(d.shape, np.array([d.dx, d.dx]), wl, d.L, w, d.D, None, "none")
+        grid = (d.shape[0] + 2 * d.margin, d.shape[1] + 2 * d.margin)  # the eye runs on the widened grid
+        rep = _report(grid, np.array([d.dx, d.dx]), wl, d.L, w, d.D, None, "none")
         if not rep.ok:
             raise ValueError(f"{FN}: the eye at {wl * 1e9:.1f} nm on this window: " + "; ".join(rep.problems))
         for message in rep.warnings:
@@ -322,12 +325,12 @@ def _eye(d: _Draft) -> None:
 def _lines(d: _Draft) -> None:
     """What is computed, what is not: gaps, coherence, pupil, chromatic defocus, each layer."""
     scene, nom, route = d.scene, d.nom, d.route
-    d.propagate = tuple(nom["gaps"][k] > 0 and route == "plane" for k in d.used[:-1])
+    d.propagate = tuple(nom["gaps"][k] > 0 and route in ("plane", "tiles") for k in d.used[:-1])
     for k, p in zip(d.used[:-1], d.propagate):
         if p:
             d.computed.append(f"gap {k} ({nom['gaps'][k] * 1e3:.4g} mm): angular-spectrum propagation in the eye's "
                               f"frame (perspective scale {d.radii[k] / d.radii[k + 1]:.6f})")
-        elif scene.coherence != "incoherent" and route == "plane":
+        elif scene.coherence != "incoherent" and route in ("plane", "tiles"):
             d.skipped.append(f"gap {k}: zero, no propagation")
     if scene.coherence == "incoherent":
         d.computed.append("incoherent: geometric intensity through the layers' |t|^2, blurred by each emitter "
@@ -352,7 +355,7 @@ def _lines(d: _Draft) -> None:
             d.computed.append(f"layer {k}: {type(layer.pattern).__name__} {role}, its lattice series (the orders "
                               f"the closed form selects)")
             continue
-        how = ("band-limited synthesis" if route == "plane" else
+        how = ("band-limited synthesis" if route in ("plane", "tiles") else
                "a Fourier texture on its " + ("surface" if layer.surface is not None else "flat rectangle"))
         d.computed.append(f"layer {k}: {type(layer.pattern).__name__} {role}, harmonics to {d.band * 1e-3:.4g} "
                           f"cycles/mm ({how})")
@@ -362,7 +365,7 @@ def _linear_eye(d: _Draft) -> None:
     """The plane route's margin: a non-periodic window is rendered on a grid widened by the reach of the eye's point
     spread and of the gaps' light, then cropped, so that its image is that of the panel (no wrap-around)."""
     scene = d.scene
-    if d.route != "plane" or d.periodic:
+    if d.route not in ("plane", "tiles") or d.periodic:
         return
     lam = float(max(d.lam[i] for i in d.lit))
     w = max(abs(float(residual_defocus(d.L, d.nom["eye_length"], eye_focal_length(d.nom["focus_distance"],
@@ -391,12 +394,17 @@ def _memory_check(d: _Draft) -> None:
         d.margin = int(math.ceil(LATTICE_MARGIN / (d.low * d.dx)))
         d.computed.append(f"the moiré image filtered on the window widened by {d.margin} samples a side (the panel "
                           f"goes on past it: no edge effects)")
-    per = _memory.render_bytes(d.shape, d.n, complex_itemsize(scene), d.route, d.margin)
+    # The tiles route renders one tile at a time (render_tiles checks the tiling it is given, and the disk).
+    shape = tuple(min(n, DEFAULT_TILE) for n in d.shape) if d.route == "tiles" else d.shape
+    per = _memory.render_bytes(shape, d.n, complex_itemsize(scene), d.route, d.margin)
     d.batch = 1
     if scene.coherence == "partial":
         d.batch = int(max(1, min(scene.realizations, WORK_BUDGET // per)))
-    _memory.require_memory(FN, per * d.batch, f"a {d.shape[0]}x{d.shape[1]} render of {d.n} layers"
-                           + (f" ({d.batch} realizations at once)" if d.batch > 1 else ""))
+    what = f"a {shape[0]}x{shape[1]} {'tile' if d.route == 'tiles' else 'render'} of {d.n} layers"
+    _memory.require_memory(FN, per * d.batch, what + (f" ({d.batch} realizations at once)" if d.batch > 1 else ""))
+    if d.route == "tiles":
+        d.computed.append(f"tiles route: the window rendered as tiles of up to {shape[0]} x {shape[1]} samples "
+                          f"(render_tiles: into an on-disk store, resumable)")
 
 
 def plan_render(scene) -> Plan:
@@ -406,7 +414,7 @@ def plan_render(scene) -> Plan:
     (:class:`~wavemoire.SamplingWarning`) about a coarse one.
     """
     d = _Draft(scene)
-    for stage in (_layers, _channels, _route, _sampling, _beats, _window, _route_parts, _eye, _lines, _linear_eye,
+    for stage in (_layers, _channels, _route, _sampling, _beats, _window, _route_parts, _linear_eye, _eye, _lines,
                   _memory_check):
         stage(d)
     return Plan(shape=tuple(int(s) for s in d.shape), dx=float(d.dx),

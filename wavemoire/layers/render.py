@@ -27,7 +27,6 @@ that of the panel around it, as a larger window's or a neighbouring tile's.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 
 import equinox as eqx
@@ -229,10 +228,21 @@ def _surface_front_field(scene, plan, lam, lam_index):
     return acc
 
 
+class _Grid:
+    """The plan with the grid a plane-route channel is computed on: its ``shape`` (the window widened by the margin)
+    and ``center`` (the plan's, or a traced one: every tile of a panel through one compiled program)."""
+
+    def __init__(self, plan, shape, center):
+        self.plan, self.shape, self.center = plan, shape, center
+
+    def __getattr__(self, name):
+        return getattr(self.plan, name)
+
+
 @eqx.filter_jit
-def _channel(scene, plan, lam_index, key):
+def _channel(scene, plan, lam_index, key, center=None):
     """``(intensity, low)`` of one channel: ``low`` the lattice route's moiré-band part (:class:`Retina`), else
-    ``None``."""
+    ``None``. ``center`` (plane route only) replaces the window's centre ``plan.center`` with a traced ``(y, x)``."""
     lam = jnp.asarray(scene.wavelengths[lam_index], jnp.result_type(scene.distance))
     if plan.route == "lattice":
         from ..moire.synthesis import lattice_intensity
@@ -244,7 +254,7 @@ def _channel(scene, plan, lam_index, key):
         return jnp.abs(_eye(scene, plan, _surface_front_field(scene, plan, lam, lam_index), lam)[0]) ** 2, None
     # The plane route: on the window widened by the plan's margin (the linear eye), cropped to the window.
     m = plan.margin
-    grid = dataclasses.replace(plan, shape=(plan.shape[0] + 2 * m, plan.shape[1] + 2 * m)) if m else plan
+    grid = _Grid(plan, (plan.shape[0] + 2 * m, plan.shape[1] + 2 * m), plan.center if center is None else center)
     sources = _emitted(scene, grid, lam_index)
     if plan.coherence == "incoherent":
         out = _incoherent(scene, grid, lam, sources)
@@ -269,6 +279,9 @@ def render(scene: Scene, *, key: jax.Array | None = None, progress: Callable[[in
         a :class:`Retina`; differentiable in every traced leaf of the scene, jittable with ``eqx.filter_jit``.
     """
     plan = _checks.scene("render", scene).plan
+    if plan.route == "tiles":
+        raise ValueError("render: scene: route='tiles' renders into an on-disk store tile by tile: call "
+                         "render_tiles(scene, out) (or route='plane' for a window that fits in memory)")
     key = jax.random.PRNGKey(0) if key is None else key
     channels = []
     for i in range(len(scene.wavelengths)):

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import copy
+import hashlib
 import weakref
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -20,7 +22,7 @@ from .geometry import front_gap, stack_radii
 __all__ = ["Scene", "Window", "COHERENCE", "ROUTES"]
 
 COHERENCE = ("coherent", "partial", "incoherent")
-ROUTES = ("lattice", "plane", "surface")
+ROUTES = ("lattice", "plane", "surface", "tiles")
 
 
 class _Frozen(dict):
@@ -97,7 +99,9 @@ class Scene(eqx.Module):
             :mod:`wavemoire.moire.synthesis`), ``"plane"`` (flat layers facing the eye, band-limited to ``band``: each
             carried across its gap by angular-spectrum propagation, the eye on the window's grid), ``"surface"`` (each
             layer's retinal image, :func:`~wavemoire.retina_field`, brought back to the front plane by
-            :func:`~wavemoire.icdfr`: the paper's composition, for curved or tilted layers), or ``None``: the surface
+            :func:`~wavemoire.icdfr`: the paper's composition, for curved or tilted layers), ``"tiles"`` (the plane
+            route on a window too large for one grid: :func:`~wavemoire.render_tiles` renders it tile by tile into an
+            on-disk store; the planner checks the memory of one tile), or ``None``: the surface
             route for curved or tilted layers, the lattice route where the closed form describes the stack (coherent,
             one emitter behind transmitting layers, a pupil) and the planner chooses the sampling (no ``band`` and no
             ``window`` given: a given grid is the plane route's), else the plane route. Static.
@@ -246,6 +250,20 @@ class Scene(eqx.Module):
             out[name] = tuple(float(x) for x in np.ravel(v)) if name in ("gaps", "view_angle") else float(v)
         out.setdefault("pupil_diameter", None)
         return _Frozen(out)
+
+    def digest(self) -> str:
+        """A hex digest of everything the scene computes from: its concrete leaves and static choices (host-side;
+        the key of the closed form's cached selection and of a tiled render's store)."""
+        h = hashlib.sha256()
+        for leaf in jax.tree_util.tree_leaves(self):
+            h.update(np.asarray(leaf).tobytes())
+        h.update(repr((self.nominal, self.eye.pupil_edge, self.eye.chromatic, self.plan.window, self.plan.center,
+                       self.plan.dx, self.plan.layers,
+                       self.plan.emitters, self.wavelengths, self.band, self.rtol,
+                       [(type(layer.pattern).__name__, layer.pattern.nominal, getattr(layer.pattern, "channels", None),
+                         getattr(layer.pattern, "kind", None), layer.emitter, type(layer.material).__name__)
+                        for layer in self.layers])).encode())
+        return h.hexdigest()
 
     def radii(self) -> jnp.ndarray:
         """Distance (m) from the eye lens to each layer, front to back."""

@@ -109,19 +109,6 @@ class Selection:
                 f"pairs, tolerance {self.tau:.2g}, harmonics examined to {self.bank * 1e-3:.4g} cycles/mm")
 
 
-def _concrete_key(scene) -> str:
-    """A digest of everything the selection depends on: the scene's concrete leaves and static choices."""
-    h = hashlib.sha256()
-    for leaf in jax.tree_util.tree_leaves(scene):
-        h.update(np.asarray(leaf).tobytes())
-    h.update(repr((scene.nominal, scene.eye.pupil_edge, scene.plan.window, scene.plan.layers, scene.plan.emitters, scene.wavelengths,
-                   scene.band, scene.rtol, [(type(layer.pattern).__name__, layer.pattern.nominal,
-                                             getattr(layer.pattern, "channels", None),
-                                             getattr(layer.pattern, "kind", None), layer.emitter,
-                                             type(layer.material).__name__) for layer in scene.layers])).encode())
-    return h.hexdigest()
-
-
 def selection(scene) -> Selection:
     """The scene's :class:`Selection` (built from its concrete values on first use, then cached)."""
     holder = scene.closed_form
@@ -146,9 +133,9 @@ class Holder:
     def __init__(self, scene, variants=()):
         self.scene = scene
         self.variants = tuple(variants)
-        h = hashlib.sha256(_concrete_key(scene).encode())
+        h = hashlib.sha256(scene.digest().encode())
         for v in self.variants:
-            h.update(_concrete_key(v).encode())
+            h.update(v.digest().encode())
         self.key = h.hexdigest()
         self.value = None
 

@@ -37,7 +37,6 @@ eye's frame (the orthographic projection at the window's centre), the light cros
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import jax
