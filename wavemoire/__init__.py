@@ -48,6 +48,9 @@ from .layers.patterns import PenTile as PenTile
 from .layers.plan import Plan as Plan
 from .layers.render import Retina as Retina
 from .layers.render import render as render
+from .layers.tiles import TilePlan as TilePlan
+from .layers.tiles import plan_tiles as plan_tiles
+from .layers.tiles import render_tiles as render_tiles
 from .layers.scene import Scene as Scene
 from .app.scene_file import default_scene as default_scene
 from .app.scene_file import load_scene as load_scene
@@ -149,6 +152,9 @@ __all__ = [
     "Scene",
     "Plan",
     "render",
+    "render_tiles",
+    "plan_tiles",
+    "TilePlan",
     "Retina",
     "moire_contrast",
     "moire_image",
