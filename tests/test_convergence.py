@@ -172,6 +172,7 @@ def _check(scene, reference, rtol=1e-2):
     v_ref, c_ref, f_ref = reference
     v, err = (float(x) for x in wm.visibility(scene, error=True))
     actual = abs(v - v_ref)
+    print(f"V {v:.4f} (estimated error {err:.2g}), brute force {v_ref:.4f}")
     assert actual <= rtol * v_ref, (v, v_ref)
     peaks = wm.moire_peaks(scene, count=8)
     for c, f in zip(c_ref, f_ref):

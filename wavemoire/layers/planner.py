@@ -362,10 +362,11 @@ def _lines(d: _Draft) -> None:
 
 
 def _linear_eye(d: _Draft) -> None:
-    """The plane route's margin: a non-periodic window is rendered on a grid widened by the reach of the eye's point
-    spread and of the gaps' light, then cropped, so that its image is that of the panel (no wrap-around)."""
+    """The linear eye's margin (plane, tiles and surface routes): a non-periodic window is rendered on a grid widened
+    by the reach of the eye's point spread and of the gaps' light, then cropped, so that its image is that of the
+    panel (no wrap-around)."""
     scene = d.scene
-    if d.route not in ("plane", "tiles") or d.periodic:
+    if d.route == "lattice" or d.periodic:
         return
     lam = float(max(d.lam[i] for i in d.lit))
     w = max(abs(float(residual_defocus(d.L, d.nom["eye_length"], eye_focal_length(d.nom["focus_distance"],
@@ -377,9 +378,11 @@ def _linear_eye(d: _Draft) -> None:
         d.skipped.append(f"linear eye: the eye is a circular convolution on the window ({why}); the image wraps "
                          f"around at its edges")
         return
-    sine = min(lam / (2 * d.dx), 0.9)  # the steepest light the grid carries
+    # The gaps' light spreads sideways on the plane route (angular spectrum, up to the steepest light the grid
+    # carries); the surface route composes the layers' images at the front plane, with no propagation.
+    sine = min(lam / (2 * d.dx), 0.9)
     depth = sum(front_gap(d.nom["gaps"][k], d.radii[k], d.radii[k + 1], d.L) for k in d.used[:-1])
-    spread = depth * sine / math.sqrt(1 - sine**2)
+    spread = depth * sine / math.sqrt(1 - sine**2) if d.route != "surface" else 0.0
     d.margin = int(math.ceil((reach + spread) / d.dx))
     d.computed.append(f"linear eye: the window rendered {d.margin} samples ({d.margin * d.dx * 1e3:.3g} mm) wider a "
                       f"side, the reach of the eye's point spread (soft pupil edge {scene.eye.pupil_edge * 1e3:g} mm) "

@@ -250,11 +250,12 @@ def _channel(scene, plan, lam_index, key, center=None):
         wide = lattice_intensity(scene, plan, lam_index, plan.margin)
         inner = (slice(plan.margin, plan.margin + plan.shape[0]), slice(plan.margin, plan.margin + plan.shape[1]))
         return wide[inner], lowpass(wide, plan.dx, plan.low_frequency, even=False)[inner]
-    if plan.route == "surface":
-        return jnp.abs(_eye(scene, plan, _surface_front_field(scene, plan, lam, lam_index), lam)[0]) ** 2, None
-    # The plane route: on the window widened by the plan's margin (the linear eye), cropped to the window.
+    # On the window widened by the plan's margin (the linear eye), cropped to the window.
     m = plan.margin
     grid = _Grid(plan, (plan.shape[0] + 2 * m, plan.shape[1] + 2 * m), plan.center if center is None else center)
+    if plan.route == "surface":
+        out = jnp.abs(_eye(scene, plan, _surface_front_field(scene, grid, lam, lam_index), lam)[0]) ** 2
+        return out[m:m + plan.shape[0], m:m + plan.shape[1]], None
     sources = _emitted(scene, grid, lam_index)
     if plan.coherence == "incoherent":
         out = _incoherent(scene, grid, lam, sources)

@@ -23,9 +23,9 @@ are chosen by what reaches the eye and by the size of their coefficients, not by
 components that are counted apart here. ``m`` with two or more nonzero layers ``m_k`` are the moiré; a single
 nonzero ``m_k`` is a layer's own structure (excluded from the visibility).
 
-The structure is static and the values smooth, so it is a function for gradient descent: the pupil's edge is spread
-over the window's frequency resolution ``1/W`` (a finite patch of panel: a component crossing the pupil fades in over
-``1/W``, as in the render, instead of jumping); the last layer's partner orders are re-anchored with the traced
+The structure is static and the values smooth, so it is a function for gradient descent: the pupil's edge is soft
+(the eye's ``pupil_edge``, or the window's pupil pixel where that is wider: a component crossing the pupil fades in,
+as in the render, instead of jumping; :func:`eye_transfer`); the last layer's partner orders are re-anchored with the traced
 parameters inside a window that always holds the whole pupil disc (an order leaves the window only where its
 amplitude is zero). Each result comes with a second one from a finer selection; their difference is the reported
 figure's estimated truncation error.

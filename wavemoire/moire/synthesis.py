@@ -9,9 +9,9 @@ centre, ``Δ`` the front-plane pitch), evaluated exactly at every sample as a se
 of phases and one matrix product, ``C`` the components of the reported level (a few thousand for the default stack).
 
 Nothing is band-limited but by the pupil, so no harmonic the eye passes is missing, and the image is that of an
-infinite panel: no window edge and no wrap-around (the plane route's circular eye). The pupil's edge is spread over
-``1/W`` exactly as in the closed form, so the image's moiré components are the closed form's reported ones and the
-closed form's finer level is the image's error estimate (:meth:`~wavemoire.Plan.moire_error`).
+infinite panel: no window edge and no wrap-around. The pupil's soft edge is the closed form's, so the image's moiré
+components are the closed form's reported ones and the closed form's finer level is the image's error estimate
+(:meth:`~wavemoire.Plan.moire_error`).
 """
 
 from __future__ import annotations

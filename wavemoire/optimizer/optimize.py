@@ -11,7 +11,7 @@
    ``max_i |P g_i| / |V|`` (``P g`` the gradient with the components that push against an active bound removed)
    as its stopping rule; it can end on a bound, and says why it stopped.
 5. The best polished start is polished once more on a selection of harmonics made at its own parameters
-   (:meth:`~wavemoire.Scene.reselected`; the plan, hence the window and the pupil edge's spread ``1/W``, stays the
+   (:meth:`~wavemoire.Scene.reselected`; the plan, hence the window (and any pupil pixel's spread of the edge), stays the
    starting scene's, so that every stage minimises the same function; the sweep and the refinement share one
    selection made to serve the whole box), to a tolerance scaled to its visibility (the truncation error is absolute: a design 10x less visible needs
    a 10x tighter tolerance for the same relative accuracy); its visibility and estimated error are reported.
