@@ -304,7 +304,9 @@ def _contrast(scene):
     return wm.moire_contrast(wm.render(scene), jnp.asarray(FREQ, scene.distance.dtype))
 
 
-@pytest.mark.parametrize("route", ["plane", "lattice"])
+# The lattice route's case takes 35 s (the closed form's selection, compiled in float64 and float32, forward and
+# reverse); the closed form's own gradients are checked by default (tests/test_visibility.py).
+@pytest.mark.parametrize("route", ["plane", pytest.param("lattice", marks=pytest.mark.slow)])
 def test_moire_contrast_gradients_agree_with_finite_differences_in_float64_and_float32(route):
     base = [138e-6, 0.02, 11e-6]
     scene = contrast_of(*base, route=route)
@@ -407,6 +409,21 @@ def _curved_stack():
     layers = [wm.Layer(wm.ITOMesh(), wm.ThinFilm(50e-9, 1.9)),
               wm.Layer(wm.Lines(162e-6), emitter=True, surface=wm.cylindrical_cap(0.7e-3, 0.7e-3, 5e-3, 6, 1))]
     return layers, window
+
+
+def test_a_surface_route_window_is_the_same_region_of_a_window_twice_as_large():
+    # An emitting grating on a 0.7 mm cylindrical cap (a finite object, inside both windows) on the surface route,
+    # imaged on a 0.96 mm and a 1.92 mm window at 8 µm: with the linear eye's margin the small window's image is the
+    # large one's same region, edges included.
+    cap = wm.cylindrical_cap(0.7e-3, 0.7e-3, 5e-3, 6, 1)
+    layers = [wm.Layer(wm.Lines(162e-6), emitter=True, surface=cap)]
+    dx, n = 8e-6, 120
+    small = wm.render(stack(layers, [], window=wm.Window((n * dx, n * dx), dx)))
+    large = wm.render(stack(layers, [], window=wm.Window((2 * n * dx, 2 * n * dx), dx)))
+    assert small.plan.route == "surface" and small.plan.margin > 0 and small.plan.band == large.plan.band
+    err = rel_l2(small.intensity, np.asarray(large.intensity)[:, n // 2: n // 2 + n, n // 2: n // 2 + n])
+    print(f"surface route: a 0.96 mm window against the same region of a 1.92 mm one: rel. L2 {err:.1e}")
+    assert err <= 1e-5
 
 
 @pytest.mark.slow

@@ -28,6 +28,7 @@ THETA = np.radians(np.linspace(0.0, 30.0, 32))
 PHI = 0.3
 
 
+@pytest.mark.slow  # 30 s; the sharded sweep below checks the values against one device in the default run
 def test_a_sweep_of_32_viewing_angles_compiles_once_and_equals_a_loop():
     scene = wm.default_scene()
     angles = np.stack([THETA, np.full_like(THETA, PHI)], axis=-1)
