@@ -1,5 +1,5 @@
 """The panel rendered tile by tile (``render_tiles``): agreement with one window, time per tile against the FFTs a tile
-needs, tiles per second, memory, and the estimate for the paper's 33 x 22 cm panel.
+needs, tiles per second, memory, and the paper's 33 x 22 cm panel size (flat) estimated and rendered.
 
 What is measured
 ----------------
@@ -18,6 +18,10 @@ write). Memory: the planner's estimate of one tile's work arrays and the process
 gives it (tiles, store size on disk, work arrays per tile) and the time at part 1's tiles per second. The flat panel
 is not the paper's curved one, seen along each point's own chief ray (the full-panel issue); the figure is the cost
 of the dense route's tiles.
+
+**3. The paper's panel size, rendered** (flat): the 50,000 x 33,333 samples at 6.6 µm in tiles of 512 into a
+temporary store under ``benchmarks/results/local/``: wall time (compile included), tiles per second and the
+process's peak resident set; goal <= 10 min and <= 16 GB.
 """
 
 from __future__ import annotations
@@ -120,7 +124,26 @@ def plot(data, path):
     save_plot(fig, path, dpi=110)
 
 
-PARTS = {"subpanel": part_subpanel, "estimate": part_estimate}
+def part_full(args, repeats, budget, report, data):
+    report.section("3. The paper's panel size, flat, rendered")
+    ny, nx = 33_334, 50_000
+    scene = wm.default_scene().rebuilt(window=wm.Window((ny * DX, nx * DX), DX), route="tiles")
+    tile = 512
+    tp = wm.plan_tiles(scene, tile)
+    with tempfile.TemporaryDirectory(dir=Path(__file__).parent / "results" / "local") as tmp:
+        t0 = time.perf_counter()
+        group = wm.render_tiles(scene, Path(tmp) / "store", tile=tile, progress=False)
+        elapsed = time.perf_counter() - t0
+        done = int(np.sum(group["done"][...]))
+        row = np.asarray(group["intensity"][0, ny // 2, :: nx // 8])
+    report.text(f"33 x 22 cm (flat) at {DX * 1e6:g} µm, {ny} x {nx} samples, {tp.count} tiles of {tile} (+{tp.margin} a "
+                f"side), float32, into a zarr store of {tp.store_bytes / 1e9:.1f} GB (removed after): {done} tiles "
+                f"done in {elapsed / 60:.1f} min ({tp.count / elapsed:.1f} tiles/s, compile included); peak RSS of the "
+                f"benchmark process {_peak_rss_gb():.2f} GB. A row of samples: "
+                f"{', '.join(f'{x:.3g}' for x in row)}.")
+
+
+PARTS = {"subpanel": part_subpanel, "estimate": part_estimate, "full": part_full}
 
 
 def main(argv=None) -> None:
