@@ -129,3 +129,34 @@ def refused(match: str, typed: str | None = None):
 
         return pytest.raises((ValueError, TypeCheckError), match=rf"{match}|parameter '{typed}'")
     return pytest.raises(ValueError, match=match)
+
+
+def free_port() -> int:
+    """A free TCP port on the loopback interface (for a jax.distributed coordinator)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def run_processes(argvs, *, cwd, env_extra=None, timeout: float = 300.0) -> list[str]:
+    """Start one Python process per argument list (``sys.executable`` + argv) at once, on the CPU and without the
+    suite's compilation cache (processes compiling at once must not write one cache folder), wait for all, and
+    assert that each exited 0; their logs."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, JAX_PLATFORMS="cpu", **(env_extra or {}))
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    procs = [subprocess.Popen([sys.executable, *map(str, argv)], env=env, cwd=cwd, stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True) for argv in argvs]
+    try:
+        logs = [p.communicate(timeout=timeout)[0] for p in procs]
+    finally:
+        for p in procs:
+            p.kill()
+    for p, log in zip(procs, logs):
+        assert p.returncode == 0, log[-3000:]
+    return logs

@@ -5,9 +5,6 @@ result codes."""
 import functools
 import json
 import os
-import socket
-import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
@@ -19,6 +16,7 @@ import pytest
 import wavemoire as wm
 from wavemoire.optimizer.paths import parse_path
 from wavemoire.optimizer import sweep as sweep_module
+from helpers import free_port, run_processes
 from scenes import two_gratings
 
 pytestmark = pytest.mark.usefixtures("release_after_each_test")
@@ -114,26 +112,12 @@ SCRIPT = textwrap.dedent("""
 
 
 def _run(tmp_path, devices, processes):
-    port = 0
-    if processes > 1:
-        with socket.socket() as s:
-            s.bind(("127.0.0.1", 0))
-            port = s.getsockname()[1]
+    port = free_port() if processes > 1 else 0
     script = tmp_path / "sweep_script.py"
     script.write_text(SCRIPT.format(processes=processes, port=port, phi=PHI, gratings=GRATINGS))
     flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={devices}".strip()
-    env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")
-    env.pop("JAX_COMPILATION_CACHE_DIR", None)  # processes compiling at once must not write one cache folder
-    procs = [subprocess.Popen([sys.executable, str(script), str(i), str(tmp_path / f"out{i}.json")], env=env,
-                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-             for i in range(processes)]
-    try:
-        logs = [p.communicate(timeout=240)[0] for p in procs]
-    finally:
-        for p in procs:
-            p.kill()
-    for p, log in zip(procs, logs):
-        assert p.returncode == 0, log[-3000:]
+    run_processes([[script, i, tmp_path / f"out{i}.json"] for i in range(processes)], cwd=ROOT,
+                  env_extra={"XLA_FLAGS": flags}, timeout=240)
     return [json.loads((tmp_path / f"out{i}.json").read_text()) for i in range(processes)]
 
 

@@ -5,7 +5,6 @@ of another scene is refused, and two processes on loopback (jax.distributed) wri
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import textwrap
@@ -16,7 +15,7 @@ import numpy as np
 import pytest
 
 import wavemoire as wm
-from helpers import rel_l2
+from helpers import free_port, rel_l2, run_processes
 from wavemoire.layers.tiles import plan_tiles, render_tiles
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -180,23 +179,10 @@ LOOPBACK = textwrap.dedent("""
 
 @pytest.mark.slow  # two more interpreters and a gloo handshake
 def test_two_processes_on_loopback_write_the_one_process_store(tmp_path):
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
     script = tmp_path / "loopback.py"
-    script.write_text(LOOPBACK.format(port=port))
-    env = dict(os.environ, JAX_PLATFORMS="cpu")
-    env.pop("JAX_COMPILATION_CACHE_DIR", None)  # processes compiling at once must not write one cache folder
+    script.write_text(LOOPBACK.format(port=free_port()))
     store = tmp_path / "two"
-    procs = [subprocess.Popen([sys.executable, str(script), str(i), str(store)], env=env, cwd=ROOT,
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) for i in range(2)]
-    try:
-        logs = [p.communicate(timeout=300)[0] for p in procs]
-    finally:
-        for p in procs:
-            p.kill()
-    for p, log in zip(procs, logs):
-        assert p.returncode == 0, log[-3000:]
+    run_processes([[script, i, store] for i in range(2)], cwd=ROOT)
     render_tiles(panel(192), tmp_path / "one", tile=64, progress=False)
     assert _chunks(store) == _chunks(tmp_path / "one")
     print(json.dumps({"tiles": 9, "processes": 2}))
