@@ -46,6 +46,8 @@ default stack's moiré contrast at 7.3 periods)."""
 MAX_SAMPLES = 4096
 DEFAULT_TILE = 1024
 """Samples a side of a tile of the tiles route by default (its margin comes on top)."""
+PLANE_ROUTES = ("plane", "tiles")
+"""The routes computed as the plane route (the tiles route is the plane route, one tile at a time)."""
 WORK_BUDGET = 1.0e9  # bytes of work arrays per batch of partial-coherence realizations
 FN = "render"
 
@@ -96,6 +98,14 @@ def _check_lattice(fn, scene, used, curved) -> None:
            if scene.nominal["pupil_diameter"] is None else None)
     if why:
         raise ValueError(f"{fn}: route='lattice': {why}; use route='plane' or 'surface' (or None)")
+
+
+def _residual(d, wavelength) -> float:
+    """The eye's residual defocus ``W`` (dioptres) at ``wavelength`` on the front plane (its chromatic part
+    included), from the scene's nominal values."""
+    nom = d.nom
+    focal = eye_focal_length(nom["focus_distance"], nom["eye_length"])
+    return float(residual_defocus(d.L, nom["eye_length"], focal, np.asarray(d.scene.eye.defocus(wavelength))))
 
 
 def _fundamental(g):
@@ -158,7 +168,7 @@ def _route(d: _Draft) -> None:
     d.route = scene.route or _auto_route(scene, d.used, d.curved, d.tilted)
     if d.route == "lattice":
         _check_lattice(FN, scene, d.used, d.curved)
-    if d.route in ("plane", "tiles") and (d.curved or d.tilted):
+    if d.route in PLANE_ROUTES and (d.curved or d.tilted):
         raise ValueError(f"{FN}: route: the plane route renders flat layers facing the eye; this scene has "
                          f"{f'curved layers {d.curved}' if d.curved else 'a viewing angle'}: use route='surface' "
                          f"(or None)")
@@ -216,8 +226,7 @@ def _beats(d: _Draft) -> None:
                                                   for k in d.used[:-1]])])
     spectra = [LayerSpectrum(g, c, scene.layers[k].emitter, float(z), float(radii[k] / L))
                for (g, c), k, z in zip(harmonics, d.used, z_front)]
-    focal = eye_focal_length(nom["focus_distance"], nom["eye_length"])
-    w0 = float(residual_defocus(L, nom["eye_length"], focal, np.asarray(scene.eye.defocus(wl0))))
+    w0 = _residual(d, wl0)
     d.beats = (tuple(predicted_beats(spectra, wl0, beat_cut, pupil_cutoff=d.cut[d.lit[0]],
                                      defocus_phase=np.pi * w0 * wl0 * L**2, limit=16))
                if d.n > 1 and math.isfinite(beat_cut) else ())
@@ -309,11 +318,9 @@ def _eye(d: _Draft) -> None:
     no object-side chirp is formed); the lattice route forms no eye transform."""
     if d.route == "lattice":
         return
-    nom = d.nom
-    f = eye_focal_length(nom["focus_distance"], nom["eye_length"])
     for i in d.lit:
         wl = float(d.lam[i])
-        w = float(residual_defocus(d.L, nom["eye_length"], f, np.asarray(d.scene.eye.defocus(wl))))
+        w = _residual(d, wl)
         grid = (d.shape[0] + 2 * d.margin, d.shape[1] + 2 * d.margin)  # the eye runs on the widened grid
         rep = _report(grid, np.array([d.dx, d.dx]), wl, d.L, w, d.D, None, "none")
         if not rep.ok:
@@ -325,12 +332,12 @@ def _eye(d: _Draft) -> None:
 def _lines(d: _Draft) -> None:
     """What is computed, what is not: gaps, coherence, pupil, chromatic defocus, each layer."""
     scene, nom, route = d.scene, d.nom, d.route
-    d.propagate = tuple(nom["gaps"][k] > 0 and route in ("plane", "tiles") for k in d.used[:-1])
+    d.propagate = tuple(nom["gaps"][k] > 0 and route in PLANE_ROUTES for k in d.used[:-1])
     for k, p in zip(d.used[:-1], d.propagate):
         if p:
             d.computed.append(f"gap {k} ({nom['gaps'][k] * 1e3:.4g} mm): angular-spectrum propagation in the eye's "
                               f"frame (perspective scale {d.radii[k] / d.radii[k + 1]:.6f})")
-        elif scene.coherence != "incoherent" and route in ("plane", "tiles"):
+        elif scene.coherence != "incoherent" and route in PLANE_ROUTES:
             d.skipped.append(f"gap {k}: zero, no propagation")
     if scene.coherence == "incoherent":
         d.computed.append("incoherent: geometric intensity through the layers' |t|^2, blurred by each emitter "
@@ -355,7 +362,7 @@ def _lines(d: _Draft) -> None:
             d.computed.append(f"layer {k}: {type(layer.pattern).__name__} {role}, its lattice series (the orders "
                               f"the closed form selects)")
             continue
-        how = ("band-limited synthesis" if route in ("plane", "tiles") else
+        how = ("band-limited synthesis" if route in PLANE_ROUTES else
                "a Fourier texture on its " + ("surface" if layer.surface is not None else "flat rectangle"))
         d.computed.append(f"layer {k}: {type(layer.pattern).__name__} {role}, harmonics to {d.band * 1e-3:.4g} "
                           f"cycles/mm ({how})")
@@ -369,9 +376,7 @@ def _linear_eye(d: _Draft) -> None:
     if d.route == "lattice" or d.periodic:
         return
     lam = float(max(d.lam[i] for i in d.lit))
-    w = max(abs(float(residual_defocus(d.L, d.nom["eye_length"], eye_focal_length(d.nom["focus_distance"],
-                                                                                  d.nom["eye_length"]),
-                                       np.asarray(scene.eye.defocus(d.lam[i]))))) for i in d.lit)
+    w = max(abs(_residual(d, d.lam[i])) for i in d.lit)
     reach = psf_reach(lam, d.L, d.D, scene.eye.pupil_edge, w)
     if reach is None:
         why = "without a pupil" if d.D is None else "with a sharp pupil (eye.pupil_edge=0) its tails fall as r^-3/2"

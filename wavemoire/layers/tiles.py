@@ -113,7 +113,11 @@ def _tile_scene(fn, scene: Scene, tile) -> Scene:
 def plan_tiles(scene: Scene, tile: int | tuple[int, int] | None = None) -> TilePlan:
     """Plan the tiles of a tiles-route (or plane-route) ``scene`` (its ``Window`` is the panel): refused before any
     work where a tile's work arrays do not fit in memory (``_memory``), or the stack cannot be tiled exactly."""
-    fn = "render_tiles"
+    return _plan("render_tiles", scene, tile)[0]
+
+
+def _plan(fn, scene, tile) -> tuple[TilePlan, Scene]:
+    """``(tiling, the scene of one tile)``: the tile's scene is planned once, for both."""
     _checks.scene(fn, scene)
     plan = scene.plan
     ny, nx = plan.shape
@@ -132,7 +136,7 @@ def plan_tiles(scene: Scene, tile: int | tuple[int, int] | None = None) -> TileP
                     counts=(math.ceil(ny / tp.shape[0]), math.ceil(nx / tp.shape[1])), channels=lit,
                     margin=tp.margin, tile_bytes=_memory.render_bytes(tp.shape, len(tp.layers),
                                                                       complex_itemsize(scene), tp.route, tp.margin),
-                    store_bytes=float(len(lit)) * ny * nx * item, digest=scene.digest())
+                    store_bytes=float(len(lit)) * ny * nx * item, digest=scene.digest()), tiled
 
 
 @eqx.filter_jit
@@ -192,8 +196,7 @@ def render_tiles(scene: Scene, out: str | os.PathLike, *, tile: int | tuple[int,
             run over sessions).
     """
     fn = "render_tiles"
-    tp = plan_tiles(scene, tile)
-    tiled = _tile_scene(fn, scene, tp.tile)
+    tp, tiled = _plan(fn, scene, tile)
     if stop_after is not None:
         stop_after = _checks.positive_int(fn, "stop_after", stop_after, lo=0)
     rank, size = jax.process_index(), jax.process_count()
