@@ -89,7 +89,9 @@ def spherical_cap(diameter: Number, radius: Number, n: int = 8) -> trimesh.Trime
 
 
 def curved_panel(width: Number, height: Number, sag: Number, nx: int = 8, ny: int = 1) -> trimesh.Trimesh:
-    """A gently curved display panel: ``z = -sag (2x/width)²`` (m), bent about y, UVs in unrolled metres."""
+    """A gently curved display panel: ``z = -sag (2x/width)²`` (m), bent about y, UVs in unrolled metres. The mesh's
+    ``metadata["wavemoire_shape"]`` holds its analytic :class:`~wavemoire.mesh.panel.PanelShape` (the exact surface
+    the panel-wide lattice route traces rays to; :class:`~wavemoire.Surface` keeps it)."""
     _check_counts("curved_panel", nx, ny)
     _check_size("curved_panel", width=width, height=height)
     _number("curved_panel", "sag", sag)
@@ -98,7 +100,11 @@ def curved_panel(width: Number, height: Number, sag: Number, nx: int = 8, ny: in
     def arc(x):  # arc length of z = -k x² from 0 to x
         return 0.5 * (x * np.sqrt(1 + 4 * k**2 * x**2) + np.arcsinh(2 * k * x) / (2 * k)) if k else x
 
-    return grid_surface(lambda x, y: (x, y, -k * x**2), width, height, nx, ny, uv=lambda x, y: (arc(x), y))
+    mesh = grid_surface(lambda x, y: (x, y, -k * x**2), width, height, nx, ny, uv=lambda x, y: (arc(x), y))
+    from .panel import PanelShape
+
+    mesh.metadata["wavemoire_shape"] = PanelShape(float(width), float(height), float(sag))  # the panel route's
+    return mesh
 
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")

@@ -67,6 +67,9 @@ class Surface(eqx.Module):
             (uniform).
         amplitude: complex amplitude, one for all faces or ``(F,)``.
         topology: the static faces and shared-edge table (:class:`Topology`).
+        shape: the analytic surface the mesh was built from, where it has one (a
+            :class:`~wavemoire.mesh.panel.PanelShape` from :func:`~wavemoire.curved_panel`; static), else ``None``.
+            The panel-wide lattice route traces rays to it; the mesh's vertices are what the other routes render.
     """
 
     vertices: Float[Array, "V 3"]
@@ -74,6 +77,7 @@ class Surface(eqx.Module):
     texture: FourierTexture | SampledTexture | None
     amplitude: Inexact[Array, "*a"]
     topology: Topology = eqx.field(static=True)
+    shape: object = eqx.field(static=True)
 
     def __init__(
         self,
@@ -84,6 +88,7 @@ class Surface(eqx.Module):
         texture: FourierTexture | SampledTexture | None = None,
         amplitude: AmplitudeLike = 1.0,
         topology: Topology | None = None,
+        shape: object = None,
     ):
         fn = "Surface"
         v = _checks.real(fn, "vertices", vertices, real_dtype(vertices))
@@ -118,6 +123,11 @@ class Surface(eqx.Module):
         self.topology = topology if topology is not None else Topology.from_faces(f, v.shape[0])
         if topology is not None and not np.array_equal(topology.faces, f):
             raise ValueError(f"{fn}: topology.faces must equal faces")
+        from ..mesh.panel import PanelShape
+
+        if shape is not None and not isinstance(shape, PanelShape):
+            raise ValueError(f"{fn}: shape must be None or a PanelShape; got {type(shape).__name__}")
+        self.shape = shape
 
     @classmethod
     def from_mesh(
@@ -138,7 +148,8 @@ class Surface(eqx.Module):
             raise ValueError(f"{fn}: a texture needs UVs, and this mesh has none (mesh.visual.uv is missing); build "
                              f"it with wavemoire.mesh (flat_rectangle, cylindrical_cap, ...) or give it UVs")
         return cls(np.asarray(mesh.vertices, float), np.asarray(mesh.faces), uv=None if uv is None else
-                   np.asarray(uv, float), texture=texture, amplitude=amplitude)
+                   np.asarray(uv, float), texture=texture, amplitude=amplitude,
+                   shape=mesh.metadata.get("wavemoire_shape"))
 
     @property
     def faces(self) -> np.ndarray:
