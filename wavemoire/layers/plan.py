@@ -11,12 +11,44 @@ from ..color import RGB_WAVELENGTHS
 from ..moire.component import MoireComponent
 from .patterns import COLOURS
 
-__all__ = ["Plan", "colour_of"]
+__all__ = ["Plan", "PanelPlan", "colour_of"]
 
 
 def colour_of(wavelength: float) -> str:
     """The display colour (``"red"``, ``"green"``, ``"blue"``) nearest a wavelength (m)."""
     return COLOURS[int(np.argmin(np.abs(np.asarray(RGB_WAVELENGTHS) - wavelength)))]
+
+
+@dataclass(frozen=True)
+class PanelPlan:
+    """The lattice route of a whole curved panel (:mod:`wavemoire.moire.panel`), all SI in the front layer's frame.
+
+    Attributes:
+        shape: the layers' :class:`~wavemoire.mesh.panel.PanelShape`; ``depths`` each layer's distance behind the
+            front along z (the gaps summed); ``eye`` the eye lens centre ``(x, y, z)``.
+        local: the flat stack seen at each node (the scene's layers without their surfaces; its closed-form
+            selection serves the nodes' range of distances, angles and gaps).
+        uv_size: the panel's ``(height, width)`` unrolled; ``pitch``, ``image_shape`` and ``center`` ``(v, u)`` the
+            moiré image's sampling and region; ``nodes`` ``(Ny, Nx)`` and ``spacing`` the closed form's nodes over
+            the region.
+    """
+
+    shape: object
+    depths: tuple[float, ...]
+    eye: tuple[float, float, float]
+    local: object
+    uv_size: tuple[float, float]
+    pitch: float
+    image_shape: tuple[int, int]
+    center: tuple[float, float]
+    nodes: tuple[int, int]
+    node_box: tuple[float, float, float, float]
+    spacing: float
+
+    def as_dict(self) -> dict:
+        return {"shape": asdict(self.shape), "depths": list(self.depths), "eye": list(self.eye),
+                "uv_size": list(self.uv_size), "pitch": self.pitch, "image_shape": list(self.image_shape),
+                "center": list(self.center), "nodes": list(self.nodes), "spacing": self.spacing}
 
 
 @dataclass(frozen=True)
@@ -50,6 +82,8 @@ class Plan:
             image's filter; on the plane route (a non-periodic window, a soft pupil) for the linear eye; else 0.
         realizations, batch: partial-coherence realizations and how many run at once.
         computed, skipped: what is computed, and what is left out and why (one line each).
+        panel: on the lattice route of a curved panel (:func:`~wavemoire.render_panel`), its :class:`PanelPlan`;
+            else ``None``.
     """
 
     shape: tuple[int, int]
@@ -75,6 +109,7 @@ class Plan:
     batch: int
     computed: tuple[str, ...]
     skipped: tuple[str, ...]
+    panel: "PanelPlan | None" = None
 
     def moire_error(self) -> dict:
         """What this plan's band leaves out of the moiré, from the closed form (for a coherent flat stack):
@@ -109,6 +144,7 @@ class Plan:
         """JSON-ready."""
         out = asdict(self)
         out["beats"] = [b.as_dict() for b in self.beats]
+        out["panel"] = None if self.panel is None else self.panel.as_dict()
         return out
 
     def __str__(self) -> str:

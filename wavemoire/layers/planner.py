@@ -26,9 +26,9 @@ from ..moire.beats import LayerSpectrum, layer_harmonics, predicted_beats
 from .geometry import front_gap, stack_radii
 from .patterns import PenTile
 from .flat_sizes import surface_sizes
-from .plan import Plan, colour_of
+from .plan import PanelPlan, Plan, colour_of
 
-__all__ = ["plan_render", "complex_itemsize", "BAND_FACTOR", "WINDOW_PERIODS", "LATTICE_SAMPLING",
+__all__ = ["plan_render", "band_limit", "complex_itemsize", "BAND_FACTOR", "WINDOW_PERIODS", "LATTICE_SAMPLING",
            "LATTICE_MARGIN", "DEFAULT_TILE"]
 
 BAND_FACTOR = 4.0
@@ -87,10 +87,21 @@ def _auto_route(scene, used, curved, tilted) -> str:
     return "lattice" if lattice else "plane"
 
 
+def _panel_shape(scene, used, curved):
+    """The one :class:`~wavemoire.mesh.panel.PanelShape` every used layer lies on, or ``None``."""
+    shapes = {scene.layers[k].surface.shape for k in curved}
+    if curved and len(curved) == len(used) and len(shapes) == 1 and None not in shapes:
+        return shapes.pop()
+    return None
+
+
 def _check_lattice(fn, scene, used, curved) -> None:
     """Refuse a lattice route the closed form cannot give."""
     emitting = [k for k in used if scene.layers[k].emitter]
-    why = ("curved layers have no single lattice frequency" if curved else
+    panel = _panel_shape(scene, used, curved)
+    why = ("curved layers have a lattice frequency only where they all lie on one curved_panel (the panel route "
+           f"traces rays to its analytic shape); layers {curved} of {list(used)} are curved here"
+           if curved and panel is None else
            f"it is for coherent scenes (got {scene.coherence!r})" if scene.coherence != "coherent" else
            "it needs two layers the light crosses" if len(used) < 2 else
            f"it takes one emitter behind transmitting layers (emitters here: {emitting})" if emitting != [used[-1]]
@@ -166,12 +177,22 @@ def _route(d: _Draft) -> None:
     d.curved = [k for k in d.used if scene.layers[k].surface is not None]
     d.tilted = d.nom["view_angle"][0] != 0.0
     d.route = scene.route or _auto_route(scene, d.used, d.curved, d.tilted)
+    d.panel = None
     if d.route == "lattice":
         _check_lattice(FN, scene, d.used, d.curved)
+        d.panel = _panel_shape(scene, d.used, d.curved)
     if d.route in PLANE_ROUTES and (d.curved or d.tilted):
         raise ValueError(f"{FN}: route: the plane route renders flat layers facing the eye; this scene has "
                          f"{f'curved layers {d.curved}' if d.curved else 'a viewing angle'}: use route='surface' "
                          f"(or None)")
+
+
+def band_limit(pitch: float, layers: int, cutoff: float | None) -> float:
+    """The highest band (cycles/m) a grid of ``pitch`` (m) carries for ``layers`` layers without folding their
+    products into the pupil band ``cutoff`` (cycles/m; ``None``: no pupil, nothing may fold)."""
+    nf = max(layers, 2)
+    nyquist = 0.5 / pitch
+    return nyquist / nf if cutoff is None else min(nyquist, (1.0 / pitch - cutoff) / nf)
 
 
 def _sampling(d: _Draft) -> None:
@@ -193,8 +214,7 @@ def _sampling(d: _Draft) -> None:
                  f"{fc:.4g} cycles/m) below its Nyquist rate: the samples are exact, the images and the measured "
                  f"moiré alias; a pitch <= {1 / (4 * fc):.4g} m does not", stacklevel=4)
         return
-    nyquist = 0.5 / pitch
-    bmax = nyquist / nf if D is None else min(nyquist, (1.0 / pitch - fc) / nf)
+    bmax = band_limit(pitch, n, None if D is None else fc)
     if scene.band is not None and scene.band > bmax * (1 + 1e-9):
         raise ValueError(f"{FN}: band {scene.band:.4g} cycles/m is more than the window's dx {pitch:.4g} m "
                          f"carries for {n} layers without folding their products into the pupil band "
@@ -415,6 +435,78 @@ def _memory_check(d: _Draft) -> None:
                           f"(render_tiles: into an on-disk store, resumable)")
 
 
+PANEL_VARIANTS = 3
+"""Nodes a side of the grid of panel points whose local stacks the closed-form selection is made to serve (the
+corners, edges and centre of the region)."""
+
+
+def _panel(d: _Draft) -> Plan:
+    """The lattice route of a whole curved panel (:mod:`wavemoire.moire.panel`): the region and pitch of its moiré
+    image, the closed form's nodes, and the flat stack seen at each node (its selection made to serve their range)."""
+    import equinox as eqx
+
+    from ..moire.panel import NODE_SPACING, PANEL_PITCH, node_grid, panel_geometry
+    from .layer import Layer
+
+    scene, nom, shape = d.scene, d.nom, d.panel
+    theta, phi = nom["view_angle"]
+    eye = tuple(float(x) for x in d.L * np.array([math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi),
+                                                  math.cos(theta)]))
+    depths = tuple(float(x) for x in np.concatenate([[0.0], np.cumsum(nom["gaps"])])[list(d.used)])
+    uv_size = shape.uv_size
+    window = scene.window
+    if window is None:
+        pitch, size, center = PANEL_PITCH, uv_size, (0.0, 0.0)
+    else:
+        pitch, size, center = window.dx, window.size, window.center
+        for axis, name in ((0, "height (v)"), (1, "width (u)")):
+            if abs(center[axis]) + size[axis] / 2 > uv_size[axis] / 2 * (1 + 1e-9):
+                raise ValueError(f"{FN}: window: the region {size[axis] * 1e3:.4g} mm at {center[axis] * 1e3:.4g} mm "
+                                 f"passes the panel's {name} {uv_size[axis] * 1e3:.4g} mm (the window is the moiré "
+                                 f"image's region in the front layer's UV)")
+    image_shape = tuple(int(max(2, round(s / pitch))) for s in size)
+    half = [size[0] / 2, size[1] / 2]
+    box = (center[0] - half[0], center[0] + half[0], center[1] - half[1], center[1] + half[1])
+    nodes, spacing = node_grid(box, NODE_SPACING)
+    flat = [Layer(layer.pattern, layer.material, emitter=layer.emitter) for layer in scene.layers]
+    # The scene's band (if any) tapers the harmonics as a dense render at that band does (to compare with one).
+    local = scene.rebuilt(layers=flat, view_angle=(0.0, 0.0), window=None, route="lattice" if scene.band else None)
+    if local.plan.route != "lattice":
+        raise ValueError(f"{FN}: route='lattice': the panel's flat stack is not one the closed form describes")
+    # The selection serves the local stacks at the region's corners, edges and centre.
+    vs = np.linspace(box[0], box[1], PANEL_VARIANTS)
+    us = np.linspace(box[2], box[3], PANEL_VARIANTS)
+    geo = panel_geometry(shape, eye, depths, np.stack(np.meshgrid(us, vs), axis=-1).reshape(-1, 2))
+    rd = np.asarray(local.distance).dtype
+    variants = [eqx.tree_at(lambda s: (s.distance, s.view_angle, s.gaps), local,
+                            (np.asarray(L, rd), np.asarray(a, rd), np.asarray(g, rd)))
+                for L, a, g in zip(geo.distance, geo.view_angle, geo.gaps)]
+    local = local.reselected(variants)
+    theta_max = float(np.degrees(geo.view_angle[:, 0].max()))
+    image_bytes = 4.0 * image_shape[0] * image_shape[1]
+    _memory.require_memory(FN, 3 * image_bytes, f"the panel's {image_shape[0]}x{image_shape[1]} moiré image")
+    computed = [f"lattice route over a curved panel ({shape.width * 1e3:.4g} x {shape.height * 1e3:.4g} mm, sag "
+                f"{shape.sag * 1e3:.4g} mm): the local closed form at {nodes[0]} x {nodes[1]} nodes "
+                f"({spacing * 1e3:.3g} mm apart), each seen along its chief ray (up to {theta_max:.3g} deg off the "
+                f"normal at the region's corners and edges), interpolated; the moiré phases traced through the "
+                f"surfaces at every sample",
+                f"moiré image {image_shape[0]} x {image_shape[1]} at {pitch * 1e3:.3g} mm "
+                f"({size[0] * 1e3:.4g} x {size[1] * 1e3:.4g} mm of the front layer's UV)"]
+    skipped = ["the retinal intensity at the pixels' scale (no panel-sized field: the moiré image, the local "
+               "visibility and the worst spot only)"] + list(d.skipped)
+    pp = PanelPlan(shape=shape, depths=depths, eye=eye, local=local, uv_size=uv_size, pitch=float(pitch),
+                   image_shape=image_shape, center=(float(center[0]), float(center[1])), nodes=nodes, node_box=box,
+                   spacing=float(spacing))
+    lp = local.plan
+    return Plan(shape=image_shape, dx=float(pitch), retina_dx=float(pitch * d.nom["eye_length"] / d.L),
+                band=lp.band, cutoff=lp.cutoff, window=tuple(float(s) for s in size), window_chosen=window is None,
+                layers=tuple(d.used), emitters=tuple(d.emitters), propagate=(), periodic=False, route="lattice",
+                center=pp.center, flat_sizes=tuple(None for _ in scene.layers),
+                surface_uv=tuple(None for _ in scene.layers), beats=lp.beats, low_frequency=lp.low_frequency,
+                margin=0, coherence=scene.coherence, realizations=1, batch=1, computed=tuple(computed),
+                skipped=tuple(skipped), panel=pp)
+
+
 def plan_render(scene) -> Plan:
     """Plan the render of a scene (host-side, from the values the scene was built with); see the module docstring.
 
@@ -422,8 +514,11 @@ def plan_render(scene) -> Plan:
     (:class:`~wavemoire.SamplingWarning`) about a coarse one.
     """
     d = _Draft(scene)
-    for stage in (_layers, _channels, _route, _sampling, _beats, _window, _route_parts, _linear_eye, _eye, _lines,
-                  _memory_check):
+    for stage in (_layers, _channels, _route):
+        stage(d)
+    if d.panel is not None:
+        return _panel(d)
+    for stage in (_sampling, _beats, _window, _route_parts, _linear_eye, _eye, _lines, _memory_check):
         stage(d)
     return Plan(shape=tuple(int(s) for s in d.shape), dx=float(d.dx),
                 retina_dx=float(d.dx * d.nom["eye_length"] / d.L), band=float(d.band), cutoff=tuple(d.cut),

@@ -73,7 +73,8 @@ def check_scene(fn: str, scene) -> None:
                          f"source='retina'")
     curved = [k for k in used if scene.layers[k].surface is not None]
     if curved:
-        raise ValueError(f"{fn}: scene.layers {curved}: curved layers have no single lattice frequency; use "
+        panel = " (a curved panel: render_panel(scene) gives its local visibility map)" if plan.panel else ""
+        raise ValueError(f"{fn}: scene.layers {curved}: curved layers have no single lattice frequency{panel}; use "
                          f"source='retina'")
 
 
