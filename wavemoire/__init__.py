@@ -52,6 +52,10 @@ from .layers.tiles import TilePlan as TilePlan
 from .layers.tiles import plan_tiles as plan_tiles
 from .layers.tiles import render_tiles as render_tiles
 from .layers.scene import Scene as Scene
+from .layers.patch import panel_patch as panel_patch
+from .moire.panel import PanelMoire as PanelMoire
+from .moire.panel import render_panel as render_panel
+from .mesh.panel import PanelShape as PanelShape
 from .app.scene_file import default_scene as default_scene
 from .app.scene_file import load_scene as load_scene
 from .app.scene_file import scene_dict as scene_dict
@@ -155,6 +159,10 @@ __all__ = [
     "render_tiles",
     "plan_tiles",
     "TilePlan",
+    "render_panel",
+    "PanelMoire",
+    "panel_patch",
+    "PanelShape",
     "Retina",
     "moire_contrast",
     "moire_image",

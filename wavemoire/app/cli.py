@@ -7,6 +7,7 @@ checks of the propagation kernels)."""
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -100,6 +101,8 @@ def _render(args) -> None:
     out = check_output_dir(args.out)
     scene = default_scene() if args.scene is None else load_scene(args.scene)
     print(scene.plan)
+    if scene.plan.panel is not None:
+        return _render_panel(scene, out)
     retina, seconds = run_render(scene, key=jax.random.PRNGKey(args.seed))
     info = summary(scene, retina, seconds)
     paths = write_outputs(out, retina, info)
@@ -122,6 +125,22 @@ def _render(args) -> None:
                   f"{c['cycles_per_degree']:.3g} c/deg, contrast {c['contrast']:.3e} ± {c['error']:.1e}, "
                   f"{c['visibility']:.3g} thresholds")
     print(f"rendered in {seconds:.1f} s; wrote {', '.join(str(p) for p in paths)}")
+
+
+def _render_panel(scene, out) -> None:
+    from .panel_job import panel_summary, run_panel, write_panel_outputs
+
+    result = run_panel(scene)
+    info = panel_summary(scene, result)
+    paths = write_panel_outputs(out, result, info)
+    w = result.worst
+    print(f"worst spot: local visibility {w['visibility']:.4g} ± {w['error']:.2g} at UV ({w['uv'][0] * 1e3:.4g}, "
+          f"{w['uv'][1] * 1e3:.4g}) mm, seen {math.degrees(w['view_angle'][0]):.3g}° off its normal from "
+          f"{w['distance'] * 1e3:.4g} mm; visibility {result.visibility.min():.3g} to {result.visibility.max():.3g} "
+          f"over the panel")
+    print(f"errors: interpolation {result.interpolation_error:.2g}, closed-form truncation "
+          f"{result.closed_form_error:.2g} (relative L2 of the moiré components)")
+    print(f"rendered in {result.seconds:.1f} s; wrote {', '.join(str(p) for p in paths)}")
 
 
 def _load(args):

@@ -98,7 +98,8 @@ SECTIONS = {
               "coherence": Key("choice", choices=COHERENCE),
               "realizations": Key("int", range="positive")},
     "window": {"size": Key("pair", LENGTH, "positive", None), "dx": Key("number", LENGTH, "positive", None),
-               "periodic": Key("bool"), "band": Key("number", "frequency", "positive")},
+               "periodic": Key("bool"), "center": Key("pair", LENGTH, "any"),
+               "band": Key("number", "frequency", "positive")},
     "render": {"route": Key("choice", default="auto", choices=("auto",) + ROUTES),  # "auto": Scene's route=None
                "method": Key("choice", choices=METHODS),
                "line_filter": Key("bool", default=False), "rtol": Key("number", None, "rtol")},
@@ -322,7 +323,10 @@ def _scene_from(data: dict, source: str, base: Path | None = None) -> Scene:
             r.fail(where, str(err))
     if (window["size"] is None) != (window["dx"] is None):
         r.fail("[window]", "give both 'size' and 'dx' (or neither, for the planner to choose)")
-    win = None if window["size"] is None else Window(window["size"], window["dx"], periodic=window["periodic"])
+    if window["size"] is None and tuple(window["center"]) != (0.0, 0.0):
+        r.fail("[window]", "'center' places a window: give 'size' and 'dx' with it")
+    win = None if window["size"] is None else Window(window["size"], window["dx"], periodic=window["periodic"],
+                                                     center=window["center"])
     try:
         eye = Eye(**eye_args)
         return Scene(built, gaps, eye, viewer["distance"], wavelengths=light["wavelengths"],
@@ -360,9 +364,21 @@ def default_scene() -> Scene:
     return _scene_from(tomllib.loads(default_scene_text()), "default scene")
 
 
+def _surface_dict(surface) -> dict:
+    """A layer's surface in brief (its mesh's size and extent, its analytic shape), not its arrays."""
+    v = np.asarray(surface.vertices, float)
+    return {"type": "Surface", "vertices": int(v.shape[0]), "faces": int(surface.topology.faces.shape[0]),
+            "bounds": [v.min(axis=0).tolist(), v.max(axis=0).tolist()],
+            "shape": None if surface.shape is None else _module_dict(surface.shape)}
+
+
 def _plain(value):
-    if isinstance(value, eqx.Module):
-        return _module_dict(value)
+    from ..retina.surface import Surface
+
+    if isinstance(value, Surface):
+        return _surface_dict(value)
+    if isinstance(value, eqx.Module) or (dataclasses.is_dataclass(value) and not isinstance(value, type)):
+        return _module_dict(value)  # a Surface's PanelShape too
     if isinstance(value, tuple | list):
         return [_plain(v) for v in value]
     if value is None or isinstance(value, bool | int | float | str):

@@ -1,0 +1,95 @@
+"""``wavemoire render`` on a curved panel (a lattice-route scene whose layers lie on one ``curved_panel``): the
+panel-wide moiré image, the map of the local visibility and the worst spot (:func:`~wavemoire.render_panel`),
+written as ``moire.npz``, ``moire.png``, ``visibility.png`` and ``summary.json`` into a folder, atomically (as
+:mod:`wavemoire.app.render_job` writes a window's render)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ..moire.panel import PanelMoire, render_panel
+from .io import write_folder
+from .scene_file import scene_dict
+
+__all__ = ["PANEL_OUTPUTS", "run_panel", "panel_summary", "write_panel_outputs"]
+
+PANEL_OUTPUTS = ("moire.npz", "moire.png", "visibility.png", "summary.json")
+
+
+def run_panel(scene, *, progress: bool = True) -> PanelMoire:
+    """The panel's :class:`~wavemoire.PanelMoire` (the stages' times printed with ``progress``)."""
+    return render_panel(scene, progress=progress)
+
+
+def panel_summary(scene, result: PanelMoire) -> dict:
+    """JSON-ready: the scene as loaded (SI), the plan, and the result's figures (:meth:`PanelMoire.summary`)."""
+    return {"scene": scene_dict(scene), "plan": scene.plan.as_dict(), **result.summary(),
+            "units": "SI: metres, radians; UV in unrolled metres on the front layer from the panel's centre; "
+                     "visibility in multiples of the detection threshold (Barten 2003 CSF, 100 cd/m², 10°)"}
+
+
+def _extent(v, u, pitch):
+    return [(u[0] - pitch / 2) * 1e3, (u[-1] + pitch / 2) * 1e3, (v[0] - pitch / 2) * 1e3, (v[-1] + pitch / 2) * 1e3]
+
+
+def panel_figures(result: PanelMoire):
+    """The moiré image (percent of the mean, the worst node marked) and the visibility map, two figures."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    v, u = result.coordinates()
+    limit = max(float(np.percentile(np.abs(result.image), 99.5)) * 100, 1e-12)
+    wu, wv = (x * 1e3 for x in result.worst["uv"])
+    moire, ax = plt.subplots(figsize=(8.0, 5.2))
+    im = ax.imshow(result.image * 100, origin="lower", extent=_extent(v, u, result.pitch), cmap="RdBu_r",
+                   vmin=-limit, vmax=limit, interpolation="antialiased")
+    moire.colorbar(im, ax=ax, label="moiré: intensity relative to the mean (%)")
+    ax.plot([wu], [wv], "k+", ms=12, mew=1.5)
+    ax.set_xlabel("u on the front layer (mm, unrolled)")
+    ax.set_ylabel("v on the front layer (mm)")
+    ax.set_title(f"panel moiré (lattice route, {result.pitch * 1e3:.3g} mm); worst local visibility "
+                 f"{result.worst['visibility']:.3g} at + ", fontsize=9)
+    moire.tight_layout()
+    vis, ax = plt.subplots(figsize=(8.0, 5.2))
+    nu, nv = result.node_uv[0, :, 0], result.node_uv[:, 0, 1]
+    im = ax.pcolormesh(nu * 1e3, nv * 1e3, result.visibility, shading="gouraud", cmap="magma")
+    vis.colorbar(im, ax=ax, label="local visibility (multiples of the detection threshold)")
+    ax.plot([wu], [wv], "c+", ms=12, mew=1.5)
+    ax.set_aspect("equal")
+    ax.set_xlabel("u on the front layer (mm, unrolled)")
+    ax.set_ylabel("v on the front layer (mm)")
+    ax.set_title(f"local visibility along each chief ray: {result.visibility.min():.3g} to "
+                 f"{result.visibility.max():.3g} (± {result.visibility_error.max():.2g})", fontsize=9)
+    vis.tight_layout()
+    return moire, vis
+
+
+def write_panel_outputs(out, result: PanelMoire, info: dict):
+    """Write :data:`PANEL_OUTPUTS` into the folder ``out``, atomically (:func:`wavemoire.app.io.write_folder`)."""
+    import matplotlib.pyplot as plt
+
+    figures = panel_figures(result)
+
+    def npz(path):
+        v, u = result.coordinates()
+        with open(path, "wb") as fh:
+            np.savez(fh, moire=result.image, pitch=result.pitch, v=v, u=u, visibility=result.visibility,
+                     visibility_error=result.visibility_error, node_uv=result.node_uv,
+                     components=result.components)
+
+    def png(fig):
+        def write(path):
+            fig.savefig(path, format="png", dpi=110)
+        return write
+
+    try:
+        return write_folder(out, {"moire.npz": npz, "moire.png": png(figures[0]), "visibility.png": png(figures[1]),
+                                  "summary.json": lambda path: path.write_text(json.dumps(info, indent=2,
+                                                                                           allow_nan=False) + "\n")})
+    finally:
+        for fig in figures:
+            plt.close(fig)
