@@ -151,6 +151,12 @@ def test_panel_refusals():
         scene.rebuilt(layers=layers)
     with pytest.raises(ValueError, match="render_panel"):
         wm.visibility(scene)
+    coarse = _panel_scene(window=wm.Window((10e-3, 10e-3), 0.2e-3))
+    with pytest.raises(ValueError, match=r"cutoff 3000 cycles/m is above the image's Nyquist frequency 2500"):
+        wm.render_panel(coarse, cutoff=3e3)
+    with pytest.raises(ValueError, match=r"cutoff 3000 cycles/m is above the moiré's limit 2878 cycles/m"):
+        wm.render_panel(_panel_scene(window=wm.Window((10e-3, 10e-3), 50e-6)), cutoff=3e3)
+    assert scene.plan.dx == pytest.approx(1e-4)  # the whole panel: Nyquist 5 cycles/mm above the moiré's limit
     with pytest.raises(ValueError, match="not a panel"):
         wm.render_panel(wm.default_scene().rebuilt(route="lattice"))
 
@@ -170,7 +176,34 @@ def test_cli_renders_a_panel_region(tmp_path):
                                                             "summary.json"))
     info = json.loads((out / "summary.json").read_text())
     assert info["image_shape"] == [80, 120] and info["route"] == "lattice (panel)"
+    assert any("above the image's Nyquist frequency at its 0.2 mm pitch" in line for line in info["skipped"])
     u, v = info["worst"]["uv"]
     assert 0.128 - 1e-9 <= u <= 0.152 + 1e-9 and -0.098 - 1e-9 <= v <= -0.082 + 1e-9  # a node of the region
     with np.load(out / "moire.npz") as data:
         assert np.all(np.isfinite(data["moire"])) and data["visibility"].shape == tuple(info["nodes"])
+
+
+@pytest.mark.slow
+def test_panel_patch_equals_the_lattice_route():
+    """The dense reference near normal incidence: a 1 mm region at the panel's centre rendered by the surface route
+    (its surfaces cut out with their margins, seen along the region's chief ray, at 11.8 µm with every harmonic the
+    pitch carries) against the lattice route at the same band, each relative to its mean over the region. Measured
+    4.5e-2: the patch's own edges (the moiré filter's ringing from the surfaces' ends) over a region smaller than
+    the strong beats' periods (docs/panel.md). About 5 minutes."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    scene = _panel_scene()
+    patch, uv, inner = wm.panel_patch(scene, (0.0, 0.0), (1e-3, 1e-3), 11.8e-6)
+    assert patch.plan.route == "surface" and patch.band == pytest.approx(37.67e3, rel=1e-3)
+    one = 1 + np.asarray(wm.render(patch).moire(), float)[inner]
+    dense = one / one.mean() - 1
+    sub = uv[inner]
+    lo, hi = sub.reshape(-1, 2).min(0), sub.reshape(-1, 2).max(0)
+    box, mid = hi - lo + 80e-6, (hi + lo) / 2
+    region = scene.rebuilt(window=wm.Window((box[1], box[0]), 20e-6, center=(mid[1], mid[0])), band=patch.band,
+                           rtol=1e-3)
+    lattice = wm.render_panel(region, progress=False)
+    one = 1 + RegularGridInterpolator(lattice.coordinates(), lattice.image.astype(float))(sub[..., ::-1])
+    err = rel_l2(dense, one / one.mean() - 1)
+    print(f"dense patch against the lattice route: rel. L2 {err:.2e}")
+    assert err < 0.06

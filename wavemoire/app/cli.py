@@ -137,7 +137,7 @@ def _render_panel(scene, out) -> None:
     print(f"worst spot: local visibility {w['visibility']:.4g} ± {w['error']:.2g} at UV ({w['uv'][0] * 1e3:.4g}, "
           f"{w['uv'][1] * 1e3:.4g}) mm, seen {math.degrees(w['view_angle'][0]):.3g}° off its normal from "
           f"{w['distance'] * 1e3:.4g} mm; visibility {result.visibility.min():.3g} to {result.visibility.max():.3g} "
-          f"over the panel")
+          f"over the {'panel' if scene.window is None else 'region'}")
     print(f"errors: interpolation {result.interpolation_error:.2g}, closed-form truncation "
           f"{result.closed_form_error:.2g} (relative L2 of the moiré components)")
     print(f"rendered in {result.seconds:.1f} s; wrote {', '.join(str(p) for p in paths)}")

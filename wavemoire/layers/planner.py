@@ -456,7 +456,7 @@ def _panel(d: _Draft) -> Plan:
     uv_size = shape.uv_size
     window = scene.window
     if window is None:
-        pitch, size, center = PANEL_PITCH, uv_size, (0.0, 0.0)
+        pitch, size, center = PANEL_PITCH, uv_size, (0.0, 0.0)  # finer below, if the moiré's limit needs it
     else:
         pitch, size, center = window.dx, window.size, window.center
         for axis, name in ((0, "height (v)"), (1, "width (u)")):
@@ -482,6 +482,9 @@ def _panel(d: _Draft) -> Plan:
                             (np.asarray(L, rd), np.asarray(a, rd), np.asarray(g, rd)))
                 for L, a, g in zip(geo.distance, geo.view_angle, geo.gaps)]
     local = local.reselected(variants)
+    if window is None:  # the image's Nyquist frequency at the moiré filter's cutoff, in whole micrometres
+        pitch = min(pitch, math.floor(0.5 / local.plan.low_frequency * 1e6 + 1e-6) * 1e-6)
+        image_shape = tuple(int(max(2, round(s / pitch))) for s in size)
     theta_max = float(np.degrees(geo.view_angle[:, 0].max()))
     image_bytes = 4.0 * image_shape[0] * image_shape[1]
     _memory.require_memory(FN, 3 * image_bytes, f"the panel's {image_shape[0]}x{image_shape[1]} moiré image")

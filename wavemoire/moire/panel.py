@@ -46,7 +46,9 @@ NODE_SPACING = 8e-3
 """Front-layer UV distance (m) between the nodes where the local closed form is evaluated (the interpolation error
 it gives is measured and reported with every result: ``PanelMoire.interpolation_error``)."""
 PANEL_PITCH = 1e-4
-"""Pitch (m, front-layer UV) of the panel's moiré image by default."""
+"""The coarsest pitch (m, front-layer UV) of the panel's moiré image by default; finer where the moiré filter's cutoff
+needs it (the image's Nyquist frequency at or above it; the default stack's limit, 2.9 cycles/mm, is below 0.1 mm's
+5 cycles/mm)."""
 ROW_BLOCK = 64
 """Output rows evaluated at once (bounds the memory: components x rows x columns complex)."""
 KEEP = 1e-4
@@ -236,7 +238,8 @@ def _image_rows(wy, wx, a, fractions, orders):
     return 2 * jnp.sum(jnp.real(coef * expi(2 * jnp.pi * phase, coef.dtype)), axis=0)
 
 
-def render_panel(scene, *, spacing: float | None = None, progress: bool = True) -> PanelMoire:
+def render_panel(scene, *, spacing: float | None = None, cutoff: float | None = None,
+                 progress: bool = True) -> PanelMoire:
     """The moiré of a whole curved panel by the lattice route (module docstring).
 
     Args:
@@ -247,6 +250,10 @@ def render_panel(scene, *, spacing: float | None = None, progress: bool = True) 
             whole panel at :data:`PANEL_PITCH`.
         spacing: the largest UV distance (m) between nodes (default :data:`NODE_SPACING`, the plan's); the
             interpolation error it gives is measured and reported.
+        cutoff: the moiré filter's cutoff (cycles/m, as :func:`~wavemoire.moire_image`'s: full weight to 0.8
+            cutoff, a raised cosine to zero at it); default the plan's low-frequency limit (half the finest layer's
+            fundamental) or the image's Nyquist frequency ``1 / (2 pitch)`` where that is lower (the components
+            above it would alias: left out, and said so in ``skipped``). A cutoff above either is refused.
         progress: print the stages' times (the node evaluations run as one compiled program).
     """
     fn = "render_panel"
@@ -257,6 +264,21 @@ def render_panel(scene, *, spacing: float | None = None, progress: bool = True) 
         raise ValueError(f"{fn}: scene: not a panel (its plan's route is {plan.route!r}); build the layers on "
                          f"curved_panel surfaces with route='lattice'")
     local = pp.local
+    low, nyquist = local.plan.low_frequency, 0.5 / pp.pitch
+    skipped = ["the retinal intensity at the pixels' scale (the moiré image only: no panel-sized field)"]
+    if cutoff is None:
+        cutoff = min(low, nyquist)
+        if nyquist < low:
+            skipped.append(f"moiré components from {nyquist * 1e-3:.3g} to {low * 1e-3:.3g} cycles/mm (above the "
+                           f"image's Nyquist frequency at its {pp.pitch * 1e3:.3g} mm pitch; a pitch <= "
+                           f"{0.5e3 / low:.3g} mm keeps them): the image is filtered at {cutoff * 1e-3:.3g} cycles/mm")
+    else:
+        cutoff = float(_checks.concrete(_checks.positive(fn, "cutoff", cutoff, np.float64)))
+        if cutoff > min(low, nyquist) * (1 + 1e-9):
+            raise ValueError(f"{fn}: cutoff {cutoff:.4g} cycles/m is above the "
+                             + (f"image's Nyquist frequency {nyquist:.4g} cycles/m (its pitch {pp.pitch:.4g} m)"
+                                if nyquist < low else f"moiré's limit {low:.4g} cycles/m (half the finest "
+                                                      f"layer's fundamental: the pixels lie above it)"))
     rd = jnp.result_type(local.distance)
     n_layers = len(plan.layers)
     recips = [np.asarray(local.layers[k].pattern.reciprocal(), float) for k in plan.layers]
@@ -281,7 +303,6 @@ def render_panel(scene, *, spacing: float | None = None, progress: bool = True) 
     check = _node_values(local, geo_check, rd)
     t_nodes = time.perf_counter() - t0
 
-    cutoff = local.plan.low_frequency
     keys = _component_keys(values, cutoff)
     a, fine = _coefficients(values, geo, keys, recips, cutoff)
     a_check, _ = _coefficients(check, geo_check, keys, recips, cutoff)
@@ -329,12 +350,11 @@ def render_panel(scene, *, spacing: float | None = None, progress: bool = True) 
                 f"({pp.pitch * 1e3:.3g} mm) in {t_image:.1f} s",
                 f"interpolation error {interp_error:.2g} (relative L2 at cell centres); closed-form truncation "
                 f"{cf_error:.2g}")
-    skipped = ("the retinal intensity at the pixels' scale (the moiré image only: no panel-sized field)",)
     if progress:
         print(f"{fn}: " + "; ".join(computed) + f"; {seconds:.1f} s")
     return PanelMoire(image=image, pitch=pp.pitch, center=(cv, cu), visibility=vis, visibility_error=vis_err,
                       node_uv=node_uv, worst=worst, components=np.asarray(keys, int), interpolation_error=interp_error,
-                      closed_form_error=cf_error, seconds=seconds, computed=computed, skipped=skipped)
+                      closed_form_error=cf_error, seconds=seconds, computed=computed, skipped=tuple(skipped))
 
 
 def lattices_inv(lattice):
