@@ -48,7 +48,10 @@ def panel_figures(result: PanelMoire):
     im = ax.imshow(result.image * 100, origin="lower", extent=_extent(v, u, result.pitch), cmap="RdBu_r",
                    vmin=-limit, vmax=limit, interpolation="antialiased")
     moire.colorbar(im, ax=ax, label="moiré: intensity relative to the mean (%)")
-    ax.plot([wu], [wv], "k+", ms=12, mew=1.5)
+    ax.plot([wu], [wv], "k+", ms=12, mew=1.5, clip_on=False)
+    ext = _extent(v, u, result.pitch)
+    ax.set_xlim(ext[:2])  # the marker at a corner must not widen the axes
+    ax.set_ylim(ext[2:])
     ax.set_xlabel("u on the front layer (mm, unrolled)")
     ax.set_ylabel("v on the front layer (mm)")
     ax.set_title(f"panel moiré (lattice route, {result.pitch * 1e3:.3g} mm); worst local visibility "
@@ -58,7 +61,9 @@ def panel_figures(result: PanelMoire):
     nu, nv = result.node_uv[0, :, 0], result.node_uv[:, 0, 1]
     im = ax.pcolormesh(nu * 1e3, nv * 1e3, result.visibility, shading="gouraud", cmap="magma")
     vis.colorbar(im, ax=ax, label="local visibility (multiples of the detection threshold)")
-    ax.plot([wu], [wv], "c+", ms=12, mew=1.5)
+    ax.plot([wu], [wv], "c+", ms=12, mew=1.5, clip_on=False)
+    ax.set_xlim(nu[0] * 1e3, nu[-1] * 1e3)
+    ax.set_ylim(nv[0] * 1e3, nv[-1] * 1e3)
     ax.set_aspect("equal")
     ax.set_xlabel("u on the front layer (mm, unrolled)")
     ax.set_ylabel("v on the front layer (mm)")

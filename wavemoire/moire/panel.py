@@ -144,7 +144,7 @@ class PanelMoire:
 @eqx.filter_jit
 def _local(local, distance, view_angle, gaps):
     """The closed form of the local flat stack at each node: components and their finer level, frequencies, orders,
-    moiré flags, and ``(V, error)``; a few nodes at a time (``lax.map``)."""
+    and ``(V, error)``; one node after another (``lax.map``)."""
 
     def one(values):
         L, angle, g = values
@@ -153,16 +153,45 @@ def _local(local, distance, view_angle, gaps):
         _, w = _weights(s, spec.frequency, "barten", 100.0, 10.0)
         v = _pooled(spec.component, spec.moire, w, 2.0)
         err = jnp.abs(v - _pooled(spec.finer, spec.moire, w, 2.0))
-        return spec.component, spec.finer, spec.frequency, spec.orders, spec.moire, v, err
+        return spec.component, spec.finer, spec.frequency, spec.orders, v, err
 
-    return jax.lax.map(one, (distance, view_angle, gaps), batch_size=4)
+    return jax.lax.map(one, (distance, view_angle, gaps), batch_size=1)  # a larger batch: no faster, more memory
 
 
-def _node_values(local, geometry: PanelGeometry, rd):
-    flat = lambda a, tail: np.reshape(a, (-1,) + tail)  # noqa: E731
-    out = _local(local, jnp.asarray(flat(geometry.distance, ()), rd), jnp.asarray(flat(geometry.view_angle, (2,)), rd),
-                 jnp.asarray(flat(geometry.gaps, (geometry.gaps.shape[-1],)), rd))
-    return [np.asarray(x) for x in out]
+NODE_CHUNK = 32
+"""Nodes evaluated by one call of the compiled closed form (the last chunk padded): one compilation whatever the
+node count, and the host keeps only each node's slots below the filter's cutoff (a node's full closed form holds
+about 19,000 slots for the default stack: 1.5 MB, 1.9 GB over the whole panel's 1,247 nodes)."""
+
+
+@dataclass(frozen=True)
+class _Nodes:
+    """The closed form at each node, its slots below the cutoff only: per node ``(component, finer, frequency,
+    orders)`` arrays of its live slots, and ``(V, error)`` ``(P,)``."""
+
+    slots: list
+    visibility: np.ndarray
+    error: np.ndarray
+
+
+def _node_values(local, geometry: PanelGeometry, rd, cutoff: float) -> _Nodes:
+    distance = np.reshape(geometry.distance, (-1,))
+    angle = np.reshape(geometry.view_angle, (-1, 2))
+    gaps = np.reshape(geometry.gaps, (len(distance), -1))
+    slots, vis, err = [], [], []
+    for start in range(0, len(distance), NODE_CHUNK):
+        take = np.minimum(np.arange(start, start + NODE_CHUNK), len(distance) - 1)  # padded with the last node
+        out = [np.asarray(x) for x in _local(local, jnp.asarray(distance[take], rd), jnp.asarray(angle[take], rd),
+                                              jnp.asarray(gaps[take], rd))]
+        comp, finer, freq, orders = out[:4]
+        for p in range(min(NODE_CHUNK, len(distance) - start)):
+            f = np.hypot(freq[p, :, 0], freq[p, :, 1])
+            live = (f < cutoff) & np.any(np.rint(orders[p]) != 0, axis=-1)  # all the filter passes but the mean
+            slots.append((comp[p, live], finer[p, live], freq[p, live], np.rint(orders[p, live]).astype(int)))
+        n = min(NODE_CHUNK, len(distance) - start)
+        vis.append(out[4][:n])
+        err.append(out[5][:n])
+    return _Nodes(slots, np.concatenate(vis), np.concatenate(err))
 
 
 def node_grid(box, spacing: float) -> tuple[tuple[int, int], float]:
@@ -183,48 +212,42 @@ def _spline(nodes, points):
     return CubicSpline(nodes, np.eye(len(nodes)), axis=0, bc_type="natural")(points)
 
 
-def _coefficients(values, geometry, keys, recips, cutoff):
-    """The slowly varying coefficients ``a_m`` ``(C, ...)`` of the components ``keys`` at the points of
-    ``geometry`` from their closed-form values (module docstring): the raised-cosine moiré filter of the local
-    frequency (as :func:`~wavemoire.moire_image`'s) applied, the phase of the normal's feet against the ray's hits
-    divided out. Also the finer level's, for the error figure."""
-    comp, finer, freq, orders, moire = values[:5]
-    n_points = comp.shape[0]
+def _coefficients(nodes: _Nodes, geometry, keys, recips, cutoff):
+    """The slowly varying coefficients ``a_m`` ``(C, P)`` of the components ``keys`` at the points of ``geometry``
+    from their closed-form values (module docstring): the raised-cosine moiré filter of the local frequency (as
+    :func:`~wavemoire.moire_image`'s) applied, the phase of the normal's feet against the ray's hits divided out.
+    Also the finer level's, for the error figure."""
+    n_points = len(nodes.slots)
     index = {k: j for j, k in enumerate(keys)}
     a = np.zeros((len(keys), n_points), complex)
     b = np.zeros_like(a)
-    n_layers = orders.shape[-1] // 2
+    n_layers = len(recips)
     feet = geometry.feet.reshape(n_layers, n_points, 2)
     hits = geometry.hits.reshape(n_layers, n_points, 2)
-    for p in range(n_points):
-        f = np.hypot(freq[p, :, 0], freq[p, :, 1])
-        t = np.clip((f - 0.8 * cutoff) / (0.2 * cutoff), 0.0, 1.0)
+    for p, (comp, finer, freq, orders) in enumerate(nodes.slots):
+        t = np.clip((np.hypot(freq[:, 0], freq[:, 1]) - 0.8 * cutoff) / (0.2 * cutoff), 0.0, 1.0)
         weight = 0.5 * (1 + np.cos(np.pi * t))
-        for slot in np.nonzero(weight > 0)[0]:
-            j = index.get(tuple(np.rint(orders[p, slot]).astype(int)))
+        for slot, key in enumerate(map(tuple, orders)):
+            j = index.get(key)
             if j is None:
                 continue
-            m = np.rint(orders[p, slot]).astype(int).reshape(n_layers, 2)
+            m = orders[slot].reshape(n_layers, 2)
             shift = sum(recips[l] @ m[l] @ (feet[l, p] - hits[l, p]) for l in range(1, n_layers))
             rot = np.exp(2j * np.pi * shift)
-            a[j, p] += weight[slot] * comp[p, slot] * rot
-            b[j, p] += weight[slot] * finer[p, slot] * rot
+            a[j, p] += weight[slot] * comp[slot] * rot
+            b[j, p] += weight[slot] * finer[slot] * rot
     return a, b
 
 
-def _component_keys(values, cutoff):
-    """The components in the image: moiré slots below the filter's cutoff at some node whose largest coefficient
-    reaches ``KEEP`` of the strongest's, by their lattice orders."""
-    comp, _, freq, orders, moire = values[:5]
-    f = np.hypot(freq[..., 0], freq[..., 1])
-    live = (f < cutoff) & np.any(np.rint(orders) != 0, axis=-1)  # every slot the filter passes but the mean
-    mag = np.where(live, np.abs(comp), 0.0)
-    top = mag.max()
+def _component_keys(nodes: _Nodes):
+    """The components in the image: slots below the filter's cutoff (all but the mean) at some node whose largest
+    coefficient reaches ``KEEP`` of the strongest's, by their lattice orders."""
     best = {}
-    for p, slot in zip(*np.nonzero(mag >= KEEP * top)):
-        key = tuple(np.rint(orders[p, slot]).astype(int))
-        best[key] = max(best.get(key, 0.0), mag[p, slot])
-    return sorted(best, key=lambda k: -best[k])
+    for comp, _, _, orders in nodes.slots:
+        for key, mag in zip(map(tuple, orders), np.abs(comp)):
+            best[key] = max(best.get(key, 0.0), mag)
+    top = max(best.values(), default=0.0)
+    return sorted((k for k in best if best[k] >= KEEP * top and best[k] > 0), key=lambda k: -best[k])
 
 
 @eqx.filter_jit
@@ -299,11 +322,11 @@ def render_panel(scene, *, spacing: float | None = None, cutoff: float | None = 
     geo = panel_geometry(pp.shape, pp.eye, pp.depths, node_uv)
     geo_check = panel_geometry(pp.shape, pp.eye, pp.depths, check_uv)
     t0 = time.perf_counter()
-    values = _node_values(local, geo, rd)
-    check = _node_values(local, geo_check, rd)
+    values = _node_values(local, geo, rd, cutoff)
+    check = _node_values(local, geo_check, rd, cutoff)
     t_nodes = time.perf_counter() - t0
 
-    keys = _component_keys(values, cutoff)
+    keys = _component_keys(values)
     a, fine = _coefficients(values, geo, keys, recips, cutoff)
     a_check, _ = _coefficients(check, geo_check, keys, recips, cutoff)
     a = a.reshape(len(keys), ny_n, nx_n)
@@ -337,8 +360,8 @@ def render_panel(scene, *, spacing: float | None = None, cutoff: float | None = 
         image[rows] = np.asarray(out)[:block]
     t_image = time.perf_counter() - t1
 
-    vis = values[5].reshape(ny_n, nx_n)
-    vis_err = values[6].reshape(ny_n, nx_n)
+    vis = values.visibility.reshape(ny_n, nx_n)
+    vis_err = values.error.reshape(ny_n, nx_n)
     iy, ix = np.unravel_index(np.argmax(vis), vis.shape)
     worst = {"uv": [float(x) for x in node_uv[iy, ix]], "visibility": float(vis[iy, ix]),
              "error": float(vis_err[iy, ix]), "view_angle": [float(x) for x in geo.view_angle[iy, ix]],
