@@ -52,6 +52,21 @@ def check_output(path: str) -> Path:
     return out
 
 
+def _dense(text: str):
+    """``V_MM,U_MM,SIZE_MM,DX_UM``: a region of a panel (its centre in the front layer's UV, its size) and the
+    dense render's pitch."""
+    parts = text.split(",")
+    try:
+        values = [float(x) for x in parts]
+    except ValueError:
+        values = []
+    if len(values) != 4 or not all(math.isfinite(x) for x in values) or values[2] <= 0 or values[3] <= 0:
+        raise argparse.ArgumentTypeError(f"expected V_MM,U_MM,SIZE_MM,DX_UM (finite; size and pitch > 0); got "
+                                         f"{text!r}")
+    v, u, size, dx = values
+    return (v * 1e-3, u * 1e-3), size * 1e-3, dx * 1e-6
+
+
 def _range(text: str):
     from .optimize_job import parse_range
 
@@ -100,6 +115,17 @@ def _render(args) -> None:
 
     out = check_output_dir(args.out)
     scene = default_scene() if args.scene is None else load_scene(args.scene)
+    if args.dense is not None:
+        if scene.plan.panel is None:
+            raise ValueError("--dense renders a region of a panel (a lattice-route scene on one curved_panel); "
+                             "this scene is not one: leave --dense out")
+        from ..layers.patch import panel_patch
+
+        center, size, dx = args.dense
+        scene, _, _ = panel_patch(scene, center, (size, size), dx)
+        print(f"dense route: the {size * 1e3:g} mm region at UV ({center[1] * 1e3:g}, {center[0] * 1e3:g}) mm by "
+              f"the surface route, seen along its chief ray ({math.degrees(float(scene.view_angle[0])):.3g}° off "
+              f"its normal), with its margins; the image holds its surfaces whole")
     print(scene.plan)
     if scene.plan.panel is not None:
         return _render_panel(scene, out)
@@ -219,6 +245,10 @@ def main(argv: list[str] | None = None) -> int:
                                                                "built-in scene")
     render.add_argument("--out", default="out", help="output folder (default ./out), written atomically")
     render.add_argument("--seed", type=_seed, default=0, help="seed of the partial-coherence realizations")
+    render.add_argument("--dense", type=_dense, metavar="V_MM,U_MM,SIZE_MM,DX_UM", default=None,
+                        help="a panel scene: render the region centred at front-layer UV (v, u) mm, SIZE mm across, "
+                             "densely (the surface route along its chief ray, at DX µm) instead of the whole panel "
+                             "by the lattice route")
     sw = sub.add_parser("sweep", help="moiré visibility over viewing angles, focus and scene parameters "
                                       "(sweep.npz, sweep.png, summary.json)")
     sw.add_argument("scene", nargs="?", default=None, help="scene file (TOML); default: the built-in scene")
