@@ -21,6 +21,7 @@ from wavemoire.moire.spectrum import lattice_spectrum
 from helpers import rel_l2
 
 PANEL = Path(wm.__file__).parent / "scenes" / "panel.toml"
+pytestmark = pytest.mark.usefixtures("release_after_each_test")  # each test compiles its own panels
 
 
 def _panel_scene(sag=5e-3, **changes):
@@ -87,17 +88,17 @@ def test_image_is_the_local_closed_form_plane_waves(sag, center):
     from wavemoire.moire.spectrum import lattice
 
     size, dx = 2e-3, 20e-6
-    scene = _panel_scene(sag=sag, window=wm.Window((size, size), dx, center=center), rtol=1e-3)
+    scene = _panel_scene(sag=sag, window=wm.Window((size, size), dx, center=center))
     result = wm.render_panel(scene, progress=False)
     pp = scene.plan.panel
     geo = panel_module.panel_geometry(pp.shape, pp.eye, pp.depths, np.array([center[1], center[0]]))
     local = eqx.tree_at(lambda s: (s.distance, s.view_angle, s.gaps), pp.local,
                         (jnp.asarray(geo.distance), jnp.asarray(geo.view_angle), jnp.asarray(geo.gaps)))
-    spec = lattice_spectrum(local)
+    closed = eqx.filter_jit(lambda s: (lambda p: (p.frequency, p.component, p.orders))(lattice_spectrum(s)))
+    eye_freq, comp, orders = (np.asarray(x) for x in closed(local))  # compiled: eager keeps every intermediate
     projection = np.asarray(lattice(local).projection)
-    eye_freq = np.asarray(spec.frequency)
     freq = eye_freq @ np.linalg.inv(projection).T  # the eye's frame -> the front layer's plane
-    comp, orders = np.asarray(spec.component), np.rint(np.asarray(spec.orders)).astype(int)
+    orders = np.rint(orders).astype(int)
     cut = local.plan.low_frequency
     f = np.hypot(eye_freq[:, 0], eye_freq[:, 1])
     w = 0.5 * (1 + np.cos(np.pi * np.clip((f - 0.8 * cut) / (0.2 * cut), 0, 1)))
