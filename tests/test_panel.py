@@ -152,6 +152,9 @@ def test_panel_refusals():
         scene.rebuilt(layers=layers)
     with pytest.raises(ValueError, match="render_panel"):
         wm.visibility(scene)
+    with pytest.raises(ValueError, match=r"the panel's 220000x330000 moiré image \(window.dx 1e-06 m over 220 x 330 "
+                                         r"mm; a coarser dx or a smaller region fits\) needs about 8[0-9][0-9] GB"):
+        _panel_scene(window=wm.Window((0.22, 0.33), 1e-6))
     coarse = _panel_scene(window=wm.Window((10e-3, 10e-3), 0.2e-3))
     with pytest.raises(ValueError, match=r"cutoff 3000 cycles/m is above the image's Nyquist frequency 2500"):
         wm.render_panel(coarse, cutoff=3e3)

@@ -465,6 +465,14 @@ def _panel(d: _Draft) -> Plan:
                                  f"passes the panel's {name} {uv_size[axis] * 1e3:.4g} mm (the window is the moiré "
                                  f"image's region in the front layer's UV)")
     image_shape = tuple(int(max(2, round(s / pitch))) for s in size)
+
+    def memory_check():  # the image, its float64 coordinates and a row block's phases (3 images' worth)
+        _memory.require_memory(FN, 3 * 4.0 * image_shape[0] * image_shape[1],
+                               f"the panel's {image_shape[0]}x{image_shape[1]} moiré image (window.dx "
+                               f"{pitch:.3g} m over {size[0] * 1e3:.4g} x {size[1] * 1e3:.4g} mm; a coarser dx or a "
+                               f"smaller region fits)")
+
+    memory_check()  # before the local stack's closed form is selected
     half = [size[0] / 2, size[1] / 2]
     box = (center[0] - half[0], center[0] + half[0], center[1] - half[1], center[1] + half[1])
     nodes, spacing = node_grid(box, NODE_SPACING)
@@ -486,8 +494,7 @@ def _panel(d: _Draft) -> Plan:
         pitch = min(pitch, math.floor(0.5 / local.plan.low_frequency * 1e6 + 1e-6) * 1e-6)
         image_shape = tuple(int(max(2, round(s / pitch))) for s in size)
     theta_max = float(np.degrees(geo.view_angle[:, 0].max()))
-    image_bytes = 4.0 * image_shape[0] * image_shape[1]
-    _memory.require_memory(FN, 3 * image_bytes, f"the panel's {image_shape[0]}x{image_shape[1]} moiré image")
+    memory_check()
     computed = [f"lattice route over a curved panel ({shape.width * 1e3:.4g} x {shape.height * 1e3:.4g} mm, sag "
                 f"{shape.sag * 1e3:.4g} mm): the local closed form at {nodes[0]} x {nodes[1]} nodes "
                 f"({spacing * 1e3:.3g} mm apart), each seen along its chief ray (up to {theta_max:.3g} deg off the "
