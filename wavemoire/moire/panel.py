@@ -9,14 +9,16 @@ panel's normal, the local distance ``|E - P|``, the gaps along the local normal,
 
 ``I(u) / Ī - 1 = 2 Re Σ_m a_m(u) exp(i2π Σ_l G_l(m_l)·s_l(u))``
 
-at front-layer UV ``u`` (the closed form lists one of each pair ``±m``): ``s_l(u)`` is where the ray from the eye lens centre through ``u`` meets layer ``l`` (its
-UV on that layer, so the phase is the layers' lattice phases mapped through their surfaces and the eye's
-perspective, exactly), and ``a_m`` the local closed-form coefficient with the part of its phase that the exact map
-already holds divided out: the local model puts layer ``l`` at the foot ``Q_l`` of the normal from ``P``, so
-``a_m(P) = Î_m(P) exp(i2π Σ_l G_l(m_l)·(s_l(Q_l) - s_l(P)))`` (``Î_m(P)`` the closed form's coefficient of the local
-flat stack at zero offset from ``P`` and ``Q_l``). What is left in ``a_m`` varies slowly over the panel (the gap's
-transfer at the local angle, the local defocus, the pupil's soft edge), so it is computed on a grid of nodes
-(:data:`NODE_SPACING` apart) and interpolated by cubic splines; the phases are evaluated at every output sample.
+at front-layer UV ``u`` (the closed form lists one of each pair ``±m``; the moiré filter's raised cosine of the
+local frequency, as :func:`~wavemoire.moire_image`'s, is in ``a_m``). ``s_l(u)`` is where the ray from the eye lens
+centre through ``u`` meets layer ``l`` (its UV on that layer, so the phase is the layers' lattice phases mapped
+through their surfaces and the eye's perspective, exactly), and ``a_m`` the local closed-form coefficient with the
+part of its phase that the exact map already holds divided out: the local model puts layer ``l`` at the foot
+``Q_l`` of the normal from ``P``, so ``a_m(P) = Î_m(P) exp(i2π Σ_l G_l(m_l)·(s_l(Q_l) - s_l(P)))`` (``Î_m(P)`` the
+closed form's coefficient of the local flat stack at zero offset from ``P`` and ``Q_l``). What is left in ``a_m``
+varies slowly over the panel (the gap's transfer at the local angle, the local defocus, the pupil's soft edge), so
+it is computed on a grid of nodes (:data:`NODE_SPACING` apart) and interpolated by cubic splines; the phases are
+evaluated at every output sample. docs/panel.md has the measured errors.
 
 The result (:class:`PanelMoire`): the moiré image over the panel's UV (its ``pitch``, 0.1 mm by default), the local
 visibility ``V`` at the nodes (the closed form's CSF-weighted visibility of the local stack), the worst spot, and
