@@ -45,7 +45,7 @@ from wavemoire.moire import panel as panel_module
 SCENE = Path(wm.__file__).parent / "scenes" / "panel.toml"
 DX = 11.8e-6  # the surface route's time grows as the samples times the harmonics: at 6.6 µm, 16 min for 2 mm
 RTOL = 1e-3  # the lattice route's closed form tightened, so that its own truncation does not weigh in
-PATCHES = ((0.0, 0.0, 1e-3), (0.05, 0.12, 1e-3))  # (v, u, size) of the regions, m
+PATCHES = ((0.0, 0.0, 2e-3), (0.05, 0.12, 1e-3))  # (v, u, size) of the regions, m
 QUICK_PATCHES = ((0.0, 0.0, 0.5e-3),)
 STORED = Path(__file__).parent / "results" / "panel_lattice_patch.npz"
 """The dense render of the first region, with the UV its samples see (for notebooks/panel.ipynb)."""

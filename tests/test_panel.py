@@ -189,15 +189,15 @@ def test_cli_renders_a_panel_region(tmp_path):
 
 @pytest.mark.slow
 def test_panel_patch_equals_the_lattice_route():
-    """The dense reference near normal incidence: a 1 mm region at the panel's centre rendered by the surface route
-    (its surfaces cut out with their margins, seen along the region's chief ray, at 11.8 µm with every harmonic the
-    pitch carries) against the lattice route at the same band, each relative to its mean over the region. Measured
-    4.5e-2: the patch's own edges (the moiré filter's ringing from the surfaces' ends) over a region smaller than
-    the strong beats' periods (docs/panel.md). About 5 minutes."""
+    """The dense reference near normal incidence: a 2 mm region at the curved panel's centre rendered by the surface
+    route (its surfaces cut out with their margins, seen along the region's chief ray, at 11.8 µm with every harmonic
+    the pitch carries) against the lattice route at the same band, each relative to its mean over the region.
+    Measured 1.5e-2 (4.5e-2 over 1 mm, a region smaller than the strong beats' periods: what is left there is the
+    patch's own edges, docs/panel.md). About 6 minutes."""
     from scipy.interpolate import RegularGridInterpolator
 
     scene = _panel_scene()
-    patch, uv, inner = wm.panel_patch(scene, (0.0, 0.0), (1e-3, 1e-3), 11.8e-6)
+    patch, uv, inner = wm.panel_patch(scene, (0.0, 0.0), (2e-3, 2e-3), 11.8e-6)
     assert patch.plan.route == "surface" and patch.band == pytest.approx(37.67e3, rel=1e-3)
     one = 1 + np.asarray(wm.render(patch).moire(), float)[inner]
     dense = one / one.mean() - 1
@@ -210,7 +210,7 @@ def test_panel_patch_equals_the_lattice_route():
     one = 1 + RegularGridInterpolator(lattice.coordinates(), lattice.image.astype(float))(sub[..., ::-1])
     err = rel_l2(dense, one / one.mean() - 1)
     print(f"dense patch against the lattice route: rel. L2 {err:.2e}")
-    assert err < 0.06
+    assert err < 2e-2
 
 
 def test_cli_dense_option_is_refused_where_it_does_not_apply(tmp_path, capsys):
