@@ -193,7 +193,7 @@ def test_panel_patch_equals_the_lattice_route():
     route (its surfaces cut out with their margins, seen along the region's chief ray, at 11.8 µm with every harmonic
     the pitch carries) against the lattice route at the same band, each relative to its mean over the region.
     Measured 1.5e-2 (4.5e-2 over 1 mm, a region smaller than the strong beats' periods: what is left there is the
-    patch's own edges, docs/panel.md). About 6 minutes."""
+    patch's own edges, docs/panel.md). About 5 minutes."""
     from scipy.interpolate import RegularGridInterpolator
 
     scene = _panel_scene()
