@@ -77,8 +77,8 @@ def real(fn: str, name: str, x, dtype, unit: str = "m"):
     if kind not in ("i", "u", "f"):
         what = "bool" if kind == "b" else "complex" if kind == "c" else type(x).__name__
         raise ValueError(f"{fn}: {name} must be a real number or array ({unit}); got {what}")
-    with jax.ensure_compile_time_eval():
-        return jnp.asarray(x, dtype)
+    with jax.ensure_compile_time_eval():  # float64 is float32 where x64 is off, without JAX's warning
+        return jnp.asarray(x, None if dtype is None else jax.dtypes.canonicalize_dtype(dtype))
 
 
 def amplitude(fn: str, name: str, x, dtype):

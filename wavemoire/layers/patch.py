@@ -55,8 +55,13 @@ def panel_patch(scene: Scene, center, size, dx: float, *, method: str = "analyti
     if pp is None:
         raise ValueError(f"{fn}: scene: a lattice-route panel scene (layers on one curved_panel)")
     shape = pp.shape
-    c = np.asarray(_checks.concrete(_checks.pair(fn, "center", center, np.float64)), float)
-    s = np.asarray(_checks.concrete(_checks.pair(fn, "size", size, np.float64)), float)
+    def two(name, value, low):  # host-side numbers (no JAX array: float32 sessions too)
+        if np.shape(value) != (2,):
+            raise ValueError(f"{fn}: {name} must be a pair (v, u) of numbers (m); got {value!r}")
+        return np.array([_checks.static_float(fn, name, float(x), low=low) for x in value])
+
+    c = two("center", center, -math.inf)
+    s = two("size", size, 1e-9)
     geo = panel_geometry(shape, pp.eye, pp.depths, np.array([c[1], c[0]]))
     L = float(geo.distance)
     theta, phi = (float(x) for x in geo.view_angle)

@@ -298,7 +298,7 @@ def render_panel(scene, *, spacing: float | None = None, cutoff: float | None = 
                            f"image's Nyquist frequency at its {pp.pitch * 1e3:.3g} mm pitch; a pitch <= "
                            f"{0.5e3 / low:.3g} mm keeps them): the image is filtered at {cutoff * 1e-3:.3g} cycles/mm")
     else:
-        cutoff = float(_checks.concrete(_checks.positive(fn, "cutoff", cutoff, np.float64)))
+        cutoff = _checks.static_float(fn, "cutoff", cutoff, low=1.0, unit="cycles/m")
         if cutoff > min(low, nyquist) * (1 + 1e-9):
             raise ValueError(f"{fn}: cutoff {cutoff:.4g} cycles/m is above the "
                              + (f"image's Nyquist frequency {nyquist:.4g} cycles/m (its pitch {pp.pitch:.4g} m)"
@@ -313,8 +313,7 @@ def render_panel(scene, *, spacing: float | None = None, cutoff: float | None = 
     if spacing is None:
         (ny_n, nx_n), spacing = pp.nodes, pp.spacing
     else:
-        _checks.positive(fn, "spacing", spacing, np.float64)
-        (ny_n, nx_n), spacing = node_grid(pp.node_box, float(spacing))
+        (ny_n, nx_n), spacing = node_grid(pp.node_box, _checks.static_float(fn, "spacing", spacing, low=1e-6))
     v_n, u_n = np.linspace(*pp.node_box[:2], ny_n), np.linspace(*pp.node_box[2:], nx_n)
     node_uv = np.stack(np.meshgrid(u_n, v_n), axis=-1)  # (Ny, Nx, 2) as (u, v)
     v_c, u_c = 0.5 * (v_n[1:] + v_n[:-1]), 0.5 * (u_n[1:] + u_n[:-1])
