@@ -445,13 +445,15 @@ def _panel(d: _Draft) -> Plan:
     image, the closed form's nodes, and the flat stack seen at each node (its selection made to serve their range)."""
     import equinox as eqx
 
+    import jax.numpy as jnp
+
     from ..moire.panel import NODE_SPACING, PANEL_PITCH, node_grid, panel_geometry
+    from ..retina.view import eye_position
     from .layer import Layer
 
     scene, nom, shape = d.scene, d.nom, d.panel
     theta, phi = nom["view_angle"]
-    eye = tuple(float(x) for x in d.L * np.array([math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi),
-                                                  math.cos(theta)]))
+    eye = tuple(float(x) for x in eye_position(*(jnp.asarray(x, float) for x in (d.L, theta, phi))))
     depths = tuple(float(x) for x in np.concatenate([[0.0], np.cumsum(nom["gaps"])])[list(d.used)])
     uv_size = shape.uv_size
     window = scene.window

@@ -38,7 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _checks
-from .._numerics import expi
+from .._numerics import expi, taper
 from .spectrum import lattice_spectrum
 from .visibility import _pooled, _weights
 
@@ -85,14 +85,23 @@ def panel_geometry(shape, eye, depths, uv) -> PanelGeometry:
     theta = np.arccos(cos_t)
     phi = np.arctan2(np.sum(d * e_v, axis=-1), np.sum(d * e_u, axis=-1))
     phi = np.where(theta > 0, phi, 0.0)
-    feet, hits, along = [uv], [uv], [np.zeros_like(distance)]
+    feet, along = [uv], [np.zeros_like(distance)]
     for depth in depths[1:]:
         q = shape.intersect(p, -n, depth)
         feet.append(shape.uv(q))
         along.append(np.linalg.norm(q - p, axis=-1))
-        hits.append(shape.uv(shape.intersect(eye, -d, depth)))
     gaps = np.diff(np.stack(along, axis=-1), axis=-1)
-    return PanelGeometry(np.asarray(distance), np.stack([theta, phi], axis=-1), gaps, np.stack(feet), np.stack(hits))
+    return PanelGeometry(np.asarray(distance), np.stack([theta, phi], axis=-1), gaps, np.stack(feet),
+                         _hits(shape, eye, depths, uv, p))
+
+
+def _hits(shape, eye, depths, uv, points=None):
+    """``(N, ..., 2)``: the UV on each layer of the chief ray from ``eye`` through the front-layer UV ``uv`` (the
+    front layer's are ``uv`` itself; ``points`` its 3-D points, if already made)."""
+    uv = np.asarray(uv, float)
+    p = shape.point(uv[..., 0], uv[..., 1]) if points is None else points
+    eye = np.asarray(eye, float)
+    return np.stack([uv] + [shape.uv(shape.intersect(eye, p - eye, depth)) for depth in depths[1:]])
 
 
 @dataclass(frozen=True)
@@ -227,8 +236,7 @@ def _coefficients(nodes: _Nodes, geometry, keys, recips, cutoff):
     feet = geometry.feet.reshape(n_layers, n_points, 2)
     hits = geometry.hits.reshape(n_layers, n_points, 2)
     for p, (comp, finer, freq, orders) in enumerate(nodes.slots):
-        t = np.clip((np.hypot(freq[:, 0], freq[:, 1]) - 0.8 * cutoff) / (0.2 * cutoff), 0.0, 1.0)
-        weight = 0.5 * (1 + np.cos(np.pi * t))
+        weight = np.asarray(taper(np.hypot(freq[:, 0], freq[:, 1]), cutoff))  # moire_image's filter
         for slot, key in enumerate(map(tuple, orders)):
             j = index.get(key)
             if j is None:
@@ -307,7 +315,6 @@ def render_panel(scene, *, spacing: float | None = None, cutoff: float | None = 
     rd = jnp.result_type(local.distance)
     n_layers = len(plan.layers)
     recips = [np.asarray(local.layers[k].pattern.reciprocal(), float) for k in plan.layers]
-    lattices = [np.asarray(local.layers[k].pattern.lattice(), float) for k in plan.layers]
 
     # The nodes, and the centres of their cells (the interpolation's check).
     if spacing is None:
@@ -349,9 +356,9 @@ def render_panel(scene, *, spacing: float | None = None, cutoff: float | None = 
     for r0 in range(0, ny, ROW_BLOCK):
         rows = slice(r0, min(r0 + ROW_BLOCK, ny))
         uv = np.stack(np.meshgrid(u_out, v_out[rows]), axis=-1)
-        hits = panel_geometry(pp.shape, pp.eye, pp.depths, uv).hits  # (N, rows, nx, 2)
-        fractions = np.stack([np.mod(np.einsum("ij,...i->...j", lattices_inv(lattices[l]), hits[l]), 1.0)
-                              for l in range(n_layers)])
+        hits = _hits(pp.shape, pp.eye, pp.depths, uv)  # (N, rows, nx, 2)
+        # Each layer's fractional lattice coordinates: G(m)·s = m·(B^T s), B the reciprocal vectors as columns.
+        fractions = np.stack([np.mod(hits[l] @ recips[l], 1.0) for l in range(n_layers)])
         block = rows.stop - rows.start
         wy = np.zeros((ROW_BLOCK, ny_n))
         wy[:block] = wy_all[rows]
@@ -380,8 +387,3 @@ def render_panel(scene, *, spacing: float | None = None, cutoff: float | None = 
                       node_uv=node_uv, worst=worst, components=np.asarray(keys, int), interpolation_error=interp_error,
                       closed_form_error=cf_error, seconds=seconds, computed=computed, skipped=tuple(skipped))
 
-
-def lattices_inv(lattice):
-    """``(2, 2)``: UV metres to fractional lattice coordinates (cycles): ``f = A^-1 s`` for lattice vectors ``A``
-    (columns), i.e. ``G(m)·s = m·f``."""
-    return np.linalg.inv(lattice).T
