@@ -49,6 +49,11 @@ class TilePlan:
         margin: samples each tile is widened by a side (the linear eye).
         tile_bytes: the planner's estimate of one tile's work arrays; ``store_bytes`` of the stored intensity.
         digest: the scene's digest (the store's identity).
+        upright: the samples laid out upright (row ``i`` at ``center + (i - ny//2) dx``: a curved panel's front-layer
+            UV, :mod:`wavemoire.moire.panel_tiles`) instead of inverted as the retina sees them.
+        overlap: samples each tile keeps past its core a side, to be blended with its neighbours' (a curved panel's
+            tiles, each with its own geometry); the store then holds each tile whole: ``intensity`` ``(C, tiles
+            down, tiles across, ty + 2 overlap, tx + 2 overlap)``.
     """
 
     shape: tuple[int, int]
@@ -61,6 +66,8 @@ class TilePlan:
     tile_bytes: float
     store_bytes: float
     digest: str
+    upright: bool = False
+    overlap: int = 0
 
     @property
     def count(self) -> int:
@@ -69,11 +76,12 @@ class TilePlan:
     def tile_center(self, index: int) -> tuple[float, float]:
         """Front-plane centre ``(y, x)`` of tile ``index`` (row-major): the point its centre sample sees. The retina
         is inverted, so panel sample ``j`` sees ``c - (j - n//2) dx`` and the tile starting at sample ``r t``
-        is centred at ``c - (r t + t//2 - n//2) dx``."""
+        is centred at ``c - (r t + t//2 - n//2) dx`` (``+`` where the store is ``upright``)."""
         r, q = divmod(index, self.counts[1])
         (ny, nx), (ty, tx) = self.shape, self.tile
-        return (self.center[0] - (r * ty + ty // 2 - ny // 2) * self.dx,
-                self.center[1] - (q * tx + tx // 2 - nx // 2) * self.dx)
+        sign = 1.0 if self.upright else -1.0
+        return (self.center[0] + sign * (r * ty + ty // 2 - ny // 2) * self.dx,
+                self.center[1] + sign * (q * tx + tx // 2 - nx // 2) * self.dx)
 
     def slot(self, index: int) -> tuple[slice, slice]:
         """The panel samples ``(rows, columns)`` tile ``index`` fills (the tile's own samples from 0)."""
@@ -84,7 +92,8 @@ class TilePlan:
     def attrs(self) -> dict:
         """The store's identity: what a resumed run must match."""
         return {"version": STORE_VERSION, "digest": self.digest, "shape": list(self.shape), "tile": list(self.tile),
-                "dx": self.dx, "center": list(self.center), "channels": list(self.channels)}
+                "dx": self.dx, "center": list(self.center), "channels": list(self.channels),
+                **({"upright": True} if self.upright else {}), **({"overlap": self.overlap} if self.overlap else {})}
 
     def __str__(self) -> str:
         return (f"{self.shape[0]} x {self.shape[1]} samples at {self.dx * 1e6:.3g} um "
@@ -172,8 +181,16 @@ def _open_store(fn, out, tp: TilePlan, resume: bool):
     _memory.require_disk(fn, tp.store_bytes, parent, f"the store ({len(tp.channels)} channel(s) of {tp.shape[0]} x "
                          f"{tp.shape[1]} float32)")
     group = zarr.open_group(out, mode="w-")
-    group.create_array("intensity", shape=(len(tp.channels),) + tp.shape, chunks=(1,) + tp.tile,
-                       dtype="float32", fill_value=0.0)
+    if tp.overlap:  # each tile whole, with the overlaps its neighbours blend into
+        whole = tuple(t + 2 * tp.overlap for t in tp.tile)
+        group.create_array("intensity", shape=(len(tp.channels),) + tp.counts + whole,
+                           chunks=(len(tp.channels), 1, 1) + whole, dtype="float32", fill_value=0.0)
+    else:
+        group.create_array("intensity", shape=(len(tp.channels),) + tp.shape, chunks=(1,) + tp.tile,
+                           dtype="float32", fill_value=0.0)
+    if tp.upright:  # a curved panel's tiles: each tile's local mean (its flat stack's), per channel
+        group.create_array("mean", shape=(len(tp.channels),) + tp.counts, chunks=(len(tp.channels), 1, 1),
+                           dtype="float64", fill_value=0.0)
     group.create_array("done", shape=tp.counts, chunks=(1, 1), dtype="bool", fill_value=False)
     group.attrs["wavemoire_tiles"] = attrs
     return group
@@ -197,6 +214,22 @@ def render_tiles(scene: Scene, out: str | os.PathLike, *, tile: int | tuple[int,
     """
     fn = "render_tiles"
     tp, tiled = _plan(fn, scene, tile)
+    rd = np.asarray(scene.distance).dtype
+
+    def dispatch(index, device, on):
+        return _tile_intensity(on, tiled.plan, tp.channels, jax.device_put(jnp.asarray(tp.tile_center(index), rd),
+                                                                          device))
+
+    return write_tiles(fn, tp, out, tiled, dispatch, resume=resume, progress=progress, stop_after=stop_after)
+
+
+def write_tiles(fn: str, tp: TilePlan, out, scene, dispatch, *, resume: bool, progress: bool,
+                stop_after: int | None):
+    """The tiles of ``tp`` not yet done into the store at ``out`` (made or resumed, :func:`_open_store`), this
+    process's share of them (``i ≡ process_index (mod process_count)``), each local device in turn:
+    ``dispatch(index, device, scene_on_device)`` starts a tile's ``(C, ty, tx)`` intensity (asynchronously; with
+    its ``(C,)`` local mean as a pair where the store keeps one); the tiles are written in order, each flagged done
+    after its chunk. Returns the store's zarr group."""
     if stop_after is not None:
         stop_after = _checks.positive_int(fn, "stop_after", stop_after, lo=0)
     rank, size = jax.process_index(), jax.process_count()
@@ -205,32 +238,35 @@ def render_tiles(scene: Scene, out: str | os.PathLike, *, tile: int | tuple[int,
 
         if rank == 0:
             _open_store(fn, os.fspath(out), tp, resume)
-        multihost_utils.sync_global_devices("wavemoire.render_tiles: store ready")
+        multihost_utils.sync_global_devices(f"wavemoire.{fn}: store ready")
     group = _open_store(fn, os.fspath(out), tp, resume=True if size > 1 else resume)
     intensity, done = group["intensity"], group["done"]
     flags = np.asarray(done[...]).ravel()
     todo = [i for i in range(tp.count) if i % size == rank and not flags[i]]
     if stop_after is not None:
         todo = todo[:stop_after]
-    rd = np.asarray(scene.distance).dtype
     bar = None
     if progress and todo:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=len(todo), desc=f"{fn}: tiles", unit="tile")
     devices = jax.local_devices()
-    scenes = [jax.device_put(tiled, device) for device in devices]  # one copy of the scene per local device
+    scenes = [jax.device_put(scene, device) for device in devices]  # one copy of the scene per local device
     try:
         for start in range(0, len(todo), len(devices)):
             batch = todo[start:start + len(devices)]
             # Dispatch one tile to each local device (asynchronous), then write them in order.
-            results = [_tile_intensity(on, tiled.plan, tp.channels,
-                                       jax.device_put(jnp.asarray(tp.tile_center(i), rd), device))
-                       for i, on, device in zip(batch, scenes, devices)]
+            results = [dispatch(i, device, on) for i, on, device in zip(batch, scenes, devices)]
             for i, values in zip(batch, results):
-                rows, cols = tp.slot(i)
-                block = np.asarray(values, np.float32)[:, : rows.stop - rows.start, : cols.stop - cols.start]
-                intensity[:, rows, cols] = block
+                if isinstance(values, tuple):
+                    values, means = values
+                    group["mean"][(slice(None),) + divmod(i, tp.counts[1])] = np.asarray(means, np.float64)
+                if tp.overlap:
+                    intensity[(slice(None),) + divmod(i, tp.counts[1])] = np.asarray(values, np.float32)
+                else:
+                    rows, cols = tp.slot(i)
+                    block = np.asarray(values, np.float32)[:, : rows.stop - rows.start, : cols.stop - cols.start]
+                    intensity[:, rows, cols] = block
                 done[divmod(i, tp.counts[1])] = True  # after the chunk: a tile flagged done is on disk
                 if bar is not None:
                     bar.update(1)
@@ -240,5 +276,5 @@ def render_tiles(scene: Scene, out: str | os.PathLike, *, tile: int | tuple[int,
     if size > 1:
         from jax.experimental import multihost_utils
 
-        multihost_utils.sync_global_devices("wavemoire.render_tiles: tiles written")
+        multihost_utils.sync_global_devices(f"wavemoire.{fn}: tiles written")
     return group
