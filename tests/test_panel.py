@@ -211,17 +211,3 @@ def test_panel_patch_equals_the_lattice_route():
     err = rel_l2(dense, one / one.mean() - 1)
     print(f"dense patch against the lattice route: rel. L2 {err:.2e}")
     assert err < 2e-2
-
-
-def test_cli_dense_option_is_refused_where_it_does_not_apply(tmp_path, capsys):
-    from wavemoire.app.cli import main
-
-    out = tmp_path / "out"
-    assert main(["render", "--dense", "0,0,1,10", "--out", str(out)]) == 2  # the default scene is not a panel
-    assert "--dense renders a region of a panel" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as exit_:
-        main(["render", str(PANEL), "--dense", "0,0,1", "--out", str(out)])
-    assert exit_.value.code == 2 and "expected V_MM,U_MM,SIZE_MM,DX_UM" in capsys.readouterr().err
-    assert main(["render", str(PANEL), "--dense", "0,160,10,10", "--out", str(out)]) == 2
-    assert "passes the panel's edge" in capsys.readouterr().err
-    assert not out.exists()

@@ -157,7 +157,39 @@ def test_refusals():
     with pytest.raises(ValueError, match="tile must be even"):
         pt.plan_panel_tiles(_region(0, 0, 4), tile=511)
     with pytest.raises(ValueError, match="pupil band"):
-        pt.plan_panel_tiles(_region(0, 0, 4), dx=60e-6)
+        pt.plan_panel_tiles(_region(0, 0, 4), dx=50e-6)
+    with pytest.raises(ValueError, match="must divide the moiré image's pitch"):
+        pt.plan_panel_tiles(_region(0, 0, 4), dx=6.6e-6)
+
+
+def test_cli_dense_route(tmp_path, capsys):
+    """``wavemoire render panel.toml --dense V,U,SIZE,DX``: the store beside the outputs, the moiré files, and a
+    second run resumes the finished store (nothing rendered again, the same image); refusals exit 2 with one line and
+    write nothing."""
+    import json
+
+    from wavemoire.app.cli import main
+
+    out = tmp_path / "out"
+    assert main(["render", str(PANEL), "--dense", "50,100,1,12.5", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["route"].startswith("tiles") and (tmp_path / "out.zarr").is_dir()
+    first = np.load(out / "moire.npz")["moire"]
+    assert first.shape == (10, 10) and (out / "moire.png").stat().st_size > 0
+    assert main(["render", str(PANEL), "--dense", "50,100,1,12.5", "--out", str(out)]) == 0
+    assert np.array_equal(np.load(out / "moire.npz")["moire"], first)
+    capsys.readouterr()
+    bad = tmp_path / "bad"
+    assert main(["render", "--dense", "0,0,1,10", "--out", str(bad)]) == 2  # the default scene is not a panel
+    assert "--dense renders a panel densely" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main(["render", str(PANEL), "--dense", "0,0,1", "--out", str(bad)])
+    assert exit_.value.code == 2 and "expected 'panel' or V_MM,U_MM,SIZE_MM,DX_UM" in capsys.readouterr().err
+    assert main(["render", str(PANEL), "--dense", "0,170,10,10", "--out", str(bad)]) == 2
+    assert "passes the panel's width" in capsys.readouterr().err
+    assert main(["render", str(PANEL), "--dense", "0,0,1,6.6", "--out", str(bad)]) == 2
+    assert "must divide" in capsys.readouterr().err
+    assert not bad.exists() and not (tmp_path / "bad.zarr").exists()
 
 
 @pytest.mark.slow

@@ -55,6 +55,10 @@ from .layers.scene import Scene as Scene
 from .layers.patch import panel_patch as panel_patch
 from .moire.panel import PanelMoire as PanelMoire
 from .moire.panel import render_panel as render_panel
+from .moire.panel_tiles import PanelTiles as PanelTiles
+from .moire.panel_tiles import panel_tiles_moire as panel_tiles_moire
+from .moire.panel_tiles import plan_panel_tiles as plan_panel_tiles
+from .moire.panel_tiles import render_panel_tiles as render_panel_tiles
 from .mesh.panel import PanelShape as PanelShape
 from .app.scene_file import default_scene as default_scene
 from .app.scene_file import load_scene as load_scene
@@ -160,6 +164,10 @@ __all__ = [
     "plan_tiles",
     "TilePlan",
     "render_panel",
+    "render_panel_tiles",
+    "plan_panel_tiles",
+    "panel_tiles_moire",
+    "PanelTiles",
     "PanelMoire",
     "panel_patch",
     "PanelShape",

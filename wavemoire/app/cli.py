@@ -53,16 +53,18 @@ def check_output(path: str) -> Path:
 
 
 def _dense(text: str):
-    """``V_MM,U_MM,SIZE_MM,DX_UM``: a region of a panel (its centre in the front layer's UV, its size) and the
-    dense render's pitch."""
+    """``panel`` (the scene's window, or the whole panel, at the default pitch) or ``V_MM,U_MM,SIZE_MM,DX_UM``: a
+    region of a panel (its centre in the front layer's UV, its size) and the dense render's pitch."""
+    if text == "panel":
+        return text
     parts = text.split(",")
     try:
         values = [float(x) for x in parts]
     except ValueError:
         values = []
     if len(values) != 4 or not all(math.isfinite(x) for x in values) or values[2] <= 0 or values[3] <= 0:
-        raise argparse.ArgumentTypeError(f"expected V_MM,U_MM,SIZE_MM,DX_UM (finite; size and pitch > 0); got "
-                                         f"{text!r}")
+        raise argparse.ArgumentTypeError(f"expected 'panel' or V_MM,U_MM,SIZE_MM,DX_UM (finite; size and pitch "
+                                         f"> 0); got {text!r}")
     v, u, size, dx = values
     return (v * 1e-3, u * 1e-3), size * 1e-3, dx * 1e-6
 
@@ -117,15 +119,9 @@ def _render(args) -> None:
     scene = default_scene() if args.scene is None else load_scene(args.scene)
     if args.dense is not None:
         if scene.plan.panel is None:
-            raise ValueError("--dense renders a region of a panel (a lattice-route scene on one curved_panel); "
-                             "this scene is not one: leave --dense out")
-        from ..layers.patch import panel_patch
-
-        center, size, dx = args.dense
-        scene, _, _ = panel_patch(scene, center, (size, size), dx)
-        print(f"dense route: the {size * 1e3:g} mm region at UV ({center[1] * 1e3:g}, {center[0] * 1e3:g}) mm by "
-              f"the surface route, seen along its chief ray ({math.degrees(float(scene.view_angle[0])):.3g}° off "
-              f"its normal), with its margins; the image holds its surfaces whole")
+            raise ValueError("--dense renders a panel densely (a lattice-route scene on one curved_panel); this "
+                             "scene is not one: leave --dense out")
+        return _render_dense(scene, out, args)
     print(scene.plan)
     if scene.plan.panel is not None:
         return _render_panel(scene, out)
@@ -150,6 +146,29 @@ def _render(args) -> None:
             print(f"  moiré component: period {c['period'] * 1e3:.4g} mm, orientation {c['orientation']:.4f} rad, "
                   f"{c['cycles_per_degree']:.3g} c/deg, contrast {c['contrast']:.3e} ± {c['error']:.1e}, "
                   f"{c['visibility']:.3g} thresholds")
+    print(f"rendered in {seconds:.1f} s; wrote {', '.join(str(p) for p in paths)}")
+
+
+def _render_dense(scene, out, args) -> None:
+    import wavemoire as wm
+
+    from ..moire.panel_tiles import plan_panel_tiles
+    from .panel_job import dense_summary, run_dense, write_dense_outputs
+
+    if args.dense != "panel":
+        center, size, dx = args.dense
+        scene = scene.rebuilt(window=wm.Window((size, size), scene.plan.panel.pitch, center=center))
+    else:
+        dx = None
+    store = Path(args.store) if args.store is not None else out.with_name(out.name + ".zarr")
+    plan = plan_panel_tiles(scene, dx=dx)  # refused here, before any work, if it cannot be done
+    print(scene.plan)
+    print(f"dense route: {plan.tiles}; into {store} (resumed if it holds a stopped run of this scene)")
+    image, plan, seconds = run_dense(scene, store, dx=dx)
+    info = dense_summary(scene, image, plan, seconds, store)
+    paths = write_dense_outputs(out, scene, image, info)
+    print(f"moiré (dense route): rms {info['moire_rms']:.3e}, peak {info['moire_peak']:.3e} of the local mean over "
+          f"{image.shape[0]} x {image.shape[1]} samples at {scene.plan.panel.pitch * 1e3:.3g} mm")
     print(f"rendered in {seconds:.1f} s; wrote {', '.join(str(p) for p in paths)}")
 
 
@@ -245,10 +264,13 @@ def main(argv: list[str] | None = None) -> int:
                                                                "built-in scene")
     render.add_argument("--out", default="out", help="output folder (default ./out), written atomically")
     render.add_argument("--seed", type=_seed, default=0, help="seed of the partial-coherence realizations")
-    render.add_argument("--dense", type=_dense, metavar="V_MM,U_MM,SIZE_MM,DX_UM", default=None,
-                        help="a panel scene: render the region centred at front-layer UV (v, u) mm, SIZE mm across, "
-                             "densely (the surface route along its chief ray, at DX µm) instead of the whole panel "
-                             "by the lattice route")
+    render.add_argument("--dense", type=_dense, metavar="panel|V_MM,U_MM,SIZE_MM,DX_UM", default=None,
+                        help="a panel scene: render it densely (tiles at the pixels' scale, each seen along its "
+                             "chief ray, into a resumable zarr store) instead of by the lattice route: 'panel' for "
+                             "the scene's window or the whole panel at 6.25 µm, or the region centred at front-layer "
+                             "UV (v, u) mm, SIZE mm across, at DX µm (DX divides 100)")
+    render.add_argument("--store", default=None, help="the dense route's zarr store (default: the output folder's "
+                                                      "name + .zarr beside it); a stopped run resumes")
     sw = sub.add_parser("sweep", help="moiré visibility over viewing angles, focus and scene parameters "
                                       "(sweep.npz, sweep.png, summary.json)")
     sw.add_argument("scene", nargs="?", default=None, help="scene file (TOML); default: the built-in scene")

@@ -13,7 +13,8 @@ from ..moire.panel import PanelMoire, render_panel
 from .io import write_folder
 from .scene_file import scene_dict
 
-__all__ = ["PANEL_OUTPUTS", "run_panel", "panel_summary", "write_panel_outputs"]
+__all__ = ["PANEL_OUTPUTS", "run_panel", "panel_summary", "write_panel_outputs", "DENSE_OUTPUTS", "run_dense",
+           "dense_summary", "write_dense_outputs"]
 
 PANEL_OUTPUTS = ("moire.npz", "moire.png", "visibility.png", "summary.json")
 
@@ -98,3 +99,68 @@ def write_panel_outputs(out, result: PanelMoire, info: dict):
     finally:
         for fig in figures:
             plt.close(fig)
+
+
+DENSE_OUTPUTS = ("moire.npz", "moire.png", "summary.json")
+
+
+def run_dense(scene, store, *, dx: float | None = None, progress: bool = True):
+    """The dense route of a panel scene at pitch ``dx`` (:func:`~wavemoire.render_panel_tiles` into the zarr
+    ``store``, resumed if it holds a stopped run of this scene, then :func:`~wavemoire.panel_tiles_moire`):
+    ``(image, plan, seconds)``."""
+    import time
+
+    from ..moire.panel_tiles import panel_tiles_moire, plan_panel_tiles, render_panel_tiles
+
+    plan = plan_panel_tiles(scene, dx=dx)
+    t0 = time.perf_counter()
+    group = render_panel_tiles(scene, store, dx=dx, progress=progress)
+    image = panel_tiles_moire(scene, group, dx=dx)
+    return image, plan, time.perf_counter() - t0
+
+
+def dense_summary(scene, image, plan, seconds: float, store) -> dict:
+    """JSON-ready: the scene, the tiling, what was computed and skipped, the moiré's contrast figures."""
+    pp = scene.plan.panel
+    return {"scene": scene_dict(scene), "route": "tiles (dense, curved panel)", "store": str(store),
+            "tiling": str(plan.tiles), "band": plan.band, "theta_max": plan.theta_max,
+            "image_shape": list(image.shape), "pitch": pp.pitch, "center": list(pp.center),
+            "moire_rms": float(np.std(image)), "moire_peak": float(np.max(np.abs(image))), "seconds": seconds,
+            "computed": list(plan.computed), "skipped": list(plan.skipped),
+            "units": "SI: metres, radians; UV in unrolled metres on the front layer from the panel's centre; the "
+                     "moire relative to each tile's local mean"}
+
+
+def write_dense_outputs(out, scene, image, info: dict):
+    """Write :data:`DENSE_OUTPUTS` into the folder ``out``, atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pp = scene.plan.panel
+    ny, nx = image.shape
+    v = pp.center[0] + (np.arange(ny) - ny // 2) * pp.pitch
+    u = pp.center[1] + (np.arange(nx) - nx // 2) * pp.pitch
+    fig, ax = plt.subplots(figsize=(8.0, 5.2))
+    limit = max(float(np.percentile(np.abs(image), 99.5)) * 100, 1e-12)
+    im = ax.imshow(image * 100, origin="lower", extent=_extent(v, u, pp.pitch), cmap="RdBu_r", vmin=-limit,
+                   vmax=limit, interpolation="antialiased")
+    fig.colorbar(im, ax=ax, label="moiré: intensity relative to the local mean (%)")
+    ax.set_xlabel("u on the front layer (mm, unrolled)")
+    ax.set_ylabel("v on the front layer (mm)")
+    ax.set_title(f"panel moiré (dense route, {info['band'] * 1e-3:.3g} cycles/mm harmonics, "
+                 f"{pp.pitch * 1e3:.3g} mm image)", fontsize=9)
+    fig.tight_layout()
+
+    def npz(path):
+        with open(path, "wb") as fh:
+            np.savez(fh, moire=image, pitch=pp.pitch, v=v, u=u)
+
+    try:
+        return write_folder(out, {"moire.npz": npz,
+                                  "moire.png": lambda path: fig.savefig(path, format="png", dpi=110),
+                                  "summary.json": lambda path: path.write_text(json.dumps(info, indent=2,
+                                                                                           allow_nan=False) + "\n")})
+    finally:
+        plt.close(fig)

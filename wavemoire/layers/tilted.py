@@ -81,6 +81,19 @@ def _jacobians(scene, radii, maps):
     return [radii[j] / scene.distance * eye2 for j in range(len(scene.plan.layers))]
 
 
+def _stack(scene, lam_index, maps):
+    """What both kernels start from: the planned layers, the dtypes, the distance, the angle, the wavelength, the
+    radii along the line of sight, each layer's map, the carrier ``(1, 2)`` and the lit emitters."""
+    rd = jnp.result_type(scene.distance)
+    L = scene.distance
+    theta, phi = scene.view_angle[0], scene.view_angle[1]
+    lam = jnp.asarray(scene.wavelengths[lam_index], rd)
+    radii = stack_radii(L, scene.gaps, jnp.cos(theta))
+    carrier = jnp.reshape(jnp.sin(theta) / lam * jnp.stack([jnp.cos(phi), jnp.sin(phi)]), (1, 2))
+    return (list(scene.plan.layers), rd, jnp.result_type(rd, jnp.complex64), L, theta, phi, lam, radii,
+            _jacobians(scene, radii, maps), carrier, dict(scene.plan.emitters[lam_index]))
+
+
 def _fill(front, c, shape, dx):
     """``Re Σ c e^{i2π F·x}`` on the centred grid (separable: two phase tables and a matrix product)."""
     rd = front.dtype
@@ -110,21 +123,12 @@ def tilted_intensity(scene, lam_index: int, shape: tuple[int, int], dx: float, b
             panel's chief rays, to first order about the centre: :mod:`wavemoire.moire.panel_tiles`); default the
             flat stack's perspective ``(R_k / L) I``.
     """
-    plan = scene.plan
-    used = list(plan.layers)
-    rd = jnp.result_type(scene.distance)
-    cd = jnp.result_type(rd, jnp.complex64)
-    L = scene.distance
-    theta, phi = scene.view_angle[0], scene.view_angle[1]
-    lam = jnp.asarray(scene.wavelengths[lam_index], rd)
-    radii = stack_radii(L, scene.gaps, jnp.cos(theta))
-    jacs = _jacobians(scene, radii, maps)
+    used, rd, cd, L, theta, phi, lam, radii, jacs, carrier, emitting = _stack(scene, lam_index, maps)
     ny, nx = shape
     fy = jnp.fft.fftfreq(ny, dx).astype(rd)
     fx = jnp.fft.fftfreq(nx, dx).astype(rd)
     grid = jnp.stack(jnp.broadcast_arrays(fx[None, :], fy[:, None]), axis=-1)  # (ny, nx, 2) as (fx, fy)
-    carrier = jnp.reshape(jnp.sin(theta) / lam * jnp.stack([jnp.cos(phi), jnp.sin(phi)]), (1, 1, 2))
-    emitting = dict(plan.emitters[lam_index])
+    carrier = carrier[None]
     acc = None
     for j in range(len(used) - 1, -1, -1):
         k = used[j]
@@ -170,17 +174,7 @@ def tilted_mean(scene, lam_index: int, band: float, window, maps=None) -> Float[
     is ``Σ |Π_k h_k|²`` over every combination of the layers' harmonics (the band's, tapered as rasterized) whose
     light crosses every gap (not evanescent) times the eye's intensity transfer ``|P(F)|²`` at its eye-frame
     frequency: the local mean that makes the dense tiles' intensity relative, as the closed form's components are."""
-    plan = scene.plan
-    used = list(plan.layers)
-    rd = jnp.result_type(scene.distance)
-    cd = jnp.result_type(rd, jnp.complex64)
-    L = scene.distance
-    theta, phi = scene.view_angle[0], scene.view_angle[1]
-    lam = jnp.asarray(scene.wavelengths[lam_index], rd)
-    radii = stack_radii(L, scene.gaps, jnp.cos(theta))
-    jacs = _jacobians(scene, radii, maps)
-    carrier = jnp.reshape(jnp.sin(theta) / lam * jnp.stack([jnp.cos(phi), jnp.sin(phi)]), (1, 2))
-    emitting = dict(plan.emitters[lam_index])
+    used, rd, cd, L, theta, phi, lam, radii, jacs, carrier, emitting = _stack(scene, lam_index, maps)
     freq = power = None
     for j in range(len(used) - 1, -1, -1):
         k = used[j]

@@ -9,17 +9,20 @@ Its retinal intensity is rendered densely by :func:`~wavemoire.layers.tilted.til
 rasterized at the band the pitch carries, the gaps crossed by the angular spectrum riding on the oblique carrier, the
 layers multiplied where they are, the eye's pupil in its own frame), on the tile widened by the reach of the eye's
 point spread and of the light's sideways travel across the gaps, and cropped (overlap-save). The tiles go to the same
-resumable, checksummed zarr store as the flat panel's (:func:`~wavemoire.layers.tiles.write_tiles`: a tile flagged
-done is on disk, a store of another scene or tiling is refused, processes share the tiles), laid out upright on the
-front layer's UV.
+resumable zarr store as the flat panel's (:func:`~wavemoire.layers.tiles.write_tiles`: a tile flagged
+done is on disk, a store of another scene or tiling is refused, processes share the tiles), each tile whole with the
+overlaps its neighbours blend into, upright on the front layer's UV, and its local mean.
 
-:func:`panel_tiles_moire` reads the store back in overlapping blocks and makes the eye-visible moiré: the intensity
-filtered by the moiré filter (the raised cosine to the plan's cutoff, of the frequency in the eye's frame at the
-block's centre, as :func:`~wavemoire.render_panel` weights each component), decimated to the moiré pitch, relative to
-its local mean (a Gaussian of :data:`MEAN_SIGMA`, normalised at the region's edges).
+:func:`panel_tiles_moire` reads the store back in overlapping blocks and makes the eye-visible moiré: each tile's
+intensity relative to its own local mean (:func:`~wavemoire.layers.tilted.tilted_mean`, stored with it), the tiles
+cross-faded over :data:`BLEND` at their seams, filtered by the moiré filter (the raised cosine to the plan's cutoff)
+of the local eye-frame frequency (to first order across a block, as :func:`~wavemoire.render_panel` weights each
+component at each point), decimated to the moiré pitch.
 
-Inside a tile the geometry is that of its centre to first order (the perspective scale, the parallax of the oblique
-ray): the lattice route traces every sample's ray exactly. docs/panel.md has the two compared.
+Inside a tile the geometry is that of its centre to first order (the chief rays' Jacobian, the parallax of the
+oblique ray; the carrier's angle, the pupil's projection and the defocus of the centre): the lattice route traces
+every sample's ray exactly. docs/panel.md has the two compared, and the four ways of getting the seams and edges
+wrong that were measured on the way.
 """
 
 from __future__ import annotations
@@ -93,6 +96,10 @@ def plan_panel_tiles(scene, *, dx: float | None = None, tile: int | None = None,
         raise ValueError(f"{fn}: scene: not a panel (its plan's route is {plan.route!r}); build the layers on "
                          f"curved_panel surfaces with route='lattice' (flat panels: render_tiles)")
     dx = DENSE_PITCH if dx is None else _checks.static_float(fn, "dx", dx, low=1e-8, unit="m")
+    step = pp.pitch / dx
+    if abs(step - round(step)) > 1e-6 * step:
+        raise ValueError(f"{fn}: dx {dx:.4g} m must divide the moiré image's pitch {pp.pitch:.4g} m (its samples are "
+                         f"every {step:.4g}th dense sample): e.g. {pp.pitch / math.ceil(step - 1e-9):.4g} m")
     tile = PANEL_TILE if tile is None else _checks.positive_int(fn, "tile", tile, lo=2)
     if tile % 2:
         raise ValueError(f"{fn}: tile must be even samples a side (a centred grid); got {tile}")
@@ -167,7 +174,9 @@ def chief_ray_maps(pp, uv) -> np.ndarray:
 def render_panel_tiles(scene, out: str | os.PathLike, *, dx: float | None = None, tile: int | None = None,
                        resume: bool = True, progress: bool = True, stop_after: int | None = None):
     """The dense route of a curved panel (module docstring) into a zarr store at ``out``; returns the store's zarr
-    group (``intensity`` ``(C, ny, nx)`` float32 upright on the front layer's UV, ``done``).
+    group: ``intensity`` ``(C, tiles down, tiles across, ty + 2 overlap, tx + 2 overlap)`` float32 (each tile whole,
+    upright on the front layer's UV; :func:`blended` assembles a region), ``mean`` ``(C, tiles down, tiles across)``
+    each tile's local mean, ``done``.
 
     Args:
         scene: a panel scene (as :func:`~wavemoire.render_panel` takes; its ``Window`` is the region, by default the
@@ -198,6 +207,9 @@ def render_panel_tiles(scene, out: str | os.PathLike, *, dx: float | None = None
     return write_tiles(fn, tp, out, local, dispatch, resume=resume, progress=progress, stop_after=stop_after)
 
 
+MOIRE_ARRAYS = 12
+"""Block-sized float64 arrays the moiré pass holds at once (the block, its spectrum, the frequencies, the filter's
+five weights, the filtered images)."""
 FILTER_STEP = 2e-3
 """The UV step (m) of the central differences of the moiré filter's change across a block."""
 
@@ -280,6 +292,8 @@ def panel_tiles_moire(scene, group, *, dx: float | None = None, tile: int | None
         raise ValueError(f"{fn}: pitch {pitch:.4g} m does not divide the region ({ny * pp.pitch:.4g} m)")
     ny, nx = (int(round(n * pp.pitch / pitch)) for n in (ny, nx))
     block = max(1, MOIRE_BLOCK // step)  # moiré samples a side of a block
+    side = block * step + 2 * reach
+    _memory.require_memory(fn, MOIRE_ARRAYS * 8.0 * side * side, f"a {side}x{side} block of the moiré pass")
     out = np.zeros((ny, nx))
     for r0 in range(0, ny, block):
         for c0 in range(0, nx, block):
