@@ -137,7 +137,28 @@ class Scene(eqx.Module):
                  coherence: str = "coherent", realizations: int = 16, window: Window | None = None,
                  band: float | None = None, *, view_angle: PointLike = (0.0, 0.0), route: str | None = None,
                  method: str = "analytic", line_filter: LineFilter | None = None, rtol: float = 1e-2):
+        fields = Scene.checked("Scene", layers=layers, gaps=gaps, eye=eye, distance=distance,
+                               wavelengths=wavelengths, coherence=coherence, realizations=realizations,
+                               window=window, band=band, view_angle=view_angle, route=route, method=method,
+                               line_filter=line_filter, rtol=rtol)
+        for name, value in fields.items():
+            setattr(self, name, value)
         fn = "Scene"
+        self.nominal = self._nominal(fn)
+        from .planner import plan_render
+
+        self.plan = plan_render(self)
+        object.__setattr__(self.plan, "_scene", weakref.ref(self))  # for Plan.moire_error (not a field)
+        self.closed_form = None
+        self.closed_form = self._holder()
+
+    @staticmethod
+    def checked(fn: str, *, layers, gaps, eye, distance, wavelengths, coherence, realizations, window, band,
+                view_angle, route, method, line_filter, rtol) -> dict:
+        """The constructor's checks of its arguments (a ``ValueError`` naming the argument and what is allowed),
+        returning the fields as the scene keeps them: also how a value set into a built scene by a parameter path is
+        checked (:func:`~wavemoire.optimizer.paths.check_values`), without planning it again."""
+        out = {}
         layers = tuple(layers) if not isinstance(layers, Layer) else (layers,)
         if not layers or any(not isinstance(layer, Layer) for layer in layers):
             raise ValueError(f"{fn}: layers must be a non-empty sequence of wavemoire.Layer, front to back")
@@ -164,38 +185,32 @@ class Scene(eqx.Module):
             raise ValueError(f"{fn}: window must be a wavemoire.Window or None; got {type(window).__name__}")
         if band is not None and not (isinstance(band, int | float) and 0 < band < float("inf")):
             raise ValueError(f"{fn}: band must be None or a finite number > 0 (cycles/m); got {band!r}")
-        self.layers = layers
-        self.gaps = g
-        self.eye = eye
-        self.distance = _checks.scalar(fn, "distance", _checks.positive(fn, "distance", distance, rd))
-        self.wavelengths = tuple(float(x) for x in lam)
-        self.coherence = coherence
-        self.realizations = int(realizations)
-        self.window = window
-        self.band = None if band is None else float(band)
+        out["layers"] = layers
+        out["gaps"] = g
+        out["eye"] = eye
+        out["distance"] = _checks.scalar(fn, "distance", _checks.positive(fn, "distance", distance, rd))
+        out["wavelengths"] = tuple(float(x) for x in lam)
+        out["coherence"] = coherence
+        out["realizations"] = int(realizations)
+        out["window"] = window
+        out["band"] = None if band is None else float(band)
         angles = _checks.pair(fn, "view_angle", view_angle, rd, unit="rad")
-        self.view_angle = _checks.require(angles, lambda: (angles[0] >= 0) & (angles[0] < jnp.pi / 2),
-                                          f"{fn}: view_angle θ must lie in [0, π/2) rad; got "
-                                          f"{_checks.describe(angles)}")
+        out["view_angle"] = _checks.require(angles, lambda: (angles[0] >= 0) & (angles[0] < jnp.pi / 2),
+                                            f"{fn}: view_angle θ must lie in [0, π/2) rad; got "
+                                            f"{_checks.describe(angles)}")
         if route is not None:
             _checks.method(fn, "route", route, ROUTES)
-        self.route = route
-        self.method = _checks.method(fn, "method", method, METHODS)
+        out["route"] = route
+        out["method"] = _checks.method(fn, "method", method, METHODS)
         if line_filter is not None and not isinstance(line_filter, LineFilter):
             raise ValueError(f"{fn}: line_filter must be a wavemoire.LineFilter or None; got "
                              f"{type(line_filter).__name__}")
-        self.line_filter = line_filter
+        out["line_filter"] = line_filter
         if not (isinstance(rtol, int | float) and not isinstance(rtol, bool) and 1e-8 <= rtol <= 0.5):
             raise ValueError(f"{fn}: rtol must be a number in [1e-8, 0.5] (the relative accuracy of the closed-form "
                              f"moiré); got {rtol!r}")
-        self.rtol = float(rtol)
-        self.nominal = self._nominal(fn)
-        from .planner import plan_render
-
-        self.plan = plan_render(self)
-        object.__setattr__(self.plan, "_scene", weakref.ref(self))  # for Plan.moire_error (not a field)
-        self.closed_form = None
-        self.closed_form = self._holder()
+        out["rtol"] = float(rtol)
+        return out
 
     def _holder(self, variants=()):
         from ..moire.selection import Holder

@@ -74,7 +74,7 @@ def predicted_beats(layers: list[LayerSpectrum], wavelength: float, cutoff: floa
         return p
 
     singles = np.concatenate([lay.g for lay in layers])
-    found = {}
+    found, pairs = {}, {}  # per beat: its amplitude; the pair of layers whose harmonics make it most strongly
     for a in range(n):
         if layers[a].emitter:
             continue  # two emitters beat in the intensity (G_a - G_b), not through a product: not modelled here
@@ -97,9 +97,12 @@ def predicted_beats(layers: list[LayerSpectrum], wavelength: float, cutoff: floa
                     rest *= layers[k].dc
             amp = (ha[ia] * hb[ib] * _propagator(gb[ib], lb.z - la.z, wavelength)
                    * _propagator(f, la.z, wavelength) * eye(f) * rest)
-            for fi, ai in zip(f, amp):
+            weight = np.abs(ha[ia] * hb[ib])
+            for fi, ai, wi in zip(f, amp, weight):
                 key = tuple(np.round(fi, 6))
                 found[key] = found.get(key, 0) + ai
+                if wi > pairs.get(key, (-1.0, None))[0]:
+                    pairs[key] = (wi, (a, b))
     out = []
     for key, a_plus in found.items():
         a_minus = found.get(tuple(np.round(-np.asarray(key), 6)), 0)
@@ -109,24 +112,10 @@ def predicted_beats(layers: list[LayerSpectrum], wavelength: float, cutoff: floa
         if f[1] < 0 or (f[1] == 0 and f[0] < 0):
             continue  # one of each ±F
         contrast = 2 * abs(a_plus * np.conj(m0) + m0 * np.conj(a_minus)) / abs(m0) ** 2
-        out.append((float(contrast), f))
-    # The pair of layers is looked up for the strongest only (a search of both lattices per beat).
-    return [MoireComponent((float(f[0]), float(f[1])), c, layers=_pair_of(layers, f))
-            for c, f in sorted(out, key=lambda b: -b[0])[:limit]]
-
-
-def _pair_of(layers, f) -> tuple[int, int]:
-    """The pair of layers whose harmonics sum to ``f`` most strongly (for the record)."""
-    best, pair = -1.0, (0, 1)
-    for a in range(len(layers)):
-        for b in range(a + 1, len(layers)):
-            d = layers[a].g[:, None, :] + layers[b].g[None, :, :] - f
-            hit = np.linalg.norm(d, axis=-1) <= 1e-6 * np.linalg.norm(f)
-            if np.any(hit):
-                w = float(np.max(np.abs(layers[a].h[:, None] * layers[b].h[None, :])[hit]))
-                if w > best:
-                    best, pair = w, (a, b)
-    return pair
+        out.append((float(contrast), f, pairs[key][1]))
+    # The pair of layers: recorded as the beats were made (the largest product of coefficients), not searched for.
+    return [MoireComponent((float(f[0]), float(f[1])), c, layers=pair)
+            for c, f, pair in sorted(out, key=lambda b: -b[0])[:limit]]
 
 
 def layer_harmonics(scene, k, band, wavelength, channel, radius, distance):

@@ -34,7 +34,7 @@ import optimistix as optx
 
 from .. import _checks
 from ..layers.scene import Scene
-from .paths import parse_path
+from .paths import check_values, parse_path
 from .sweep import sweep, widen
 
 __all__ = ["optimize", "Design", "result_name", "projected_newton", "projected_gradient"]
@@ -317,6 +317,7 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
         raise ValueError(f"{fn}: params: each parameter once; got {params}")
     paths = tuple(parse_path(fn, scene, p, scalar=True) for p in params)
     b = _check_bounds(fn, params, bounds)
+    check_values(fn, scene, [(p, np.asarray(lohi)) for p, lohi in zip(paths, b)])  # the constructors' limits
     _checks.positive_int(fn, "starts", starts)
     _checks.positive_int(fn, "max_steps", max_steps)
     d = len(params)

@@ -6,6 +6,8 @@ and compiles to the same program (docs/optimize.md)."""
 
 from __future__ import annotations
 
+import inspect
+import itertools
 import re
 from dataclasses import dataclass
 
@@ -13,7 +15,10 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["Path", "parse_path", "ALIASES"]
+__all__ = ["Path", "parse_path", "check_values", "ALIASES"]
+
+CHECKED_SCENES = 64
+"""Most combinations of the axes' values that :func:`check_values` sets into the scene and checks."""
 
 ALIASES = {"focus": "eye.focus_distance", "theta": "view_angle[0]"}
 _STEP = re.compile(r"\.?([A-Za-z_][A-Za-z_0-9]*)|\[(-?\d+)\]")
@@ -114,3 +119,61 @@ def _checked(fn, text, path, leaf, scalar):
         raise ValueError(f"{fn}: parameter {text!r} holds {np.size(leaf)} numbers (shape {tuple(leaf.shape)}); name "
                          f"one element, e.g. '{text}[0]'")
     return path
+
+
+def _constructed(module):
+    """``module`` made again by its constructor from its current fields (its checks run on them); a module whose
+    constructor's arguments are not all fields is left as it is."""
+    names = [n for n in inspect.signature(type(module).__init__).parameters if n != "self"]
+    fields = getattr(module, "__dataclass_fields__", {})
+    if not names or any(n not in fields for n in names):
+        return module
+    return type(module)(**{n: getattr(module, n) for n in names})
+
+
+def _check_scene(fn, scene, path: Path) -> None:
+    """Every module on ``path`` rebuilt through its constructor, then the scene's own checks
+    (:meth:`~wavemoire.Scene.checked`): what a value set by ``eqx.tree_at`` skipped."""
+    from ..layers.scene import Scene
+
+    obj = scene
+    for kind, value in path.steps[:-1]:
+        obj = getattr(obj, value) if kind == "attr" else obj[value]
+        if isinstance(obj, eqx.Module) and not isinstance(obj, Scene):
+            _constructed(obj)
+    fields = {n: getattr(scene, n) for n in inspect.signature(Scene.__init__).parameters if n != "self"}
+    Scene.checked(type(scene).__name__, **fields)
+
+
+def _candidates(values: np.ndarray) -> np.ndarray:
+    """The values of an axis to check: all of a short axis, else the rows holding each component's least and
+    largest value (the constructors' bounds are on single values or their differences: a box's corners hold their
+    extremes)."""
+    v = np.asarray(values, float)
+    if len(v) <= 4:
+        return v
+    flat = v.reshape(len(v), -1)
+    rows = np.unique(np.concatenate([np.argmin(flat, axis=0), np.argmax(flat, axis=0)]))
+    return v[rows]
+
+
+def check_values(fn: str, scene, specs) -> None:
+    """Refuse, before any work, parameter values the constructors refuse (a ``ValueError`` naming the path, the
+    value and the constructor's reason): each combination of the axes' candidate values (their extremes,
+    :func:`_candidates`; at most :data:`CHECKED_SCENES`, else each axis's on its own) set into the concrete
+    ``scene``, every module on the path rebuilt and the scene's checks re-run. ``specs``: ``[(Path, values (n,
+    *leaf)), ...]``."""
+    per_axis = [[(path, value) for value in _candidates(values)] for path, values in specs]
+    combos = list(itertools.islice(itertools.product(*per_axis), CHECKED_SCENES + 1))
+    if len(combos) > CHECKED_SCENES:
+        combos = [(pick,) for axis in per_axis for pick in axis]
+    for combo in combos:
+        s = scene
+        for path, value in combo:
+            s = path.set(s, np.reshape(value, np.shape(path.get(s))))
+        for path, value in combo:
+            try:
+                _check_scene(fn, s, path)
+            except ValueError as err:
+                what = ", ".join(f"{p.text} = {np.asarray(v).tolist()}" for p, v in combo)
+                raise ValueError(f"{fn}: {what}: {err}") from None

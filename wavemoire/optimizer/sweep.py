@@ -22,7 +22,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .. import _checks, _memory
 from ..layers.scene import Scene
-from .paths import Path, parse_path
+from .paths import Path, check_values, parse_path
 
 __all__ = ["sweep", "widen", "SweepInfo", "QUANTITIES"]
 
@@ -207,6 +207,7 @@ def sweep(scene: Scene, *, quantity: str = "visibility", chunk: int | None = Non
     if set(options) - allowed:
         raise ValueError(f"{fn}: options: unknown {sorted(set(options) - allowed)}; allowed {sorted(allowed)}")
     specs = [_axis(fn, scene, name, values) for name, values in axes.items()]
+    check_values(fn, scene, specs)  # what the constructors refuse, before any work
     scene = widen(scene, specs)
     if quantity == "retina" and "view_angle" in axes and scene.plan.route == "plane":
         raise ValueError(f"{fn}: view_angle: the scene renders on the plane route (built facing the eye); build it "
