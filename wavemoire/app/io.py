@@ -91,3 +91,50 @@ def write_folder(out: str | os.PathLike, writers: dict) -> list[Path]:
         if staging.exists():
             shutil.rmtree(staging)
     return [out / name for name in writers]
+
+
+def _non_finite(value, where: str = ""):
+    """The first key path (``a.b[2]``) in a JSON-ready value holding NaN or an infinity, and the number."""
+    import math
+
+    if isinstance(value, float) and not math.isfinite(value):
+        return where or "the value", value
+    if isinstance(value, dict):
+        for k, v in value.items():
+            found = _non_finite(v, f"{where}.{k}" if where else str(k))
+            if found:
+                return found
+    if isinstance(value, list | tuple):
+        for i, v in enumerate(value):
+            found = _non_finite(v, f"{where}[{i}]")
+            if found:
+                return found
+    return None
+
+
+def _nulled(value):
+    import math
+
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _nulled(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_nulled(v) for v in value]
+    return value
+
+
+def json_text(info: dict, name: str = "summary.json", *, failed_as_null: bool = False) -> str:
+    """``info`` as JSON (indented, a newline at the end), never with NaN or an infinity (not JSON): refused where it
+    holds one (never a result to report; the ``ValueError`` names the key, and since the files of a folder are
+    written together, :func:`write_folder`, nothing is written), or with ``failed_as_null`` written as ``null`` (a
+    sweep's or an optimisation's case that failed, its result code beside it: one bad case does not end a run)."""
+    import json
+
+    if failed_as_null:
+        info = _nulled(info)
+    found = _non_finite(info)
+    if found:
+        raise ValueError(f"{name}: {found[0]} is {found[1]!r}, not a finite number; the scene's values lead to a "
+                         f"result without meaning (nothing was written)")
+    return json.dumps(info, indent=2, allow_nan=False) + "\n"

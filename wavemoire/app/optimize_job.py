@@ -3,13 +3,12 @@
 
 from __future__ import annotations
 
-import json
 import math
 import time
 
 import numpy as np
 
-from .io import write_folder
+from .io import json_text, write_folder
 
 __all__ = ["parse_range", "parse_bounds", "run_sweep", "run_optimize", "SWEEP_OUTPUTS", "OPTIMIZE_OUTPUTS"]
 
@@ -55,7 +54,7 @@ def parse_bounds(what: str, text: str) -> tuple[float, float]:
 
 
 def _json(path, info):
-    path.write_text(json.dumps(info, indent=2, allow_nan=True) + "\n")
+    path.write_text(json_text(info, failed_as_null=True))
 
 
 def _save_npz(arrays):

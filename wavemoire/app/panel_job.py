@@ -5,12 +5,11 @@ written as ``moire.npz``, ``moire.png``, ``visibility.png`` and ``summary.json``
 
 from __future__ import annotations
 
-import json
 
 import numpy as np
 
 from ..moire.panel import PanelMoire, render_panel
-from .io import write_folder
+from .io import json_text, write_folder
 from .scene_file import scene_dict
 
 __all__ = ["PANEL_OUTPUTS", "run_panel", "panel_summary", "write_panel_outputs", "DENSE_OUTPUTS", "run_dense",
@@ -94,8 +93,7 @@ def write_panel_outputs(out, result: PanelMoire, info: dict):
 
     try:
         return write_folder(out, {"moire.npz": npz, "moire.png": png(figures[0]), "visibility.png": png(figures[1]),
-                                  "summary.json": lambda path: path.write_text(json.dumps(info, indent=2,
-                                                                                           allow_nan=False) + "\n")})
+                                  "summary.json": lambda path: path.write_text(json_text(info))})
     finally:
         for fig in figures:
             plt.close(fig)
@@ -160,7 +158,6 @@ def write_dense_outputs(out, scene, image, info: dict):
     try:
         return write_folder(out, {"moire.npz": npz,
                                   "moire.png": lambda path: fig.savefig(path, format="png", dpi=110),
-                                  "summary.json": lambda path: path.write_text(json.dumps(info, indent=2,
-                                                                                           allow_nan=False) + "\n")})
+                                  "summary.json": lambda path: path.write_text(json_text(info))})
     finally:
         plt.close(fig)

@@ -5,13 +5,12 @@ folder appears whole, by one rename; files in an existing folder are each replac
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .io import check_writable, write_folder
+from .io import check_writable, json_text, write_folder
 from ..color import srgb
 from ..moire.measure import spectrum_peaks
 from ..layers.render import Retina, render
@@ -161,5 +160,4 @@ def write_outputs(out, retina: Retina, info: dict) -> list[Path]:
     return write_folder(out, {"retina.npz": npz,
                               "retina.png": lambda path: io.imsave(path, png, check_contrast=False),
                               "moire.png": figure,
-                              "summary.json": lambda path: path.write_text(json.dumps(info, indent=2,
-                                                                                       allow_nan=True) + "\n")})
+                              "summary.json": lambda path: path.write_text(json_text(info))})

@@ -125,6 +125,14 @@ def _fundamental(g):
     return float(norm.min()) if norm.size else math.inf
 
 
+def _lattice_fundamental(scene, k, radius, distance) -> float:
+    """The shortest nonzero vector (cycles/m) of layer ``k``'s reciprocal lattice on the front plane (seen from
+    ``radius``: scaled by ``radius / distance``)."""
+    b = np.asarray(scene.layers[k].pattern.reciprocal(), float) * radius / distance
+    orders = np.array([(i, j) for i in range(-2, 3) for j in range(-2, 3) if (i, j) != (0, 0)])
+    return float(np.min(np.linalg.norm(orders @ b.T, axis=1)))
+
+
 def _layers(d: _Draft) -> None:
     """Nothing behind an opaque emitter is seen; nothing behind the last emitter is lit."""
     scene = d.scene
@@ -240,7 +248,10 @@ def _beats(d: _Draft) -> None:
     wl0 = float(d.lam[d.lit[0]])
     colour0 = dict(d.emitters[d.lit[0]])
     harmonics = [layer_harmonics(scene, k, d.band, wl0, colour0.get(k), radii[k], L) for k in d.used]
-    d.low = 0.5 * min(_fundamental(g) for g, _ in harmonics)
+    # Half the finest layer's fundamental; a layer none of whose harmonics lies in the band (a far viewer: its
+    # pixels far past the pupil, their beats still reach it) by its lattice's shortest reciprocal vector.
+    d.low = 0.5 * min(_fundamental(g) if _fundamental(g) < math.inf else _lattice_fundamental(scene, k, radii[k], L)
+                      for (g, _), k in zip(harmonics, d.used))
     beat_cut = d.low if d.fc is None else min(d.low, d.fc)
     z_front = np.concatenate([[0.0], np.cumsum([front_gap(nom["gaps"][k], radii[k], radii[k + 1], L)
                                                   for k in d.used[:-1]])])
