@@ -42,7 +42,7 @@ def test_tilted_stack_is_the_closed_form_off_axis():
     grid against the closed form's components summed in plain numpy at their layer-frame frequencies, and its
     local mean (tilted_mean) against the least-squares DC of the grid's intensity under that sum."""
     theta, phi, n, band = 0.44, 0.3, 1536, 71e3
-    scene = wm.default_scene().rebuilt(view_angle=(theta, phi), band=band, route="lattice", rtol=1e-3)
+    scene = wm.default_scene().rebuilt(view_angle=(theta, phi), band=band, route="lattice", rtol=1e-2)
     spec = lattice_spectrum(scene, band=band)
     cut = scene.plan.low_frequency
     comp, freq, orders = (np.asarray(x) for x in (spec.component, spec.frequency, spec.orders))
@@ -65,7 +65,9 @@ def test_tilted_stack_is_the_closed_form_off_axis():
                                                                           + g_layer[:, 1, None, None] * Y))))
     dense = low[n // 2 - h:n // 2 + h, n // 2 - h:n // 2 + h]
     dc = np.sum(dense * (1 + synth)) / np.sum((1 + synth) ** 2)
-    assert np.linalg.norm(dense / dc - 1 - synth) / np.linalg.norm(synth) < 2e-2
+    err = np.linalg.norm(dense / dc - 1 - synth) / np.linalg.norm(synth)
+    print(f"relative L2 {err:.3g}")
+    assert err < 2e-2
     assert float(tilted_mean(scene, lit, band, window)) == pytest.approx(dc, rel=1e-4)
 
 
@@ -201,3 +203,27 @@ def test_two_centimetre_sub_panel_equals_the_lattice_route(tmp_path):
     band = pt.plan_panel_tiles(region).band
     lattice = wm.render_panel(region.rebuilt(band=band, rtol=1e-3), progress=False).image
     assert _rel(dense.astype(float), lattice.astype(float)) < 2e-2
+
+
+def test_a_panel_scene_on_the_tiles_route(tmp_path):
+    """``[render] route = "tiles"`` on a panel scene plans its dense route: ``render`` and the flat tiles refuse it
+    naming render_panel_tiles, and ``wavemoire render`` runs it (the store beside the outputs)."""
+    import json
+
+    from wavemoire.app.cli import main
+
+    text = PANEL.read_text().replace('route = "lattice"', 'route = "tiles"')
+    text = text.replace("# [window]", "[window]").replace("# size_mm = [20.0, 20.0]", "size_mm = [1.0, 1.0]")
+    text = text.replace("# dx_um = 100.0", "dx_um = 100.0").replace("# center_mm = [0.0, 150.0]",
+                                                                    "center_mm = [50.0, 100.0]")
+    scene_file = tmp_path / "panel_tiles.toml"
+    scene_file.write_text(text)
+    scene = load_scene(scene_file)
+    assert scene.plan.route == "tiles" and scene.plan.panel is not None
+    with pytest.raises(ValueError, match="render_panel_tiles"):
+        wm.render(scene)
+    with pytest.raises(ValueError, match="render_panel_tiles"):
+        wm.render_tiles(scene, tmp_path / "flat")
+    assert main(["render", str(scene_file), "--out", str(tmp_path / "out")]) == 0
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["route"].startswith("tiles")
+    assert (tmp_path / "out.zarr").is_dir()

@@ -117,6 +117,8 @@ def _render(args) -> None:
 
     out = check_output_dir(args.out)
     scene = default_scene() if args.scene is None else load_scene(args.scene)
+    if args.dense is None and scene.plan.panel is not None and scene.plan.route == "tiles":
+        args.dense = "panel"  # a panel scene on the tiles route: its dense route
     if args.dense is not None:
         if scene.plan.panel is None:
             raise ValueError("--dense renders a panel densely (a lattice-route scene on one curved_panel); this "

@@ -95,8 +95,9 @@ def _panel_shape(scene, used, curved):
     return None
 
 
-def _check_lattice(fn, scene, used, curved) -> None:
-    """Refuse a lattice route the closed form cannot give."""
+def _check_lattice(fn, scene, used, curved, route="lattice") -> None:
+    """Refuse a lattice route the closed form cannot give (or a curved panel's dense route, ``route='tiles'``,
+    whose tiles are the closed form's local stacks)."""
     emitting = [k for k in used if scene.layers[k].emitter]
     panel = _panel_shape(scene, used, curved)
     why = ("curved layers have a lattice frequency only where they all lie on one curved_panel (the panel route "
@@ -108,7 +109,7 @@ def _check_lattice(fn, scene, used, curved) -> None:
            else "it needs a pupil (without one every combination of harmonics reaches the retina)"
            if scene.nominal["pupil_diameter"] is None else None)
     if why:
-        raise ValueError(f"{fn}: route='lattice': {why}; use route='plane' or 'surface' (or None)")
+        raise ValueError(f"{fn}: route={route!r}: {why}; use route='plane' or 'surface' (or None)")
 
 
 def _residual(d, wavelength) -> float:
@@ -186,10 +187,10 @@ def _route(d: _Draft) -> None:
     d.tilted = d.nom["view_angle"][0] != 0.0
     d.route = scene.route or _auto_route(scene, d.used, d.curved, d.tilted)
     d.panel = None
-    if d.route == "lattice":
-        _check_lattice(FN, scene, d.used, d.curved)
+    if d.route == "lattice" or (d.route == "tiles" and d.curved):  # a curved panel: its lattice or dense route
+        _check_lattice(FN, scene, d.used, d.curved, d.route)
         d.panel = _panel_shape(scene, d.used, d.curved)
-    if d.route in PLANE_ROUTES and (d.curved or d.tilted):
+    if d.route in PLANE_ROUTES and (d.curved or d.tilted) and d.panel is None:
         raise ValueError(f"{FN}: route: the plane route renders flat layers facing the eye; this scene has "
                          f"{f'curved layers {d.curved}' if d.curved else 'a viewing angle'}: use route='surface' "
                          f"(or None)")
@@ -508,7 +509,10 @@ def _panel(d: _Draft) -> Plan:
         image_shape = tuple(int(max(2, round(s / pitch))) for s in size)
     theta_max = float(np.degrees(geo.view_angle[:, 0].max()))
     memory_check()
-    computed = [f"lattice route over a curved panel ({shape.width * 1e3:.4g} x {shape.height * 1e3:.4g} mm, sag "
+    computed = ([f"tiles route: the panel rendered densely by render_panel_tiles (tiles at the pixels' scale, each "
+                 f"the local flat stack seen along its chief ray); render_panel gives the lattice route's image"]
+                if d.route == "tiles" else [])
+    computed += [f"lattice route over a curved panel ({shape.width * 1e3:.4g} x {shape.height * 1e3:.4g} mm, sag "
                 f"{shape.sag * 1e3:.4g} mm): the local closed form at {nodes[0]} x {nodes[1]} nodes "
                 f"({spacing * 1e3:.3g} mm apart), each seen along its chief ray (up to {theta_max:.3g} deg off the "
                 f"normal at the region's corners and edges), interpolated; the moiré phases traced through the "
@@ -523,7 +527,7 @@ def _panel(d: _Draft) -> Plan:
     lp = local.plan
     return Plan(shape=image_shape, dx=float(pitch), retina_dx=float(pitch * d.nom["eye_length"] / d.L),
                 band=lp.band, cutoff=lp.cutoff, window=tuple(float(s) for s in size), window_chosen=window is None,
-                layers=tuple(d.used), emitters=tuple(d.emitters), propagate=(), periodic=False, route="lattice",
+                layers=tuple(d.used), emitters=tuple(d.emitters), propagate=(), periodic=False, route=d.route,
                 center=pp.center, flat_sizes=tuple(None for _ in scene.layers),
                 surface_uv=tuple(None for _ in scene.layers), beats=lp.beats, low_frequency=lp.low_frequency,
                 margin=0, coherence=scene.coherence, realizations=1, batch=1, computed=tuple(computed),

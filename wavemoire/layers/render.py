@@ -281,9 +281,9 @@ def render(scene: Scene, *, key: jax.Array | None = None, progress: Callable[[in
     """
     plan = _checks.scene("render", scene).plan
     if plan.panel is not None:
-        raise ValueError("render: scene: a curved panel on the lattice route has no panel-sized retina: call "
-                         "render_panel(scene) (its moiré image, local visibility and worst spot), or panel_patch "
-                         "for one region by the surface route")
+        raise ValueError("render: scene: a curved panel has no panel-sized retina: call render_panel(scene) (the "
+                         "lattice route: its moiré image, local visibility and worst spot) or render_panel_tiles("
+                         "scene, out) (the dense route, tiles along their chief rays, into a store)")
     if plan.route == "tiles":
         raise ValueError("render: scene: route='tiles' renders into an on-disk store tile by tile: call "
                          "render_tiles(scene, out) (or route='plane' for a window that fits in memory)")

@@ -106,6 +106,9 @@ class TilePlan:
 def _tile_scene(fn, scene: Scene, tile) -> Scene:
     """The scene of one tile: the panel's scene on a ``tile`` window at the panel's centre, with the panel's band."""
     plan = scene.plan
+    if plan.panel is not None:
+        raise ValueError(f"{fn}: scene: a curved panel's tiles are each seen along their own chief ray: call "
+                         f"render_panel_tiles(scene, out)")
     if plan.route not in ("tiles", "plane"):
         raise ValueError(f"{fn}: scene: tiles are plane-route windows of a flat stack (this scene's route is "
                          f"{plan.route!r}); build it with route='tiles' (or 'plane') and a Window")

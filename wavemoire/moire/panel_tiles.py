@@ -85,11 +85,14 @@ def _region(pp):
     return pp.center, size, pad
 
 
-def plan_panel_tiles(scene, *, dx: float | None = None, tile: int | None = None, fn: str = "render_panel_tiles"
-                     ) -> PanelTiles:
-    """Plan the dense tiles of a panel scene (a lattice-route scene on one curved_panel, as
+def plan_panel_tiles(scene, *, dx: float | None = None, tile: int | None = None) -> PanelTiles:
+    """Plan the dense tiles of a panel scene (a lattice- or tiles-route scene on one curved_panel, as
     :func:`~wavemoire.render_panel` takes; its ``Window`` the region): refused before any work where a tile does not
     fit in memory or the pitch cannot carry the pixels."""
+    return _plan("plan_panel_tiles", scene, dx, tile)
+
+
+def _plan(fn, scene, dx, tile) -> PanelTiles:
     plan = _checks.scene(fn, scene).plan
     pp = plan.panel
     if pp is None:
@@ -187,7 +190,7 @@ def render_panel_tiles(scene, out: str | os.PathLike, *, dx: float | None = None
         resume, progress, stop_after: as :func:`~wavemoire.render_tiles`'s.
     """
     fn = "render_panel_tiles"
-    pt = plan_panel_tiles(scene, dx=dx, tile=tile, fn=fn)
+    pt = _plan(fn, scene, dx, tile)
     tp = pt.tiles
     pp = scene.plan.panel
     local = pp.local
@@ -270,7 +273,7 @@ def panel_tiles_moire(scene, group, *, dx: float | None = None, tile: int | None
     layer's UV at ``pitch``, default the panel plan's) of a finished dense store (module docstring), read in
     overlapping blocks; ``cutoff`` as :func:`~wavemoire.render_panel`'s (default the plan's moiré limit)."""
     fn = "panel_tiles_moire"
-    pt = plan_panel_tiles(scene, dx=dx, tile=tile, fn=fn)
+    pt = _plan(fn, scene, dx, tile)
     tp = pt.tiles
     pp = scene.plan.panel
     if dict(group.attrs.get("wavemoire_tiles", {})) != tp.attrs():
