@@ -142,7 +142,7 @@ def test_interpolation_error_is_what_finer_nodes_change():
 
 def test_panel_refusals():
     scene = _panel_scene()
-    with pytest.raises(ValueError, match="render: scene: a curved panel on the lattice route .* render_panel"):
+    with pytest.raises(ValueError, match="render: scene: a curved panel has no panel-sized retina: call render_panel"):
         wm.render(scene)
     with pytest.raises(ValueError, match=r"window: the region 40 mm at 160 mm passes the panel's width \(u\)"):
         _panel_scene(window=wm.Window((10e-3, 40e-3), 1e-4, center=(0.0, 0.16)))

@@ -2,10 +2,11 @@
 a grid: the kernel against the closed form's plane waves summed in numpy at 25° off axis, its local mean against
 the closed form's, its gradient against finite differences (float64 and float32); the chief-ray maps against the
 flat panel's homothety; the seams' weights as a partition of unity; the tiles against the lattice route off axis;
-a stopped and resumed store against an uninterrupted one, and a store of another scene refused.
+a stopped and resumed store against an uninterrupted one, and a store of another scene refused; the command line.
 
-The 2 x 2 cm sub-panels (the acceptance's) are in ``benchmarks/panel_dense.py`` and
-``test_two_centimetre_sub_panel_equals_the_lattice_route`` (slow)."""
+The tiles against the lattice route off axis: a 4 mm region at the corner in notebooks/panel.ipynb (the default
+run), the acceptance's 2 x 2 cm sub-panel there in ``test_two_centimetre_sub_panel_equals_the_lattice_route`` (slow),
+and four sub-panels and the whole panel in ``benchmarks/panel_dense.py``."""
 
 from pathlib import Path
 
@@ -124,18 +125,6 @@ def test_seam_weights_are_a_partition_of_unity():
 def _region(v_mm, u_mm, size_mm):
     return load_scene(PANEL).rebuilt(window=wm.Window((size_mm * 1e-3, size_mm * 1e-3), 1e-4,
                                                       center=(v_mm * 1e-3, u_mm * 1e-3)))
-
-
-def test_tiles_equal_the_lattice_route_off_axis(tmp_path):
-    """An 8 mm region at the panel's corner (34° off the normal): 4 x 4 tiles, each with its own geometry, their seams
-    cross-faded, against the lattice route at the band the tiles carry."""
-    region = _region(90, 150, 8)
-    group = pt.render_panel_tiles(region, tmp_path / "store", progress=False)
-    dense = pt.panel_tiles_moire(region, group)
-    band = pt.plan_panel_tiles(region).band
-    lattice = wm.render_panel(region.rebuilt(band=band, rtol=1e-3), progress=False).image
-    assert dense.shape == lattice.shape
-    assert _rel(dense.astype(float), lattice.astype(float)) < 2e-2
 
 
 def test_stopped_and_resumed_store_is_the_uninterrupted_one(tmp_path):
