@@ -47,8 +47,6 @@ DX = 11.8e-6  # the surface route's time grows as the samples times the harmonic
 RTOL = 1e-3  # the lattice route's closed form tightened, so that its own truncation does not weigh in
 PATCHES = ((0.0, 0.0, 2e-3), (0.05, 0.12, 1e-3))  # (v, u, size) of the regions, m
 QUICK_PATCHES = ((0.0, 0.0, 0.5e-3),)
-STORED = Path(__file__).parent / "results" / "panel_lattice_patch.npz"
-"""The dense render of the first region, with the UV its samples see (for notebooks/panel.ipynb)."""
 
 
 def _peak_rss_gb() -> float:
@@ -150,8 +148,6 @@ def part_patches(args, repeats, budget, report, data):
     data["patches"] = []
     for k, (v, u, size) in enumerate(QUICK_PATCHES if args.quick else PATCHES):
         err, share, t_dense, t_lattice, (dense, lattice, patch, uv) = patch_agreement(scene, (v, u), size)
-        if k == 0 and args.write_results:
-            np.savez(STORED, dense=dense.astype(np.float32), uv=uv, band=patch.band, rtol=RTOL, dx=DX)
         table.add(f"({v * 1e3:g}, {u * 1e3:g})", f"{size * 1e3:g}", f"{np.degrees(patch.view_angle[0]):.3g}",
                   f"{patch.plan.shape[0]} x {patch.plan.shape[1]}", f"{patch.band / 1e3:.3g}", f"{t_dense:.0f}",
                   f"{t_lattice:.1f}", fmt_e(err), fmt_e(share))

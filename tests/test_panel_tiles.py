@@ -128,18 +128,18 @@ def _region(v_mm, u_mm, size_mm):
 
 
 def test_stopped_and_resumed_store_is_the_uninterrupted_one(tmp_path):
-    region = _region(50, 100, 1)
-    whole = pt.render_panel_tiles(region, tmp_path / "whole", progress=False)
-    part = pt.render_panel_tiles(region, tmp_path / "part", progress=False, stop_after=3)
+    region, dx = _region(50, 100, 1), 12.5e-6  # 4 x 4 tiles of 256
+    whole = pt.render_panel_tiles(region, tmp_path / "whole", dx=dx, tile=256, progress=False)
+    part = pt.render_panel_tiles(region, tmp_path / "part", dx=dx, tile=256, progress=False, stop_after=3)
     assert int(np.sum(part["done"][...])) == 3
     with pytest.raises(ValueError, match="not finished"):
-        pt.panel_tiles_moire(region, part)
-    part = pt.render_panel_tiles(region, tmp_path / "part", progress=False)
+        pt.panel_tiles_moire(region, part, dx=dx, tile=256)
+    part = pt.render_panel_tiles(region, tmp_path / "part", dx=dx, tile=256, progress=False)
     for name in ("intensity", "mean", "done"):
         assert np.array_equal(np.asarray(whole[name][...]), np.asarray(part[name][...]))
     other = _region(50, 101, 1)
     with pytest.raises(ValueError, match="different scene"):
-        pt.render_panel_tiles(other, tmp_path / "whole", progress=False)
+        pt.render_panel_tiles(other, tmp_path / "whole", dx=dx, tile=256, progress=False)
 
 
 def test_refusals():
