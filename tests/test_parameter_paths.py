@@ -5,6 +5,7 @@ own limits before any work, the path and the value named with the constructor's 
 Also the predicted beats' pair of layers, recorded as the beats are made (no search), against a plain-numpy search
 of the layers' harmonics."""
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -117,3 +118,23 @@ def test_a_far_viewer_is_planned(tmp_path):
     assert scene.plan.low_frequency == pytest.approx(0.5 / 174e-6 * (10 + 5e-4) / 10, rel=1e-6)
     assert main(["render", str(scene_file), "--out", str(tmp_path / "out")]) == 0
     json.loads((tmp_path / "out" / "summary.json").read_text())  # strict JSON: no Infinity, no NaN
+
+
+def test_a_killed_runs_staging_folder_is_removed_by_the_next_run(tmp_path):
+    """A staging folder whose process is gone (SIGKILL mid-write) is removed by the next write; one of a live
+    process is left alone; the output is written whole."""
+    import subprocess
+    import sys
+
+    from wavemoire.app.io import write_folder
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    stale = tmp_path / f".out.staging-{int(dead.stdout)}-abc123"
+    stale.mkdir()
+    (stale / "retina.npz").write_bytes(b"partial")
+    live = tmp_path / f".out.staging-{os.getppid()}-xyz789"
+    live.mkdir()
+    write_folder(tmp_path / "out", {"a.txt": lambda p: p.write_text("done\n")})
+    assert not stale.exists() and live.exists()
+    assert (tmp_path / "out" / "a.txt").read_text() == "done\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["out", live.name])

@@ -65,18 +65,42 @@ def save_text(text: str, path: str | os.PathLike) -> Path:
     return path
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's: alive
+        return True
+    return True
+
+
+def _remove_stale(parent: Path, name: str) -> None:
+    """Remove ``parent/.{name}.staging-{pid}-*`` folders whose process no longer runs (a killed run's, SIGKILL leaving
+    no chance to clean up); a live process's staging folder is its own."""
+    import shutil
+
+    prefix = f".{name}.staging-"
+    for path in parent.glob(prefix + "*"):
+        pid = path.name[len(prefix):].split("-")[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(path, ignore_errors=True)
+
+
 def write_folder(out: str | os.PathLike, writers: dict) -> list[Path]:
     """Write the files ``{name: writer(path)}`` into the folder ``out`` atomically: they are written into a staging
     folder beside it first (nothing in ``out`` changes until every writer has finished); a new folder is then renamed
     into place whole, and in an existing folder each file is renamed over its old version. An error or an interrupt
-    leaves ``out`` as it was and removes the staging folder."""
+    leaves ``out`` as it was and removes the staging folder; a staging folder left by a killed run (its process gone)
+    is removed by the next."""
     import shutil
 
     out = Path(out)
     fresh = not out.exists()
     parent = out.parent if fresh else out
     parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=parent))
+    _remove_stale(parent, out.name)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-{os.getpid()}-", dir=parent))
     try:
         for name, writer in writers.items():
             writer(staging / name)
