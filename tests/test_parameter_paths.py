@@ -104,7 +104,8 @@ def test_json_outputs_never_hold_nan_or_infinity():
 
 def test_a_far_viewer_is_planned(tmp_path):
     """The viewer at 10 m, focused there: every layer's pixels lie past the pupil (the band holds no harmonic of
-    either), yet the scene renders and its summary is JSON (the moiré limit from the lattices themselves: half the
+    either), yet the scene renders, its summary is JSON and its moiré is there (it was V = 0: the closed form
+    examined harmonics only to 64x the pupil's cutoff) (the moiré limit from the lattices themselves: half the
     PenTile's fundamental 1 / 174 µm seen on the front plane, as at 0.3 m)."""
     import json
 
@@ -118,6 +119,12 @@ def test_a_far_viewer_is_planned(tmp_path):
     assert scene.plan.low_frequency == pytest.approx(0.5 / 174e-6 * (10 + 5e-4) / 10, rel=1e-6)
     assert main(["render", str(scene_file), "--out", str(tmp_path / "out")]) == 0
     json.loads((tmp_path / "out" / "summary.json").read_text())  # strict JSON: no Infinity, no NaN
+    # The beats still reach its pupil (0.28 cycles/mm): the two layers' high harmonics pair below it. The strongest
+    # is the near viewer's beat moved by the perspective (the rear layer's scale L/R), a contrast of the same order.
+    far = max(wm.moire_peaks(scene, count=4), key=lambda c: c.contrast)
+    near = max(wm.moire_peaks(wm.default_scene(), count=4), key=lambda c: c.contrast)
+    assert float(wm.visibility(scene)) > 0
+    assert 0.5 * near.contrast < far.contrast < 1.5 * near.contrast
 
 
 def test_a_killed_runs_staging_folder_is_removed_by_the_next_run(tmp_path):

@@ -45,7 +45,11 @@ PAIR_RATIO = 0.1
 FINER = 2.0
 """The finer level's tolerances are this many times smaller (the error estimate)."""
 BANK_FACTOR = 64.0
-"""Harmonics are examined up to this multiple of the eye's cutoff (far past any kept)."""
+"""Harmonics are examined up to this multiple of the eye's cutoff (far past any kept)..."""
+BANK_ORDERS = 16
+"""... and at least to this order of the layers' finest fundamental: a far viewer's pupil passes only the
+lowest frequencies, yet the beats it sees pair the layers' high harmonics (the default stack's strongest, the ITO's
+2nd and the PenTile's 5th, at 28.6 cycles/mm each, reach a 10 m viewer's 0.28 cycles/mm pupil band)."""
 MARGIN = 4.0
 """The pupil disc is widened by this many widths of its soft edge (``spectrum.eye_transfer``): the transmittance
 there is below 3e-5 (2e-7 with the default 0.2 mm edge of a 3 mm pupil)."""
@@ -188,7 +192,9 @@ def _geometry(scene):
     fc = float(v["pupil"]) / (2 * lam * L)
     wy, wx = plan.window
     spread = float(pupil_spread(scene.eye.pupil_edge, lam * L / wy, lam * L / wx)) / (lam * L)  # cycles/m
-    return L, radii, (fc + MARGIN * spread) / math.cos(theta), BANK_FACTOR * fc
+    finest = max(float(np.max(np.linalg.norm(np.asarray(scene.layers[k].pattern.reciprocal(), float), axis=0)))
+                 for k in used)
+    return L, radii, (fc + MARGIN * spread) / math.cos(theta), max(BANK_FACTOR * fc, BANK_ORDERS * finest)
 
 
 def _build(scenes, key) -> Selection:
