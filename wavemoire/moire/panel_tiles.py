@@ -97,7 +97,7 @@ def _plan(fn, scene, dx, tile) -> PanelTiles:
     pp = plan.panel
     if pp is None:
         raise ValueError(f"{fn}: scene: not a panel (its plan's route is {plan.route!r}); build the layers on "
-                         f"curved_panel surfaces with route='lattice' (flat panels: render_tiles)")
+                         f"curved_panel surfaces with route='lattice' or 'tiles' (flat panels: render_tiles)")
     dx = DENSE_PITCH if dx is None else _checks.static_float(fn, "dx", dx, low=1e-8, unit="m")
     step = pp.pitch / dx
     if abs(step - round(step)) > 1e-6 * step:
@@ -143,7 +143,8 @@ def _plan(fn, scene, dx, tile) -> PanelTiles:
                   counts=counts, channels=lit, margin=margin, tile_bytes=tile_bytes, store_bytes=store_bytes,
                   digest=digest, upright=True, overlap=overlap)
     computed = (f"dense route: {ny} x {nx} samples at {dx * 1e6:.3g} µm ({size[0] * 1e3:.4g} x {size[1] * 1e3:.4g} "
-                f"mm of the front layer's UV) in {tp.counts[0]} x {tp.counts[1]} tiles of {tile} (+{margin} a side), "
+                f"mm of the front layer's UV) in {tp.counts[0]} x {tp.counts[1]} tiles of {tile} (+{margin} margin and "
+                f"{overlap} overlap a side), "
                 f"each the local flat stack seen along its centre's chief ray (up to {math.degrees(theta_max):.3g} "
                 f"deg off the normal), harmonics to {band * 1e-3:.3g} cycles/mm",)
     skipped.append("the retinal image as one picture (the panel has no single eye transform: each tile is the point "
