@@ -166,7 +166,7 @@ def _render_dense(scene, out, args) -> None:
     plan = plan_panel_tiles(scene, dx=dx)  # refused here, before any work, if it cannot be done
     print(scene.plan)
     print(f"dense route: {plan.tiles}; into {store} (resumed if it holds a stopped run of this scene)")
-    image, plan, seconds = run_dense(scene, store, dx=dx)
+    image, seconds = run_dense(scene, store, dx=dx)
     info = dense_summary(scene, image, plan, seconds, store)
     paths = write_dense_outputs(out, scene, image, info)
     print(f"moiré (dense route): rms {info['moire_rms']:.3e}, peak {info['moire_peak']:.3e} of the local mean over "

@@ -5,7 +5,6 @@ written as ``moire.npz``, ``moire.png``, ``visibility.png`` and ``summary.json``
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from ..moire.panel import PanelMoire, render_panel
@@ -105,16 +104,15 @@ DENSE_OUTPUTS = ("moire.npz", "moire.png", "summary.json")
 def run_dense(scene, store, *, dx: float | None = None, progress: bool = True):
     """The dense route of a panel scene at pitch ``dx`` (:func:`~wavemoire.render_panel_tiles` into the zarr
     ``store``, resumed if it holds a stopped run of this scene, then :func:`~wavemoire.panel_tiles_moire`):
-    ``(image, plan, seconds)``."""
+    ``(image, seconds)``."""
     import time
 
-    from ..moire.panel_tiles import panel_tiles_moire, plan_panel_tiles, render_panel_tiles
+    from ..moire.panel_tiles import panel_tiles_moire, render_panel_tiles
 
-    plan = plan_panel_tiles(scene, dx=dx)
     t0 = time.perf_counter()
     group = render_panel_tiles(scene, store, dx=dx, progress=progress)
     image = panel_tiles_moire(scene, group, dx=dx)
-    return image, plan, time.perf_counter() - t0
+    return image, time.perf_counter() - t0
 
 
 def dense_summary(scene, image, plan, seconds: float, store) -> dict:

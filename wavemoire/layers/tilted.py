@@ -29,7 +29,7 @@ from ..eye.cdfr import eye_focal_length
 from ..eye.focus import residual_defocus
 from ..eye.sampling import psf_reach
 from ..moire.spectrum import eye_transfer, gap_transfer
-from ..retina.view import view_rotation
+from ..retina.view import eye_projection
 from .geometry import front_gap, stack_radii
 
 __all__ = ["tilted_intensity", "tilted_mean", "tilted_margin", "reduced_centers"]
@@ -83,15 +83,16 @@ def _jacobians(scene, radii, maps):
 
 def _stack(scene, lam_index, maps):
     """What both kernels start from: the planned layers, the dtypes, the distance, the angle, the wavelength, the
-    radii along the line of sight, each layer's map, the carrier ``(1, 2)`` and the lit emitters."""
+    radii along the line of sight, each layer's map, the carrier ``(1, 2)``, the projection into the eye's frame and the
+    lit emitters."""
     rd = jnp.result_type(scene.distance)
     L = scene.distance
     theta, phi = scene.view_angle[0], scene.view_angle[1]
     lam = jnp.asarray(scene.wavelengths[lam_index], rd)
     radii = stack_radii(L, scene.gaps, jnp.cos(theta))
     carrier = jnp.reshape(jnp.sin(theta) / lam * jnp.stack([jnp.cos(phi), jnp.sin(phi)]), (1, 2))
-    return (list(scene.plan.layers), rd, jnp.result_type(rd, jnp.complex64), L, theta, phi, lam, radii,
-            _jacobians(scene, radii, maps), carrier, dict(scene.plan.emitters[lam_index]))
+    return (list(scene.plan.layers), rd, jnp.result_type(rd, jnp.complex64), L, theta, lam, radii,
+            _jacobians(scene, radii, maps), carrier, eye_projection(theta, phi), dict(scene.plan.emitters[lam_index]))
 
 
 def _fill(front, c, shape, dx):
@@ -123,7 +124,7 @@ def tilted_intensity(scene, lam_index: int, shape: tuple[int, int], dx: float, b
             panel's chief rays, to first order about the centre: :mod:`wavemoire.moire.panel_tiles`); default the
             flat stack's perspective ``(R_k / L) I``.
     """
-    used, rd, cd, L, theta, phi, lam, radii, jacs, carrier, emitting = _stack(scene, lam_index, maps)
+    used, rd, cd, L, theta, lam, radii, jacs, carrier, projection, emitting = _stack(scene, lam_index, maps)
     ny, nx = shape
     fy = jnp.fft.fftfreq(ny, dx).astype(rd)
     fx = jnp.fft.fftfreq(nx, dx).astype(rd)
@@ -147,7 +148,6 @@ def tilted_intensity(scene, lam_index: int, shape: tuple[int, int], dx: float, b
         elif k in emitting:
             fill = jnp.real(_fill(front, c, shape, dx)).astype(cd)
             acc = fill if acc is None else acc + fill
-    projection = jnp.linalg.inv(view_rotation(theta, phi)[:2, :2]).T  # layer frame -> eye frame
     f2 = jnp.sum((grid @ projection.T) ** 2, axis=-1)
     u = jnp.fft.ifft2(jnp.fft.fft2(acc) * eye_transfer(scene, f2, lam, window, cd))
     return jnp.real(u) ** 2 + jnp.imag(u) ** 2
@@ -163,7 +163,6 @@ def reduced_centers(patterns, points: np.ndarray) -> np.ndarray:
     return out
 
 
-
 MEAN_COMBINATIONS = 20_000_000
 """The most combinations of harmonics :func:`tilted_mean` sums (a stack of many fine layers is refused)."""
 
@@ -174,7 +173,7 @@ def tilted_mean(scene, lam_index: int, band: float, window, maps=None) -> Float[
     is ``Σ |Π_k h_k|²`` over every combination of the layers' harmonics (the band's, tapered as rasterized) whose
     light crosses every gap (not evanescent) times the eye's intensity transfer ``|P(F)|²`` at its eye-frame
     frequency: the local mean that makes the dense tiles' intensity relative, as the closed form's components are."""
-    used, rd, cd, L, theta, phi, lam, radii, jacs, carrier, emitting = _stack(scene, lam_index, maps)
+    used, rd, cd, L, theta, lam, radii, jacs, carrier, projection, emitting = _stack(scene, lam_index, maps)
     freq = power = None
     for j in range(len(used) - 1, -1, -1):
         k = used[j]
@@ -196,6 +195,5 @@ def tilted_mean(scene, lam_index: int, band: float, window, maps=None) -> Float[
                              f"(at most {MEAN_COMBINATIONS:,}): a coarser band or fewer layers")
         freq = jnp.reshape(freq[:, None] + g[None], (-1, 2))
         power = jnp.reshape(power[:, None] * p[None], (-1,))
-    projection = jnp.linalg.inv(view_rotation(theta, phi)[:2, :2]).T
     q = eye_transfer(scene, jnp.sum((freq @ projection.T) ** 2, axis=-1), lam, window, cd)
     return jnp.sum(power * (jnp.real(q) ** 2 + jnp.imag(q) ** 2))

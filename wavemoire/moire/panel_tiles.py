@@ -41,7 +41,7 @@ from .._numerics import taper
 from ..layers.planner import band_limit
 from ..layers.tiles import TilePlan, write_tiles
 from ..layers.tilted import reduced_centers, tilted_intensity, tilted_margin, tilted_mean
-from ..retina.view import view_rotation
+from ..retina.view import eye_projection
 from .panel import _hits, panel_geometry
 
 __all__ = ["PanelTiles", "plan_panel_tiles", "render_panel_tiles", "panel_tiles_moire", "DENSE_PITCH",
@@ -222,7 +222,7 @@ def _filter(pp, grid, u, v, cutoff):
     """The moiré filter's raised cosine of the eye-frame frequency seen at front-layer UV ``(u, v)`` of the layer
     frame's frequencies ``grid`` ``(..., 2)``."""
     theta, phi = panel_geometry(pp.shape, pp.eye, pp.depths, np.array([u, v])).view_angle
-    projection = np.linalg.inv(np.asarray(view_rotation(jnp.asarray(theta), jnp.asarray(phi)))[:2, :2]).T
+    projection = np.asarray(eye_projection(jnp.asarray(theta), jnp.asarray(phi)))
     f = grid @ projection.T
     return np.asarray(taper(np.hypot(f[..., 0], f[..., 1]), cutoff))
 

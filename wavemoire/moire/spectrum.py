@@ -48,7 +48,7 @@ from .._numerics import direction_cosine_root, expi, safe_sqrt, taper
 from ..elements.aperture import pupil_spread, soft_disc
 from ..eye.focus import residual_defocus
 from ..layers.geometry import front_gap, stack_radii
-from ..retina.view import view_rotation
+from ..retina.view import eye_projection
 from .selection import selection
 
 __all__ = ["lattice_spectrum", "check_scene", "Spectrum", "Lattice", "lattice", "channel_amplitude", "gap_transfer",
@@ -178,8 +178,7 @@ def lattice(scene) -> Lattice:
     L = scene.distance
     theta, phi = scene.view_angle[0], scene.view_angle[1]
     radii = stack_radii(L, scene.gaps, jnp.cos(theta))  # along the line of sight
-    rot = view_rotation(theta, phi)
-    projection = jnp.linalg.inv(rot[:2, :2]).T  # layer frame -> eye frame: G_eye = P^-T G
+    projection = eye_projection(theta, phi)  # layer frame -> eye frame
     last = scene.layers[used[-1]]
     scale_w = L / radii[n - 1]
     lattice_w = last.pattern.lattice() * scale_w  # the last layer's lattice vectors on the front plane (columns)

@@ -33,6 +33,12 @@ def view_rotation(theta: Float[Array, ""], phi: Float[Array, ""]) -> Float[Array
     return to_eye.T
 
 
+def eye_projection(theta: Float[Array, ""], phi: Float[Array, ""]) -> Float[Array, "2 2"]:
+    """``P`` taking a layer-frame frequency to the eye's frame (``F_eye = P G``), to first order at ``(θ, φ)``: the
+    inverse transpose of the rotation's in-plane block."""
+    return jnp.linalg.inv(view_rotation(theta, phi)[:2, :2]).T
+
+
 def eye_position(distance: Float[Array, ""], theta: Float[Array, ""], phi: Float[Array, ""]) -> Float[Array, "3"]:
     """The eye lens centre in world coordinates (m)."""
     return distance * jnp.stack([jnp.sin(theta) * jnp.cos(phi), jnp.sin(theta) * jnp.sin(phi), jnp.cos(theta)])
