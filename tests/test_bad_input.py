@@ -244,7 +244,7 @@ def test_cli_bad_input_is_one_line_and_exits_nonzero(tmp_path, capsys):
         (["demo", "--out", "/proc/wavemoire/x.png"], "--out cannot be written under '/proc'"),
         (["demo", "--out", str(tmp_path)], "--out must end in .png"),
         (["render", "--out", "/proc/wavemoire/out"], "--out cannot be written under '/proc'"),
-        (["render", "--seed", "-1", "--out", str(tmp_path / "o")], "seed must be an integer >= 0"),
+        (["render", "--seed", "-1", "--out", str(tmp_path / "o")], "seed must be an int in [0, "),
     ]
     (args, match), rest = cases[0], cases[1:]
     out = subprocess.run([sys.executable, "-m", "wavemoire", *args], capture_output=True, text=True, timeout=120)

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -36,7 +38,7 @@ def _integer(what: str, lo: int, hi: int | None = None):
 
 
 _grid_size = _integer("grid size ", *GRID_RANGE)
-_seed = _integer("seed ", 0)
+_seed = _integer("seed ", 0, 2**63 - 1)
 _count = _integer("", 1)
 
 
@@ -102,6 +104,24 @@ def _number(text: str) -> float:
     return value
 
 
+VALUE_OPTIONS = ("--bounds", "--angles", "--focus", "--param", "--azimuth", "--dense")
+
+
+def _negative_values(argv: list[str]) -> list[str]:
+    """``--bounds -0.5:0.5`` as ``--bounds=-0.5:0.5``: argparse reads a value that starts with a minus sign (and is
+    not a plain negative number) as an option."""
+    out = []
+    i = 0
+    while i < len(argv):
+        if argv[i] in VALUE_OPTIONS and i + 1 < len(argv) and re.match(r"-[\d.]", argv[i + 1]):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line on stderr (and exit status 2), without the usage block."""
 
@@ -112,6 +132,7 @@ class _Parser(argparse.ArgumentParser):
 def _render(args) -> None:
     import jax
 
+    from ..moire.selection import ClosedFormTooLarge
     from .render_job import check_output_dir, run_render, summary, write_outputs
     from .scene_file import default_scene, load_scene
 
@@ -127,7 +148,15 @@ def _render(args) -> None:
     print(scene.plan)
     if scene.plan.panel is not None:
         return _render_panel(scene, out)
-    retina, seconds = run_render(scene, key=jax.random.PRNGKey(args.seed))
+    try:
+        retina, seconds = run_render(scene, key=jax.random.PRNGKey(args.seed))
+    except ClosedFormTooLarge as err:
+        if scene.route is not None or scene.window is not None:
+            raise
+        print(f"lattice route refused: {err}; rendering on the plane route instead")
+        scene = scene.rebuilt(route="plane")
+        print(scene.plan)
+        retina, seconds = run_render(scene, key=jax.random.PRNGKey(args.seed))
     info = summary(scene, retina, seconds)
     paths = write_outputs(out, retina, info)
     moire = info["moire"]
@@ -299,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
     demo = sub.add_parser("demo", help="run the propagation demo (closed-form checks) and write a PNG")
     demo.add_argument("--out", default="out/demo.png", help="output PNG path (written atomically)")
     demo.add_argument("--n", type=_grid_size, default=512, help="grid size per axis (default 512)")
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_negative_values(sys.argv[1:] if argv is None else list(argv)))
 
     try:
         if args.command in ("render", "sweep", "optimize"):
@@ -318,8 +347,32 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as err:  # bad input: one line, non-zero exit
         print(f"wavemoire {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except Exception as err:  # never a traceback on the command line; one line, with the way to see it
+        if os.environ.get("WAVEMOIRE_TRACEBACK"):
+            raise
+        text = str(err).strip().splitlines()[0] if str(err).strip() else ""
+        if type(err).__name__ == "EquinoxRuntimeError":  # a run-time check of a traced value (its message names it)
+            print(f"wavemoire {args.command}: error: {text}", file=sys.stderr)
+            return 2
+        what = ("out of memory: the estimate before the work was too low; please report it" if
+                isinstance(err, MemoryError) else f"internal error: {type(err).__name__}: {text}; please report it")
+        print(f"wavemoire {args.command}: {what} (WAVEMOIRE_TRACEBACK=1 shows the traceback)", file=sys.stderr)
+        return 1
     return 0
 
 
+COMMANDS = ("render", "sweep", "optimize", "demo")
+
+
+def run() -> int:
+    """The ``wavemoire`` command: :func:`main` with SIGINT and SIGTERM stopping it at once, in one line, exit 130 /
+    143 (:mod:`wavemoire.app.signals`; installed here, not in :func:`main`, which tests call in-process)."""
+    from . import signals
+
+    command = next((a for a in sys.argv[1:2] if a in COMMANDS), "")
+    signals.install(command)
+    return main()
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run())

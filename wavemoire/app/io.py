@@ -5,7 +5,27 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+import threading
 from pathlib import Path
+
+COMMIT = threading.Lock()
+"""Held while a finished output is renamed into place: a stopped run (:mod:`wavemoire.app.signals`) waits for it,
+so an output is the old one or the new one, whole."""
+
+PENDING: set[Path] = set()
+"""Temporary files and staging folders being written now: what a stopped run removes before it exits."""
+
+WRITTEN: list[Path] = []
+"""Outputs renamed into place by this process (what a stopped run says it wrote)."""
+
+
+@contextlib.contextmanager
+def _pending(path: Path):
+    PENDING.add(path)
+    try:
+        yield
+    finally:
+        PENDING.discard(path)
 
 
 def usual_mode(directory: bool = False) -> int:
@@ -24,9 +44,12 @@ def atomic_path(path: str | os.PathLike):
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix or ".tmp", dir=path.parent)
     os.close(fd)
     try:
-        yield Path(tmp)
-        os.chmod(tmp, usual_mode())  # mkstemp makes the file 0600; give the result the usual permissions
-        os.replace(tmp, path)
+        with _pending(Path(tmp)):
+            yield Path(tmp)
+            os.chmod(tmp, usual_mode())  # mkstemp makes the file 0600; give the result the usual permissions
+            with COMMIT:
+                os.replace(tmp, path)
+                WRITTEN.append(path)
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
@@ -102,15 +125,18 @@ def write_folder(out: str | os.PathLike, writers: dict) -> list[Path]:
     _remove_stale(parent, out.name)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-{os.getpid()}-", dir=parent))
     try:
-        for name, writer in writers.items():
-            writer(staging / name)
-            os.chmod(staging / name, usual_mode())
-        if fresh:
-            os.chmod(staging, usual_mode(directory=True))  # mkdtemp makes it 0700
-            os.rename(staging, out)
-        else:
-            for name in writers:
-                os.replace(staging / name, out / name)
+        with _pending(staging):
+            for name, writer in writers.items():
+                writer(staging / name)
+                os.chmod(staging / name, usual_mode())
+            with COMMIT:  # a stop waits for the renames: the folder holds the old files or the new ones
+                if fresh:
+                    os.chmod(staging, usual_mode(directory=True))  # mkdtemp makes it 0700
+                    os.rename(staging, out)
+                else:
+                    for name in writers:
+                        os.replace(staging / name, out / name)
+                WRITTEN.append(out)
     finally:
         if staging.exists():
             shutil.rmtree(staging)

@@ -1,0 +1,63 @@
+"""Ctrl-C and ``kill`` for the command line: SIGINT and SIGTERM stop a command at once, with one line on stderr and
+exit status 128 + the signal's number (130, 143), leaving every existing output as it was.
+
+A Python signal handler cannot do this alone under JAX: it runs only between bytecodes of the main thread (not
+during a compilation or a long XLA call), the ``KeyboardInterrupt`` it raises can land in a garbage-collection
+callback that swallows it (``Exception ignored in _xla_gc_callback``: the command runs on and replaces its output),
+and unwinding while XLA's threads compile has ended in a segfault. Blocking the signals and waiting for them in a
+thread (``sigwait``) is no cure either: JAX's native threads exist before the command starts, and a signal sent to
+the process may land in one of them. So the handlers installed here do nothing themselves; the C-level handler
+writes the signal's number to a wake-up pipe (``signal.set_wakeup_fd``) at once, in whichever thread received it,
+and one watcher thread, blocked reading that pipe, wakes: it waits for a rename in progress
+(:data:`wavemoire.app.io.COMMIT`), removes the temporary files and staging folders being written
+(:data:`wavemoire.app.io.PENDING`), prints the line and ends the process with ``os._exit``, which runs no Python
+teardown that could race XLA. A resumable tile store keeps the tiles flagged done; the next run resumes it.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import threading
+
+STOPPING = (signal.SIGINT, signal.SIGTERM)
+
+
+def _stop(command: str, signum: int) -> None:
+    from .io import COMMIT, PENDING, WRITTEN
+
+    COMMIT.acquire()  # never released: the process ends here
+    for path in list(PENDING):
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            try:
+                path.unlink()
+            except OSError:
+                pass
+    name = signal.Signals(signum).name
+    done = (f"{', '.join(str(p) for p in WRITTEN)} written whole before it" if WRITTEN else
+            "nothing was written (an existing output is as it was)")
+    os.write(2, f"wavemoire {command}: stopped by {name}; {done}\n".encode())
+    os._exit(128 + signum)
+
+
+def install(command: str) -> None:
+    """Stop the process on SIGINT or SIGTERM (module docstring). Call it from the main thread."""
+    read, write = os.pipe()
+    os.set_blocking(write, False)
+    for signum in STOPPING:
+        signal.signal(signum, lambda *_: None)  # the watcher acts; a handler in the main thread could deadlock
+    signal.set_wakeup_fd(write, warn_on_full_buffer=False)
+
+    def watch():
+        while True:
+            data = os.read(read, 1)
+            if data and data[0] in STOPPING:
+                _stop(command, data[0])
+
+    threading.Thread(target=watch, name="wavemoire-signals", daemon=True).start()
+
+
+__all__ = ["install", "STOPPING"]
