@@ -30,6 +30,13 @@ def concrete(x) -> np.ndarray | None:
         return None
 
 
+def primal(x):
+    """``x`` with differentiation's tracers unwrapped (eager ``grad`` or ``jvp``: their value is known now)."""
+    while isinstance(x, jax.core.Tracer) and hasattr(x, "primal"):
+        x = x.primal
+    return x
+
+
 def require(x, ok, message: str):
     """Return ``x``; raise ``ValueError(message)`` if ``ok`` is concretely false anywhere, else attach ``error_if``.
 
@@ -283,16 +290,20 @@ def renamed(fn: str, **old_to_new):
 
 def scene(fn: str, value):
     """The one check of a scene argument (``render``, ``visibility``, ``moire_peaks``, ``sweep``, ``optimize``): a
-    :class:`~wavemoire.Scene`, with a hint for the things users pass instead (a scene file's path or name)."""
+    :class:`~wavemoire.Scene`, with a hint for the things users pass instead (a scene file's path or name), its
+    values inside their limits (:func:`wavemoire.layers.limits.checked_values`: the scene to use, traced values with
+    their run-time checks)."""
     from .layers.scene import Scene
 
     if isinstance(value, Scene):
-        return value
+        from .layers.limits import checked_values
+
+        return checked_values(fn, value)  # values set after it was built, traced ones at run time
     hint = ""
     if isinstance(value, str) or hasattr(value, "__fspath__"):
         hint = "; load a scene file with wavemoire.load_scene(path), or take wavemoire.default_scene()"
     raise ValueError(f"{fn}: scene must be a wavemoire.Scene; got {type(value).__name__}{hint}")
 
 
-__all__ = ["renamed", "scene", "concrete", "require", "describe", "numeric_kind", "real", "amplitude", "field", "positive", "finite", "nonzero", "scalar", "pair",
+__all__ = ["renamed", "scene", "concrete", "primal", "require", "describe", "numeric_kind", "real", "amplitude", "field", "positive", "finite", "nonzero", "scalar", "pair",
            "pitch", "shape2", "positive_int", "triangles", "broadcast", "method", "dtype", "real_dtype"]

@@ -2,7 +2,8 @@
 
 Grid sizes are static (Python ints), so the estimate is made while tracing, before anything is allocated. The
 limit is the memory available to this process now: ``MemAvailable`` of ``/proc/meminfo``, lowered by a cgroup
-limit when one is set (containers), else the physical memory. A ``WAVEMOIRE_MEMORY_LIMIT`` environment variable
+limit when one is set (containers) and by an address-space limit (``ulimit -v``, common on shared machines and
+clusters), else the physical memory. A ``WAVEMOIRE_MEMORY_LIMIT`` environment variable
 (bytes) overrides it, e.g. to reserve memory for other work or to test the guard.
 """
 
@@ -24,6 +25,49 @@ def _read_int(path: str) -> int | None:
     return int(text) if text.isdigit() else None
 
 
+ADDRESS_SPACE_SHARE = 0.5
+"""The share of the address space left under ``ulimit -v`` that work arrays may take: XLA reserves virtual memory
+beyond what it touches (thread stacks, its allocator's arenas, the compiled code), so the limit is hit before the
+resident memory reaches it."""
+
+
+def _address_space_left() -> int | None:
+    """Bytes of address space this process may still map under ``ulimit -v`` (``RLIMIT_AS``), times
+    :data:`ADDRESS_SPACE_SHARE`; ``None`` without a limit."""
+    import resource
+
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    if soft == resource.RLIM_INFINITY:
+        return None
+    size = 0
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmSize:"):
+                size = int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return int(max(0, soft - size) * ADDRESS_SPACE_SHARE)
+
+
+def address_space_limited() -> bool:
+    """Whether ``ulimit -v`` (``RLIMIT_AS``) limits this process's address space."""
+    import resource
+
+    return resource.getrlimit(resource.RLIMIT_AS)[0] != resource.RLIM_INFINITY
+
+
+def require_compiled(fn: str, compiled, what: str, change: str | None = None) -> None:
+    """Refuse to run a compiled XLA program (a ``jax.stages.Compiled``) whose own memory plan (its temporary
+    buffer, allocated whole, its outputs and code) exceeds the available memory: under an address-space limit the
+    plan counts in full, touched or not, and an estimate of the arrays alone falls short of it."""
+    analysis = compiled.memory_analysis()
+    if analysis is None:
+        return
+    need = sum(getattr(analysis, name, 0) or 0 for name in ("temp_size_in_bytes", "output_size_in_bytes",
+                                                            "generated_code_size_in_bytes"))
+    require_memory(fn, need, what, change)
+
+
 def available_bytes() -> int:
     """Bytes this process can still allocate (best estimate; see the module docstring)."""
     override = os.environ.get("WAVEMOIRE_MEMORY_LIMIT")
@@ -40,6 +84,9 @@ def available_bytes() -> int:
     usage = _read_int("/sys/fs/cgroup/memory.current") or _read_int("/sys/fs/cgroup/memory/memory.usage_in_bytes")
     if limit is not None and limit < 1 << 60:
         candidates.append(limit - (usage or 0))
+    address_space = _address_space_left()
+    if address_space is not None:
+        candidates.append(address_space)
     if not candidates:
         try:
             candidates.append(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
@@ -54,13 +101,14 @@ def _gb(nbytes: float | int) -> str:
     return f"{gb:.0f}" if gb >= 100 else f"{gb:.3g}" if gb >= 1e-3 else f"{gb:.6f}"
 
 
-def require_memory(fn: str, nbytes: float | int, what: str) -> None:
-    """Raise ``ValueError`` when ``nbytes`` (the call's estimated peak) exceeds the available memory."""
+def require_memory(fn: str, nbytes: float | int, what: str, change: str | None = None) -> None:
+    """Raise ``ValueError`` when ``nbytes`` (the call's estimated peak) exceeds the available memory; the message
+    says what to change (``change``, by default the grid, the batch or the precision)."""
     limit = available_bytes()
     if nbytes > limit:
         raise ValueError(
             f"{fn}: {what} needs about {_gb(nbytes)} GB, more than the {_gb(limit)} GB available on this "
-            f"machine; use a smaller grid, a smaller batch or chunk, or complex64 inputs"
+            f"machine; {change or 'use a smaller grid, a smaller batch or chunk, or complex64 inputs'}"
         )
 
 
@@ -122,5 +170,5 @@ def require_field_memory(fn: str, u, arrays: float | int, batch=None) -> None:
     require_memory(fn, need, f"a {ny}x{nx} grid (batch {batch}, {arrays:g} work arrays)")
 
 
-__all__ = ["available_bytes", "require_memory", "require_field_memory", "grid_bytes", "render_bytes", "lattice_bytes",
+__all__ = ["available_bytes", "address_space_limited", "require_compiled", "require_memory", "require_field_memory", "grid_bytes", "render_bytes", "lattice_bytes",
            "facet_bytes", "FACET_WORK_ARRAYS", "GB"]

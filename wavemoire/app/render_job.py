@@ -24,6 +24,8 @@ COMPONENTS = 5
 
 def check_output_dir(path) -> Path:
     """Refuse an output folder that cannot be written, before any work (nothing is created here)."""
+    if not str(path).strip():
+        raise ValueError("--out must name a folder; got an empty path (give --out . for the current folder)")
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out must be a folder; {str(out)!r} is a file")
@@ -46,6 +48,7 @@ def closed_form_report(scene) -> dict:
     """The scene's closed-form visibility (threshold multiples, Barten's CSF) with its estimated error, its
     strongest components with theirs, and what the render leaves out of it (:meth:`~wavemoire.Plan.moire_error`); ``{"skipped": why}`` for a
     scene the closed form does not describe."""
+    from ..moire.selection import ClosedFormTooLarge
     from ..moire.spectrum import check_scene
     from ..moire.visibility import moire_peaks, visibility
 
@@ -53,7 +56,10 @@ def closed_form_report(scene) -> dict:
         check_scene("render", scene)
     except ValueError as err:
         return {"skipped": str(err)}
-    value, error = (float(x) for x in visibility(scene, error=True))
+    try:
+        value, error = (float(x) for x in visibility(scene, error=True))
+    except ClosedFormTooLarge as err:  # a near viewer's: the scene was rendered on the plane route
+        return {"skipped": str(err)}
     rendered = scene.plan.moire_error()
     return {
         "visibility": value, "error": error, "rtol": scene.rtol,

@@ -225,7 +225,10 @@ class _Reader:
         def number(x, what=name):
             if not _is_number(x):
                 self.fail(where, f"{what} must be a number; got {_describe(x)}")
-            x = float(x) * factor
+            try:
+                x = float(x) * factor
+            except OverflowError:  # an integer of hundreds of digits
+                x = math.inf
             if not math.isfinite(x):
                 self.fail(where, f"{what} must be finite; got {x}")
             if not ok(x):
@@ -275,10 +278,16 @@ class _Reader:
             self.fail(where, f"'type' must be one of {list(kinds)}; got {_describe(kind) if 'type' in data else 'none'}")
         cls, keys = kinds[kind]
         params = self.table(where, data, keys, skip=("type",), ctor=cls)
+        if kind == "mesh":  # a mesh file, relative to the scene file (and inside its folder) unless absolute
+            path = Path(params["path"])
+            if not path.is_absolute() and base is not None:
+                if not (base / path).resolve().is_relative_to(base.resolve()):
+                    self.fail(where, f"'path' {params['path']!r} leads out of the scene file's folder; a relative "
+                                     f"mesh path stays inside it (give an absolute path to use another)")
+                path = base / path
         try:
-            if kind == "mesh":  # a mesh file, relative to the scene file
-                path = Path(params["path"])
-                return load_mesh(path if path.is_absolute() or base is None else base / path)
+            if kind == "mesh":
+                return load_mesh(path)
             return cls(**params)
         except ValueError as err:
             self.fail(where, str(err))
@@ -338,13 +347,35 @@ def _scene_from(data: dict, source: str, base: Path | None = None) -> Scene:
         r.fail("scene", str(err))
 
 
+MAX_SCENE_BYTES = 1 << 20
+"""A scene file is a few kB; anything over 1 MiB is not one (and is not read)."""
+
+
+def bounded_read(path: Path, limit: int) -> bytes:
+    """The bytes of the regular file ``path``, refused (``ValueError``) before reading when it is not a regular
+    file (a FIFO would block, ``/dev/zero`` never ends) or holds more than ``limit`` bytes."""
+    import os
+    import stat
+
+    info = os.stat(path)
+    if not stat.S_ISREG(info.st_mode):
+        raise ValueError("not a regular file")
+    if info.st_size > limit:
+        raise ValueError(f"{info.st_size} bytes, more than the {limit} a scene file may hold")
+    with open(path, "rb") as f:
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(f"more than the {limit} bytes a scene file may hold")
+    return data
+
+
 def load_scene(path) -> Scene:
     """A :class:`~wavemoire.Scene` from a TOML file (module docstring); ``SceneFileError`` (a ``ValueError``) names
     the key of any problem, before any work."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
+        text = bounded_read(path, MAX_SCENE_BYTES).decode("utf-8")
+    except (OSError, UnicodeDecodeError, ValueError) as err:
         raise SceneFileError(f"{path}: cannot be read: {err}") from None
     try:
         data = tomllib.loads(text)

@@ -60,6 +60,18 @@ def _box(centre, size):
                       jnp.stack([cx - hx, cy + hy])])
 
 
+ORDER_BYTES = 64
+"""Host bytes per candidate harmonic order while the orders below a band are listed (the index grids, the
+frequencies and their norms)."""
+
+
+def _orders_memory(pattern, max_frequency: float, count: int) -> None:
+    """Refuse a band whose harmonic orders cannot even be listed, before numpy allocates them."""
+    _memory.require_memory(type(pattern).__name__, ORDER_BYTES * float(count),
+                           f"listing the {count:.3g} harmonic orders below {max_frequency * 1e-3:.4g} cycles/mm",
+                           "lower the band (Scene band=, band_per_mm in a scene file's [window])")
+
+
 class Pattern(eqx.Module):
     """A periodic fill fraction on a lattice (see the module docstring). Subclasses define the lattice and the cell."""
 
@@ -79,6 +91,7 @@ class Pattern(eqx.Module):
         b = np.linalg.inv(a).T  # reciprocal vectors as columns
         # |G| <= F holds only if |m| <= F |a1| and |n| <= F |a2| (since m = G·a1).
         mmax = [int(math.ceil(max_frequency * np.linalg.norm(a[:, i]) * 1.05)) + 1 for i in range(2)]
+        _orders_memory(self, max_frequency, (2 * mmax[0] + 1) * (2 * mmax[1] + 1))
         m, n = np.meshgrid(np.arange(-mmax[0], mmax[0] + 1), np.arange(-mmax[1], mmax[1] + 1), indexing="ij")
         orders = np.stack([m.ravel(), n.ravel()], axis=-1)
         g = orders @ b.T
@@ -242,6 +255,7 @@ class Lines(Pattern):
 
     def _orders(self, max_frequency: float) -> np.ndarray:
         p = float(np.hypot(self.nominal[0], self.nominal[2]))  # |a1|, the pitch the pattern was made with
+        _orders_memory(self, max_frequency, 2 * math.ceil(max_frequency * p * 1.05) + 1)
         m = np.arange(-int(math.ceil(max_frequency * p * 1.05)), int(math.ceil(max_frequency * p * 1.05)) + 1)
         return np.stack([m, np.zeros_like(m)], axis=-1)
 
@@ -284,13 +298,19 @@ class PenTile(Pattern):
         self.pitch = _checks.pitch(fn, pitch, rd, name="pitch")
         self.angle = _real_param(fn, "angle", angle, rd, positive=False, unit="rad")
         self.offset = _checks.pair(fn, "offset", offset, rd)
-        self.green = _checks.pitch(fn, green, rd, name="green")
-        self.red = _checks.pitch(fn, red, rd, name="red")
-        self.blue = _checks.pitch(fn, blue, rd, name="blue")
-        channels = tuple(channels) if not isinstance(channels, str) else (channels,)
-        if not channels or any(c not in COLOURS for c in channels) or len(set(channels)) != len(channels):
+        for name, size in (("green", green), ("red", red), ("blue", blue)):
+            box = _checks.pitch(fn, size, rd, name=name)
+            box = _checks.require(box, lambda b=box: jnp.all(b <= self.pitch * (1 + 1e-9)),
+                                  f"{fn}: {name} (a subpixel's box) must be no larger than the pitch "
+                                  f"{_checks.describe(self.pitch)} (m) along either axis, or neighbouring subpixels "
+                                  f"overlap; got {_checks.describe(box)}")
+            setattr(self, name, box)
+        if isinstance(channels, str):
+            channels = (channels,)
+        if not isinstance(channels, list | tuple) or not channels or any(c not in COLOURS for c in channels) or \
+                len(set(channels)) != len(channels):
             raise ValueError(f"{fn}: channels must be distinct names among {list(COLOURS)}; got {channels!r}")
-        self.channels = channels
+        self.channels = tuple(channels)
         self.nominal = self._nominal()
 
     @property

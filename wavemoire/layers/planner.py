@@ -249,6 +249,12 @@ def _beats(d: _Draft) -> None:
     wl0 = float(d.lam[d.lit[0]])
     colour0 = dict(d.emitters[d.lit[0]])
     harmonics = [layer_harmonics(scene, k, d.band, wl0, colour0.get(k), radii[k], L) for k in d.used]
+    for (g, _), k in zip(harmonics, d.used):
+        if scene.band is not None and _fundamental(g) == math.inf:
+            raise ValueError(f"{FN}: band {scene.band * 1e-3:.4g} cycles/mm keeps no harmonic of layer {k} (its "
+                             f"lattice's fundamental is {_lattice_fundamental(scene, k, radii[k], L) * 1e-3:.4g} "
+                             f"cycles/mm on the front plane): the layer would be a uniform sheet; raise the band "
+                             f"above it or leave it out (band_per_mm in a scene file's [window])")
     # Half the finest layer's fundamental; a layer none of whose harmonics lies in the band (a far viewer: its
     # pixels far past the pupil, their beats still reach it) by its lattice's shortest reciprocal vector.
     d.low = 0.5 * min(_fundamental(g) if _fundamental(g) < math.inf else _lattice_fundamental(scene, k, radii[k], L)
@@ -441,7 +447,10 @@ def _memory_check(d: _Draft) -> None:
     if scene.coherence == "partial":
         d.batch = int(max(1, min(scene.realizations, WORK_BUDGET // per)))
     what = f"a {shape[0]}x{shape[1]} {'tile' if d.route == 'tiles' else 'render'} of {d.n} layers"
-    _memory.require_memory(FN, per * d.batch, what + (f" ({d.batch} realizations at once)" if d.batch > 1 else ""))
+    _memory.require_memory(FN, per * d.batch, what + (f" ({d.batch} realizations at once)" if d.batch > 1 else ""),
+                           "give a window of fewer samples (Window(size, dx); size_mm and dx_um in a scene file's "
+                           "[window])" + (", fewer realizations at once" if d.batch > 1 else "")
+                           + (" or fewer layers" if d.n > 8 else ""))
     if d.route == "tiles":
         d.computed.append(f"tiles route: the window rendered as tiles of up to {shape[0]} x {shape[1]} samples "
                           f"(render_tiles: into an on-disk store, resumable)")

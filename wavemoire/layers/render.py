@@ -34,7 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import _checks
+from .. import _checks, _memory
 from .._fft import lowpass
 from .._types import Array, Float
 from ..eye.cdfr import cdfr, icdfr
@@ -148,13 +148,24 @@ def _random_phases(key, sources, shape, dtype):
 
 
 def _partial(scene, plan, lam, sources, key):
+    """The mean of ``plan.realizations`` random-phase intensities, summed ``plan.batch`` at a time (the sum carried:
+    memory does not grow with the count)."""
     dtype = jnp.result_type(scene.distance)
     keys = jax.random.split(key, plan.realizations)
+    b = plan.batch
+    full = plan.realizations // b * b
 
-    def one(k):
-        return _coherent(scene, plan, lam, sources, _random_phases(k, sources, plan.shape, dtype))
+    def batch_sum(ks):
+        return jnp.sum(jax.vmap(lambda k: _coherent(scene, plan, lam, sources,
+                                                    _random_phases(k, sources, plan.shape, dtype)))(ks), axis=0)
 
-    return jnp.mean(jax.lax.map(one, keys, batch_size=plan.batch), axis=0)
+    total = jnp.zeros(plan.shape, dtype)
+    if full:
+        total, _ = jax.lax.scan(lambda s, ks: (s + batch_sum(ks), None), total,
+                                keys[:full].reshape(full // b, b, *keys.shape[1:]))
+    if full < plan.realizations:
+        total = total + batch_sum(keys[full:])
+    return total / plan.realizations
 
 
 def _flip(a):
@@ -239,6 +250,20 @@ class _Grid:
         return getattr(self.plan, name)
 
 
+def _run_channel(scene, plan, lam_index, key):
+    """:func:`_channel`; under an address-space limit (``ulimit -v``) compiled first and refused, before it runs,
+    where XLA's memory plan for it does not fit (:func:`wavemoire._memory.require_compiled`)."""
+    traced = any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves((scene, key)))
+    if traced or not _memory.address_space_limited():  # under a trace: the outer call is the one to check
+        return _channel(scene, plan, lam_index, key)
+    compiled = _channel.lower(scene, plan, lam_index, key).compile()
+    _memory.require_compiled("render", compiled.compiled, f"the compiled render of a {plan.shape[0]}x"
+                             f"{plan.shape[1]} window ({plan.route} route)",
+                             "give a window of fewer samples (Window(size, dx); size_mm and dx_um in a scene file's "
+                             "[window]) or raise the address-space limit (ulimit -v)")
+    return compiled(scene, plan, lam_index, key)
+
+
 @eqx.filter_jit
 def _channel(scene, plan, lam_index, key, center=None):
     """``(intensity, low)`` of one channel: ``low`` the lattice route's moiré-band part (:class:`Retina`), else
@@ -279,7 +304,8 @@ def render(scene: Scene, *, key: jax.Array | None = None, progress: Callable[[in
     Returns:
         a :class:`Retina`; differentiable in every traced leaf of the scene, jittable with ``eqx.filter_jit``.
     """
-    plan = _checks.scene("render", scene).plan
+    scene = _checks.scene("render", scene)
+    plan = scene.plan
     if plan.panel is not None:
         raise ValueError("render: scene: a curved panel has no panel-sized retina: call render_panel(scene) (the "
                          "lattice route: its moiré image, local visibility and worst spot) or render_panel_tiles("
@@ -290,7 +316,7 @@ def render(scene: Scene, *, key: jax.Array | None = None, progress: Callable[[in
     key = jax.random.PRNGKey(0) if key is None else key
     channels = []
     for i in range(len(scene.wavelengths)):
-        channels.append(_channel(scene, plan, i, jax.random.fold_in(key, i)) if plan.emitters[i] else None)
+        channels.append(_run_channel(scene, plan, i, jax.random.fold_in(key, i)) if plan.emitters[i] else None)
         if progress is not None:
             progress(i)
     zero = jnp.zeros(plan.shape, next(c for c in channels if c is not None)[0].dtype)

@@ -23,6 +23,10 @@ __all__ = ["Scene", "Window", "COHERENCE", "ROUTES"]
 
 COHERENCE = ("coherent", "partial", "incoherent")
 ROUTES = ("lattice", "plane", "surface", "tiles")
+MAX_DISTANCE = 1e3
+"""The farthest viewer (m): at 1 km a 3 mm pupil resolves 0.2 m."""
+MAX_REALIZATIONS = 65536
+"""The most partial-coherence realizations a scene averages (1/sqrt(65536) = 0.4 % noise)."""
 
 
 class _Frozen(dict):
@@ -181,6 +185,10 @@ class Scene(eqx.Module):
                              f"{np.asarray(wavelengths).tolist()}")
         _checks.method(fn, "coherence", coherence, COHERENCE)
         _checks.positive_int(fn, "realizations", realizations)
+        if realizations > MAX_REALIZATIONS:
+            raise ValueError(f"{fn}: realizations must be <= {MAX_REALIZATIONS} (the average's noise falls as "
+                             f"1/sqrt(realizations): {MAX_REALIZATIONS} leave 0.4 %; each costs a coherent render); got "
+                             f"{realizations!r}")
         if window is not None and not isinstance(window, Window):
             raise ValueError(f"{fn}: window must be a wavemoire.Window or None; got {type(window).__name__}")
         if band is not None and not (isinstance(band, int | float) and 0 < band < float("inf")):
@@ -188,7 +196,10 @@ class Scene(eqx.Module):
         out["layers"] = layers
         out["gaps"] = g
         out["eye"] = eye
-        out["distance"] = _checks.scalar(fn, "distance", _checks.positive(fn, "distance", distance, rd))
+        d = _checks.scalar(fn, "distance", _checks.positive(fn, "distance", distance, rd))
+        out["distance"] = _checks.require(d, lambda: d <= MAX_DISTANCE,
+                                          f"{fn}: distance must be at most {MAX_DISTANCE:g} m (farther, a pupil "
+                                          f"resolves nothing of a display); got {_checks.describe(d)}")
         out["wavelengths"] = tuple(float(x) for x in lam)
         out["coherence"] = coherence
         out["realizations"] = int(realizations)

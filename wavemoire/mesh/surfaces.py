@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from .. import _memory
 from .._checks import DEGENERATE_TOLERANCE, positive_int
 from .._types import Number
 
@@ -108,6 +109,9 @@ def curved_panel(width: Number, height: Number, sag: Number, nx: int = 8, ny: in
 
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+MESH_READ_FACTOR = 16
+"""Bytes of memory per byte of a mesh file while trimesh parses it (a bound: text parsed into float64 arrays and
+their copies); a file whose parse cannot fit is refused before it is opened."""
 
 
 def load_mesh(path: str | os.PathLike) -> trimesh.Trimesh:
@@ -122,6 +126,8 @@ def load_mesh(path: str | os.PathLike) -> trimesh.Trimesh:
         raise ValueError(f"{fn}: no such file: {str(p)!r}")
     if p.suffix.lower() not in MESH_SUFFIXES:
         raise ValueError(f"{fn}: unknown mesh format {p.suffix!r}; use one of {', '.join(MESH_SUFFIXES)}")
+    _memory.require_memory(fn, MESH_READ_FACTOR * p.stat().st_size, f"reading {str(p)!r} "
+                                                                     f"({p.stat().st_size} bytes)")
     try:
         mesh = trimesh.load(p, force="mesh", process=False)
     except Exception as err:  # trimesh raises many types (ValueError, IndexError, KeyError, struct.error, ...)

@@ -234,9 +234,10 @@ def _build(scenes, key) -> Selection:
     idx = np.zeros((1, 0), int)
     bound = np.ones(1)
     freq = np.zeros((1, 2))
-    for orders, g, mag in fronts:
+    for layer, (orders, g, mag) in enumerate(fronts):
         rel = mag / mag.max()
         keep = np.nonzero(rel >= level * 1e-3)[0]
+        _require_combinations(layer, len(fronts), len(bound), len(keep))
         cand = bound[:, None] * rel[None, keep]
         s, t = np.nonzero(cand >= level)
         idx = np.concatenate([idx[s], keep[t][:, None]], axis=1)
@@ -287,5 +288,33 @@ def _build(scenes, key) -> Selection:
     sel = Selection(front=tuple(front), combo=combo, combo_orders=combo_orders, combo_coarse=coarse,
                     window=window, pair_s=s, pair_t=t, pair_delta=pair_delta.ravel(), pair_coarse=pair_coarse,
                     deltas=deltas, delta_layers=layers, half=half, tau=tau, bank=band, radius=radius, digest=key)
-    _memory.require_memory("visibility", sel.work_bytes(), f"the closed-form moiré ({sel.describe()})")
+    try:
+        _memory.require_memory("visibility", sel.work_bytes(), f"the closed-form moiré ({sel.describe()})",
+                               "raise rtol (fewer harmonic pairs), or render on the plane route (route='plane'; "
+                               "route = \"plane\" in a scene file's [render]), which needs no closed form")
+    except ValueError as err:
+        raise ClosedFormTooLarge(str(err)) from None
     return sel
+
+
+COMBINATION_BYTES = 48
+"""Host bytes per candidate combination while the front layers' combinations are pruned (their bound, the indices
+kept and their frequencies)."""
+
+
+def _require_combinations(layer: int, layers: int, combinations: int, orders: int) -> None:
+    """Refuse, before numpy allocates them, the candidate combinations of ``combinations`` kept so far with the next
+    front layer's ``orders`` (a stack of many layers multiplies them layer by layer)."""
+    try:
+        _memory.require_memory("visibility", COMBINATION_BYTES * float(combinations) * orders,
+                               f"the closed form's {float(combinations) * orders:.3g} candidate combinations of the "
+                               f"first {layer + 1} of {layers} front layers' harmonics",
+                               "raise rtol (fewer combinations), or render on the plane route (route='plane'; "
+                               "route = \"plane\" in a scene file's [render]), which needs no closed form")
+    except ValueError as err:
+        raise ClosedFormTooLarge(str(err)) from None
+
+
+class ClosedFormTooLarge(ValueError):
+    """The closed form of a scene does not fit in memory (a near viewer's wide pupil band: thousands of harmonic
+    pairs); the plane route renders the scene without it."""

@@ -28,6 +28,7 @@ from .._numerics import safe_sqrt
 from ..layers.scene import Scene
 from .component import MoireComponent
 from .csf import CSFS, contrast_sensitivity, cycles_per_degree
+from .selection import selection
 from .spectrum import check_scene, lattice_spectrum
 
 __all__ = ["visibility", "moire_peaks", "SOURCES"]
@@ -38,7 +39,8 @@ MIN_BINS = 3
 
 
 def _options(fn, scene, csf_name, beta, luminance, field, count):
-    _checks.scene(fn, scene)
+    """Check the options; returns the scene to use (its values checked, :func:`wavemoire._checks.scene`)."""
+    scene = _checks.scene(fn, scene)
     _checks.method(fn, "csf", csf_name, CSFS)
     if not (isinstance(beta, int | float) and 1 <= beta < float("inf")):
         raise ValueError(f"{fn}: beta must be a number >= 1 (the Minkowski exponent); got {beta!r}")
@@ -47,6 +49,7 @@ def _options(fn, scene, csf_name, beta, luminance, field, count):
             raise ValueError(f"{fn}: {name} must be a finite number > 0 ({'cd/m²' if name == 'luminance' else 'degrees'}"
                              f"); got {value!r}")
     _checks.positive_int(fn, "count", count)
+    return scene
 
 
 def _weights(scene, freq, csf_name, luminance, field):
@@ -130,7 +133,7 @@ def visibility(scene: Scene, *, csf: str = "barten", beta: float = 2.0, luminanc
     fixed when the scene is built).
     """
     fn = "visibility"
-    _options(fn, scene, csf, beta, luminance, field, count)
+    scene = _options(fn, scene, csf, beta, luminance, field, count)
     _checks.method(fn, "source", source, SOURCES)
     if not isinstance(error, bool):
         raise ValueError(f"{fn}: error must be True or False; got {error!r}")
@@ -142,6 +145,7 @@ def visibility(scene: Scene, *, csf: str = "barten", beta: float = 2.0, luminanc
                                   None if band is None else float(band))
         if band is None:
             _warn_band(fn, scene, value, estimate)
+        _warn_empty(fn, scene, value)
         return (value, estimate) if error else value
     if band is not None:
         raise ValueError(f"{fn}: band is for source='theory' (the render's band is the scene's)")
@@ -174,6 +178,22 @@ def visibility(scene: Scene, *, csf: str = "barten", beta: float = 2.0, luminanc
     return _pool((measurable * s * contrast) ** 2, float(beta))
 
 
+def _warn_empty(fn, scene, value):
+    """Warn (once per scene) where no moiré component reaches the pupil (``V`` exactly 0): it is then the answer,
+    and a user should know it is not a small number but nothing at all."""
+    v = _checks.concrete(value)
+    holder = scene.closed_form
+    if v is None or float(v) != 0.0 or getattr(holder, "warned_empty", False):
+        return
+    holder.warned_empty = True
+    sel = selection(scene)
+    from .._sampling import warn
+
+    warn(f"{fn}: no moiré component of this stack reaches the pupil (every beat of two layers' harmonics, examined "
+         f"to {sel.bank * 1e-3:.4g} cycles/mm, lies past the eye's cutoff or below rtol {scene.rtol:g}): the "
+         f"visibility is 0 because nothing of the moiré is imaged", stacklevel=3)
+
+
 def _warn_band(fn, scene, value, estimate):
     """With a band override, warn (once per scene) where its estimated error exceeds ``rtol``."""
     if scene.band is None:
@@ -185,9 +205,9 @@ def _warn_band(fn, scene, value, estimate):
     holder.warned = True
     from .._sampling import warn
 
-    warn(f"{fn}: band {scene.band:.4g} cycles/m: estimated error {float(e):.3g} of V = {float(v):.4g} "
-         f"({float(e) / max(float(v), 1e-300):.2g} relative) exceeds rtol {scene.rtol:g}; leave band=None for the "
-         f"harmonics that reach the eye", stacklevel=3)
+    relative = f" ({float(e) / float(v):.2g} relative)" if float(v) > 0 else ""
+    warn(f"{fn}: band {scene.band:.4g} cycles/m: estimated error {float(e):.3g} of V = {float(v):.4g}{relative} "
+         f"exceeds rtol {scene.rtol:g}; leave band=None for the harmonics that reach the eye", stacklevel=3)
 
 
 @eqx.filter_jit
@@ -206,8 +226,12 @@ def peak_arrays(scene: Scene, *, csf: str = "barten", luminance: float = 100.0, 
     """The ``count`` most visible moiré components as arrays (traced; for sweeps): ``{"frequency" (count, 2),
     "cycles_per_degree", "contrast", "weight", "visibility", "error", "orders" (count, 2N)}``."""
     fn = "moire_peaks"
-    _options(fn, scene, csf, 2.0, luminance, field, count)
+    scene = _options(fn, scene, csf, 2.0, luminance, field, count)
     check_scene(fn, scene)
+    components = selection(scene).components
+    if count > components:
+        raise ValueError(f"{fn}: count must be at most the {components} moiré components the closed form holds for "
+                         f"this scene; got {count}")
     top, freq, u, contrast, s, error, orders = _peak_arrays(scene, csf, float(luminance), float(field), int(count))
     return {"frequency": freq, "cycles_per_degree": u, "contrast": contrast, "weight": s, "visibility": s * contrast,
             "error": error, "orders": orders}

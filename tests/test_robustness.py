@@ -1,0 +1,194 @@
+"""The scene level under inputs a new user tries (issue 19's probes), as data: each bad input is refused before any
+work in one line naming the key, argument or path (exit 2 on the command line), nothing written; values set after a
+scene was built, concrete or traced, are refused naming their path in the scene.
+
+The valid but demanding scenes (a viewer at 5 cm, a far defocused eye, a 5 mm ITO pitch, 50 layers, a 30° view and
+a flat_rectangle surface under ``ulimit -v``) are the slow suite's: each finishes or is refused up front with the
+estimate and what to change."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import wavemoire as wm
+from wavemoire.app.cli import main
+from wavemoire.app.scene_file import default_scene_text
+
+WINDOW = "# [window]"
+
+SCENE_FILES = [  # (id, (old, new) edit of the default scene file, words the one line holds)
+    ("distance 1e308", ("distance_mm = 300", "distance_m = 1e308"), ["distance must be at most 1000 m"]),
+    ("distance of 400 digits", ("distance_mm = 300", "distance_m = " + "9" * 400), ["'distance_m'", "finite"]),
+    ("realizations 1e9", ("realizations = 16", "realizations = 1000000000"), ["realizations", "<= 65536"]),
+    ("band 1e9 per mm", (WINDOW, "[window]\nband_per_mm = 1e9\n"), ["harmonic orders", "lower the band",
+                                                                     "band_per_mm"]),
+    ("band 1e-6 per mm", (WINDOW, "[window]\nband_per_mm = 1e-6\n"), ["keeps no harmonic of layer",
+                                                                      "raise the band"]),
+    ("subpixel larger than its pitch", ("green_um = [40, 40]", "green_um = [400, 40]"),
+     ["green (a subpixel's box)", "no larger than the pitch"]),
+    ("mesh path out of the folder", ("gap_mm = 0.5 ", 'surface = { type = "mesh", path = "../../etc/passwd" }\n'
+                                                      "gap_mm = 0.5 "), ["[[layer]] 1 surface", "'path'",
+                                                                          "leads out of the scene file's folder"]),
+    ("negative ITO gap", ("gap_um = 20", "gap_um = -20"), ["[[layer]] 1 pattern", "gap"]),
+]
+
+
+def _write(tmp_path, edit):
+    text = default_scene_text()
+    assert edit[0] in text
+    path = tmp_path / "scene.toml"
+    path.write_text(text.replace(edit[0], edit[1], 1))
+    return path
+
+
+def _one_line(capsys, command="render"):
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and err.startswith(f"wavemoire {command}: error:"), err
+    return err
+
+
+@pytest.mark.parametrize("edit, words", [c[1:] for c in SCENE_FILES], ids=[c[0] for c in SCENE_FILES])
+def test_bad_scene_files_are_refused_in_one_line(tmp_path, capsys, edit, words):
+    path = _write(tmp_path, edit)
+    out = tmp_path / "out"
+    assert main(["render", str(path), "--out", str(out)]) == 2
+    err = _one_line(capsys)
+    for w in words:
+        assert w in err, err
+    assert sorted(os.listdir(tmp_path)) == ["scene.toml"]
+
+
+def test_files_that_are_not_scene_files_are_refused_without_reading_them(tmp_path, capsys):
+    """/dev/zero never ends and a FIFO blocks: neither is read (a regular file is required), nor one over 1 MiB."""
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    big = tmp_path / "big.toml"
+    big.write_bytes(b"#" * ((1 << 20) + 1))
+    for path, words in (("/dev/zero", "not a regular file"), (fifo, "not a regular file"),
+                        (big, "more than the 1048576 a scene file may hold")):
+        assert main(["render", str(path), "--out", str(tmp_path / "out")]) == 2
+        err = _one_line(capsys)
+        assert str(path) in err and words in err, err
+    assert not (tmp_path / "out").exists()
+
+
+COMMAND_LINES = [  # (id, argv, words the one line holds)
+    ("seed 2**70", ["render", "--seed", str(2**70)], ["--seed", "seed must be an int in [0, "]),
+    ("empty --out", ["render", "--out", ""], ["--out must name a folder"]),
+    ("sweep focus 0", ["sweep", "--param", "focus=0:0.3:3"], ["sweep: focus = 0.0", "focus_distance"]),
+    ("sweep negative gap", ["sweep", "--param", "gaps[0]=-1e-3:1e-3:3"], ["gaps[0] = -0.001", "gaps must be"]),
+    ("optimize pitch below its gap", ["optimize", "--param", "layers[0].pattern.pitch[0]", "--bounds", "1e-5:1e-4"],
+     ["layers[0].pattern.pitch[0] = 1e-05", "gap must be smaller than the pitch"]),
+    ("bounds that begin with a minus sign", ["optimize", "--param", "layers[0].pattern.nope", "--bounds",
+                                             "-0.5:0.5"], ["layers[0].pattern.nope"]),
+]
+
+
+def _status(argv) -> int:
+    """``main``'s exit status, argparse's refusals (``SystemExit``) included."""
+    try:
+        return main(argv)
+    except SystemExit as stop:
+        return stop.code
+
+
+@pytest.mark.parametrize("argv, words", [c[1:] for c in COMMAND_LINES], ids=[c[0] for c in COMMAND_LINES])
+def test_bad_command_lines_are_refused_in_one_line(tmp_path, capsys, monkeypatch, argv, words):
+    monkeypatch.chdir(tmp_path)
+    assert _status(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and err.startswith(f"wavemoire {argv[0]}: error:"), err
+    for w in words:
+        assert w in err, err
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return wm.default_scene()
+
+
+API = [  # (id, call, words of the ValueError)
+    ("a billion peaks", lambda s: wm.moire_peaks(s, count=10**9), ["moire_peaks: count must be at most"]),
+    ("negative rtol", lambda s: s.rebuilt(rtol=-1.0), ["rtol"]),
+    ("a concrete negative gap set after building", lambda s: wm.visibility(eqx.tree_at(
+        lambda t: t.gaps, s, jnp.array([-1e-3]))), ["visibility: gaps must be >= 0"]),
+    ("a concrete zero film index set after building", lambda s: wm.visibility(eqx.tree_at(
+        lambda t: t.layers[0].material.index, s, jnp.array(0.0))), ["visibility: layers[0].material.index must be"]),
+]
+
+
+@pytest.mark.parametrize("call, words", [c[1:] for c in API], ids=[c[0] for c in API])
+def test_the_python_api_refuses_in_one_message(scene, call, words):
+    with pytest.raises(ValueError) as err:
+        call(scene)
+    message = str(err.value)
+    assert "\n" not in message
+    for w in words:
+        assert w in message, message
+
+
+UNTYPED = {  # calls whose arguments break an annotation: what a user gets without the suite's runtime type checker
+    "wm.render('default')": "render: scene must be a wavemoire.Scene; got str; load a scene file with "
+                            "wavemoire.load_scene(path), or take wavemoire.default_scene()",
+    "wm.render(None)": "render: scene must be a wavemoire.Scene; got NoneType",
+    "wm.PenTile(channels=None)": "PenTile: channels must be distinct names among ['red', 'green', 'blue']; got None",
+}
+
+
+def test_calls_that_break_an_annotation_get_a_value_error_naming_the_argument():
+    script = "import json, wavemoire as wm\nout = {}\n" + "".join(
+        f"try:\n    {call}\nexcept ValueError as err:\n    out[{call!r}] = str(err)\n" for call in UNTYPED) + \
+        "print(json.dumps(out))"
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300,
+                          env=dict(os.environ, JAX_PLATFORMS="cpu"))
+    assert json.loads(proc.stdout.strip().splitlines()[-1]) == UNTYPED, proc.stderr[-2000:]
+
+
+TRACED = [  # (path, the non-physical value, what the message names)
+    ("gaps", lambda s: s.gaps, jnp.array([-1e-3]), "visibility: gaps must be >= 0 (m)"),
+    ("distance", lambda s: s.distance, jnp.array(-0.3), "visibility: distance must be > 0"),
+    ("film index", lambda s: s.layers[0].material.index, jnp.array(0.0),
+     "visibility: layers[0].material.index must be > 0"),
+    ("pupil", lambda s: s.eye.pupil_diameter, jnp.array(0.0), "visibility: eye.pupil_diameter must be > 0"),
+]
+
+
+@pytest.mark.parametrize("get, value, words", [c[1:] for c in TRACED], ids=[c[0] for c in TRACED])
+def test_a_traced_nonphysical_value_raises_at_run_time_naming_it(scene, get, value, words):
+    """``grad`` of the visibility through a parameter no constructor saw: the run raises naming the parameter (it
+    returned -6724 at a negative gap, NaN at distance -0.3 or a film index 0)."""
+    def v(x):
+        return wm.visibility(eqx.tree_at(get, scene, x))
+
+    grad = eqx.filter_jit(jax.grad(v))
+    assert np.all(np.isfinite(np.asarray(grad(get(scene)))))  # the check passes valid values
+    with pytest.raises(eqx.EquinoxRuntimeError) as err:  # under jit (eqx.filter_jit: its errors are readable): at run time
+        jax.block_until_ready(grad(value))
+    assert words in str(err.value) and "a traced value (checked at run time)" in str(err.value), str(err.value)
+    with pytest.raises(ValueError) as err:  # eagerly: the value is known when the check is traced
+        jax.grad(v)(value)
+    assert words in str(err.value) and "got " + repr(np.asarray(value).tolist()) in str(err.value), str(err.value)
+
+
+def test_the_command_line_prints_one_line_for_an_unexpected_error(tmp_path, capsys, monkeypatch):
+    """Never a traceback: an error the code did not foresee is one line naming its type, exit 1."""
+    import wavemoire.app.cli as cli
+
+    def broken(args):
+        raise OverflowError("math range error")
+
+    monkeypatch.setattr(cli, "_render", broken)
+    monkeypatch.delenv("WAVEMOIRE_TRACEBACK", raising=False)
+    assert main(["render", "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == ("wavemoire render: internal error: OverflowError: math range error; please report it "
+                   "(WAVEMOIRE_TRACEBACK=1 shows the traceback)")

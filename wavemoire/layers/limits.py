@@ -1,0 +1,111 @@
+"""The physical limits of a built scene's values, checked where a value may have skipped its constructor.
+
+A value enters a scene through a constructor (which checks it), or later: ``eqx.tree_at``, a parameter path of
+``sweep`` / ``optimize`` (checked before the work, :func:`~wavemoire.optimizer.paths.check_values`), or a traced
+value under ``jit`` / ``grad`` / ``vmap`` that no constructor saw. :func:`checked_values` is the entry points' check
+of these (``render``, ``visibility``, ``moire_peaks``, through :func:`wavemoire._checks.scene`): a concrete value
+outside its limit is refused at once, a traced one gets an ``error_if`` that raises at run time; either message
+names the value's path in the scene (``layers[0].pattern.gap``), as a user would set it, not a kernel's argument.
+
+:data:`LIMITS` holds each module's limits (the physical ones: a negative gap, a zero pupil, a film of index 0 give
+numbers without meaning or NaN); the constructors also check shapes, types and finiteness.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from .. import _checks
+
+
+def _positive(v, module):
+    return v > 0
+
+
+def _nonnegative(v, module):
+    return v >= 0
+
+
+def _duty(v, module):
+    return (v > 0) & (v <= 1)
+
+
+def _within_pitch(v, module):  # a PenTile subpixel box inside its logical pixel
+    return (v > 0) & (v <= module.pitch * (1 + 1e-9))  # a box filling its pixel, to rounding
+
+
+def _below_pitch(v, module):  # the electrodes' gap narrower than their pitch
+    return (v >= 0) & (v < jnp.min(module.pitch))
+
+
+def _distance(v, module):
+    from .scene import MAX_DISTANCE
+
+    return (v > 0) & (v <= MAX_DISTANCE)
+
+
+def _theta(v, module):
+    return jnp.stack([(v[0] >= 0) & (v[0] < jnp.pi / 2), jnp.isfinite(v[1])])
+
+
+_POSITIVE = (_positive, "> 0")
+
+
+def _limits():
+    from ..eye.model import Eye
+    from .materials import Phase, ThinFilm
+    from .patterns import ITOMesh, Lines, PenTile
+    from .scene import Scene
+
+    box = (_within_pitch, "> 0 and no larger than the pitch (a subpixel inside its pixel)")
+    return {
+        Scene: {"gaps": (_nonnegative, ">= 0 (m)"), "distance": (_distance, "> 0 and at most 1 km (m)"),
+                "view_angle": (_theta, "θ in [0, π/2) rad and φ finite")},
+        Eye: {"pupil_diameter": (_positive, "> 0 (m)"), "focus_distance": (_positive, "> 0 (m)"),
+              "eye_length": (_positive, "> 0 (m)")},
+        Lines: {"pitch": (_positive, "> 0 (m)"), "duty": (_duty, "in (0, 1]")},
+        PenTile: {"pitch": (_positive, "> 0 (m)"), "green": box, "red": box, "blue": box},
+        ITOMesh: {"pitch": (_positive, "> 0 (m)"), "gap": (_below_pitch, ">= 0 and smaller than the pitch (m)")},
+        ThinFilm: {"thickness": (_nonnegative, ">= 0 (m)"), "index": _POSITIVE, "substrate": _POSITIVE,
+                   "cover": _POSITIVE},
+        Phase: {"thickness": (_nonnegative, ">= 0 (m)"), "index": _POSITIVE, "surround": _POSITIVE},
+    }
+
+
+def _modules(scene):
+    """``(path, module, getter)`` of the scene and each module in it whose values have limits."""
+    yield "", scene, lambda s: s
+    yield "eye.", scene.eye, lambda s: s.eye
+    for i, layer in enumerate(scene.layers):
+        yield f"layers[{i}].pattern.", layer.pattern, lambda s, i=i: s.layers[i].pattern
+        if layer.material is not None:
+            yield f"layers[{i}].material.", layer.material, lambda s, i=i: s.layers[i].material
+
+
+def checked_values(fn: str, scene):
+    """``scene`` with every value inside its limits (:data:`LIMITS`): a concrete value outside them raises a
+    ``ValueError`` naming its path; traced values are returned with an ``error_if`` naming theirs (the run raises
+    where one is outside). Concrete scenes come back unchanged."""
+    limits = _limits()
+    getters, values = [], []
+    for prefix, module, get in _modules(scene):
+        for name, (ok, rule) in limits.get(type(module), {}).items():
+            value = getattr(module, name)
+            if value is None:
+                continue
+            known = _checks.concrete(_checks.primal(value))
+            got = "a traced value (checked at run time)" if known is None else repr(known.tolist())
+            checked = _checks.require(value, lambda v=value, m=module, ok=ok: jnp.all(ok(v, m) & jnp.isfinite(v)),
+                                      f"{fn}: {prefix}{name} must be {rule}; got {got} (a value set after the "
+                                      f"scene was built skips its constructor's checks)")
+            if checked is not value:
+                getters.append(lambda s, get=get, name=name: getattr(get(s), name))
+                values.append(checked)
+    if not getters:
+        return scene
+    import equinox as eqx
+
+    return eqx.tree_at(lambda s: [g(s) for g in getters], scene, values)
+
+
+__all__ = ["checked_values"]
