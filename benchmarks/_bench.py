@@ -259,12 +259,13 @@ def run_parts(doc: str, name: str, title: str, parts: dict, plot, note, *, quick
     """``main()`` of a script made of parts: parse :func:`script_args` (``budget`` and ``repeats`` as there), then
     run each chosen part as ``parts[part](args, repeats, budget_s, report, data)`` into one :class:`Report` (its
     machine line extended by ``machine``; ``note``, a string or ``note(args, repeats, budget_s)``, first; the plot
-    from ``plot(data, path)``, redrawn between parts with ``redraw``)."""
+    from ``plot(data, path)``, redrawn between parts with ``redraw``; ``plot=None``: none)."""
     args = script_args(doc, parts, quick_help, budget=budget, repeats=repeats).parse_args(argv)
     count = getattr(args, "repeats", None) or (3 if args.quick else 5)
     seconds = getattr(args, "budget", None) or (budget and budget[int(args.quick)])
     data: dict = {}
-    report = Report(output_dir(args), name, title, plot=lambda path: plot(data, path), machine=machine, argv=argv)
+    report = Report(output_dir(args), name, title, plot=None if plot is None else lambda path: plot(data, path),
+                    machine=machine, argv=argv)
     report.text(note(args, count, seconds) if callable(note) else note, flush=False)
     report.run(args.parts, lambda part: parts[part](args, count, seconds, report, data), plot=redraw)
     print(f"\nwrote {report.written()}")

@@ -10,7 +10,6 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import equinox as eqx
 import jax
@@ -159,6 +158,8 @@ TRACED = [  # (path, the non-physical value, what the message names)
     ("film index", lambda s: s.layers[0].material.index, jnp.array(0.0),
      "visibility: layers[0].material.index must be > 0"),
     ("pupil", lambda s: s.eye.pupil_diameter, jnp.array(0.0), "visibility: eye.pupil_diameter must be > 0"),
+    ("pattern angle", lambda s: s.layers[0].pattern.angle, jnp.array(jnp.nan),
+     "visibility: layers[0].pattern.angle must be finite"),
 ]
 
 
@@ -192,3 +193,107 @@ def test_the_command_line_prints_one_line_for_an_unexpected_error(tmp_path, caps
     err = capsys.readouterr().err.strip()
     assert err == ("wavemoire render: internal error: OverflowError: math range error; please report it "
                    "(WAVEMOIRE_TRACEBACK=1 shows the traceback)")
+
+
+def test_a_stack_whose_beats_all_miss_the_pupil_says_so():
+    """Crossed gratings of 10 and 10.5 µm: every combination of two layers' orders (m/p1, n/p2) on orthogonal axes
+    is at least 95 cycles/mm from DC, ten times the 3 mm pupil's 9.4 cycles/mm cutoff at 0.3 m: V is exactly 0, and
+    a warning says that nothing reaches the pupil (it said nothing)."""
+    layers = [wm.Layer(wm.Lines(10e-6), wm.Amplitude(0.0)), wm.Layer(wm.Lines(10.5e-6, np.pi / 2), emitter=True)]
+    scene = wm.Scene(layers, [0.5e-3], wm.Eye(3e-3, 0.3), 0.3)
+    assert 1 / 10.5e-6 > 10 * 3e-3 / (2 * 532e-9 * 0.3)
+    with pytest.warns(wm.SamplingWarning, match="no moiré component of this stack reaches the pupil"):
+        value = wm.visibility(scene)
+    assert float(value) == 0.0
+
+
+# --- valid but demanding scenes (slow) ------------------------------------------------------------------------
+
+def _layers50() -> str:
+    """49 ITO films 10 µm apart, their pitches and angles all different, over a PenTile."""
+    text = default_scene_text()
+    head, oled = text[:text.index("[[layer]]")], text[text.rindex("[[layer]]"):]
+    films = "".join(f'[[layer]]\npattern = {{ type = "ITOMesh", pitch_um = [{138 + i}, 70], angle_deg = {0.5 * i}, '
+                    f'gap_um = 20 }}\nmaterial = {{ type = "ThinFilm", thickness_nm = 50, index = 1.9 }}\n'
+                    f"gap_mm = 0.01\n" for i in range(49))
+    return head + films + oled
+
+
+def _edited(*edits):
+    text = default_scene_text()
+    for old, new in edits:
+        assert old in text
+        text = text.replace(old, new, 1)
+    return text
+
+
+VALID = [  # (id, scene text, ulimit -v in kB or None, what a refusal must say (None: it must finish))
+    ("viewer at 5 cm", _edited(("distance_mm = 300", "distance_mm = 50"), ("focus_mm = 300", "focus_mm = 50")),
+     None, None),
+    ("viewer at 10 m focused at 0.3 m", _edited(("distance_mm = 300", "distance_mm = 10000")), None, None),
+    ("50 layers", _layers50(), None, ["needs about", "GB", "fewer layers"]),
+    ("30 degrees under ulimit -v 8G", _edited(("distance_mm = 300", "distance_mm = 300\nview_angle_deg = [30, 0]")),
+     8_000_000, ["needs about", "GB", "ulimit -v"]),
+    ("flat_rectangle under ulimit -v 8G", _edited(("gap_mm = 0.5 ", 'surface = { type = "flat_rectangle", '
+                                                                    'width_mm = 2, height_mm = 2 }\ngap_mm = 0.5 ')),
+     8_000_000, ["needs about", "GB", "ulimit -v"]),
+]
+
+
+def _strict_json(text):
+    def refuse(constant):
+        raise AssertionError(f"summary.json holds {constant}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("text, ulimit, refusal", [c[1:] for c in VALID], ids=[c[0] for c in VALID])
+def test_valid_scenes_finish_or_are_refused_up_front(tmp_path, text, ulimit, refusal):
+    """No abort, no traceback, no hang: a finished render (its summary.json strict JSON), or a one-line refusal with
+    the estimate and what to change (under ``ulimit -v``: the compiled render's memory plan, checked before it
+    runs; it aborted with std::bad_alloc)."""
+    scene = tmp_path / "scene.toml"
+    scene.write_text(text)
+    command = f"{sys.executable} -m wavemoire render {scene} --out {tmp_path / 'out'}"
+    if ulimit is not None:
+        command = f"ulimit -v {ulimit} && {command}"
+    proc = subprocess.run(["bash", "-c", command], capture_output=True, text=True, timeout=900, cwd=tmp_path)
+    assert "Traceback" not in proc.stderr and "bad_alloc" not in proc.stderr, proc.stderr[-3000:]
+    if proc.returncode == 0:
+        assert refusal is None or ulimit is not None, proc.stdout[-2000:]
+        summary = _strict_json((tmp_path / "out" / "summary.json").read_text())
+        assert summary["scene"]
+    else:
+        assert refusal is not None and proc.returncode == 2, proc.stderr[-3000:]
+        line = [x for x in proc.stderr.splitlines() if x.startswith("wavemoire render:")]
+        assert len(line) == 1 and all(w in line[0] for w in refusal), proc.stderr[-3000:]
+        assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_a_5_mm_ito_pitch_is_planned(tmp_path):
+    """The 5 mm pitch stalled the scene's construction for 49 s (a search of both lattices per beat); the beats now
+    come from lattice arithmetic (4.4 s here). The planned window holds the slowest strong beat's periods, capped at
+    4096 samples with a warning. Its render (lattice route, the 72.6 mm window widened by the moiré filter's reach)
+    takes 6.7 min and 12.6 GB here (benchmarks/results/robustness.md): too long for a test."""
+    path = tmp_path / "scene.toml"
+    path.write_text(_edited(("pitch_um = [138, 70]", "pitch_um = [5000, 5000]")))
+    with pytest.warns(wm.SamplingWarning, match="capped"):
+        scene = wm.load_scene(path)
+    assert scene.plan.route == "lattice" and scene.plan.beats and scene.plan.shape == (4096, 4096)
+
+
+def test_no_output_holds_nan_or_infinity(tmp_path):
+    """An array that is not finite is refused naming it before anything is written (a render's), or written as 0
+    beside a boolean mask (a sweep's failed case: one bad case does not end a sweep)."""
+    from wavemoire.app.io import npz_writer, write_folder
+
+    bad = {"intensity": np.array([1.0, np.nan, np.inf]), "dx": 1e-5}
+    with pytest.raises(ValueError, match="retina.npz: intensity holds 2 values that are not finite"):
+        write_folder(tmp_path / "out", {"retina.npz": npz_writer(bad, "retina.npz")})
+    assert os.listdir(tmp_path) == []
+    write_folder(tmp_path / "out", {"sweep.npz": npz_writer(bad, "sweep.npz", failed_as_mask=True)})
+    with np.load(tmp_path / "out" / "sweep.npz") as data:
+        assert np.all(np.isfinite(data["intensity"])) and data["intensity"].tolist() == [1.0, 0.0, 0.0]
+        assert data["intensity_failed"].tolist() == [False, True, True]

@@ -4,8 +4,9 @@ is removed by the next run. Each case runs the real command in a subprocess.
 
 Two cases send the signal at a chosen moment from inside the process (a driver around the command): when JAX starts
 its first compilation (``jax_log_compiles``), and after the first output file is written into the staging folder.
-The slow suite sends SIGINT from outside at random moments of ``render``, ``sweep`` and ``optimize``, ten times
-each."""
+The slow suite SIGKILLs a write and runs again (the removal of a dead process's staging folder, tested in the
+default run by tests/test_parameter_paths.py, here end to end) and sends SIGINT from outside at random moments of ``render``, ``sweep`` and ``optimize``, ten
+times each."""
 
 import json
 import os
@@ -98,6 +99,7 @@ def test_a_signal_stops_the_command_in_one_line_leaving_the_output(tmp_path, mod
     assert_stopped(proc, tmp_path, out, sig)
 
 
+@pytest.mark.slow
 def test_a_killed_runs_staging_folder_is_removed_by_the_next_run(tmp_path):
     """SIGKILL in the write (no chance to clean up) leaves a staging folder; the next run removes it and writes the
     output whole."""
@@ -149,11 +151,14 @@ def test_sigint_at_random_moments_always_stops_cleanly(tmp_path, command):
         _, err = proc.communicate(timeout=120)
         assert proc.returncode in (0, 130), err[-2000:]
         assert "Traceback" not in err and "Segmentation" not in err, err[-2000:]
-        if proc.returncode == 130:
+        last = err.strip().splitlines()[-1] if err.strip() else ""
+        if proc.returncode == 130 and "nothing was written" in last:  # stopped before the write: the old folder
             stopped += 1
-            assert err.strip().splitlines()[-1].startswith(f"wavemoire {command}: stopped by SIGINT"), err[-2000:]
+            assert last.startswith(f"wavemoire {command}: stopped by SIGINT"), err[-2000:]
             assert {p.name: p.read_bytes() for p in out.iterdir()} == before
-        else:
+        else:  # finished, or stopped after its outputs were renamed into place: the new folder, whole
+            assert proc.returncode == 0 or last == (f"wavemoire {command}: stopped by SIGINT; {out} written whole "
+                                                    f"before it"), err[-2000:]
             assert json.loads((out / "summary.json").read_text())
         assert leftovers(tmp_path) == []
     assert stopped >= 5  # most moments fall inside the run

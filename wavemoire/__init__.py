@@ -6,6 +6,10 @@ dtype follows input, residual phases, carriers left out) are in docs/conventions
 
 from importlib.metadata import PackageNotFoundError, version
 
+from .app import signals as _signals
+
+_signals.install_for_command()  # first: Ctrl-C during the imports below is the command's too (app/signals.py)
+
 from ._sampling import SamplingWarning as SamplingWarning
 from .elements.aperture import circular_aperture as circular_aperture
 from .elements.aperture import rect_aperture as rect_aperture

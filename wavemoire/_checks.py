@@ -60,6 +60,8 @@ def describe(x) -> str:
     if value is None:
         return "a traced value (checked at run time)"
     if value.size <= 4:
+        if value.dtype.kind == "f":  # 6 digits: 162e-6 reads 0.000162, not 0.00016199999999999998
+            value = np.array([float(f"{x:.6g}") for x in value.ravel()]).reshape(value.shape)
         return repr(value.tolist())
     return f"an array of shape {value.shape}"
 

@@ -361,16 +361,13 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-COMMANDS = ("render", "sweep", "optimize", "demo")
-
-
 def run() -> int:
     """The ``wavemoire`` command: :func:`main` with SIGINT and SIGTERM stopping it at once, in one line, exit 130 /
-    143 (:mod:`wavemoire.app.signals`; installed here, not in :func:`main`, which tests call in-process)."""
+    143 (:mod:`wavemoire.app.signals`: installed by the package's first line for the command, and here for a
+    caller of ``run``; not in :func:`main`, which tests call in-process)."""
     from . import signals
 
-    command = next((a for a in sys.argv[1:2] if a in COMMANDS), "")
-    signals.install(command)
+    signals.install(next((a for a in sys.argv[1:2] if a in signals.COMMANDS), ""))
     return main()
 
 

@@ -188,3 +188,27 @@ def json_text(info: dict, name: str = "summary.json", *, failed_as_null: bool = 
         raise ValueError(f"{name}: {found[0]} is {found[1]!r}, not a finite number; the scene's values lead to a "
                          f"result without meaning (nothing was written)")
     return json.dumps(info, indent=2, allow_nan=False) + "\n"
+
+
+def npz_writer(arrays: dict, name: str, *, failed_as_mask: bool = False):
+    """A writer of ``arrays`` as an ``.npz`` file (for :func:`write_folder`), never with NaN or an infinity, like
+    :func:`json_text`: refused naming the array (a result without meaning), or with ``failed_as_mask`` written as 0
+    beside a boolean ``{array}_failed`` mask (a sweep's or an optimisation's case that failed)."""
+    import numpy as np
+
+    arrays = {k: np.asarray(v) for k, v in arrays.items()}
+    for key, value in list(arrays.items()):
+        if value.dtype.kind not in "fc" or np.all(np.isfinite(value)):
+            continue
+        bad = ~np.isfinite(value)
+        if not failed_as_mask:
+            raise ValueError(f"{name}: {key} holds {int(bad.sum())} values that are not finite numbers; the scene's "
+                             f"values lead to a result without meaning (nothing was written)")
+        arrays[key] = np.where(bad, 0, value)
+        arrays[f"{key}_failed"] = bad
+
+    def write(path):
+        with open(path, "wb") as fh:
+            np.savez(fh, **arrays)
+
+    return write

@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from .io import json_text, write_folder
+from .io import json_text, npz_writer, write_folder
 
 __all__ = ["parse_range", "parse_bounds", "run_sweep", "run_optimize", "SWEEP_OUTPUTS", "OPTIMIZE_OUTPUTS"]
 
@@ -55,14 +55,6 @@ def parse_bounds(what: str, text: str) -> tuple[float, float]:
 
 def _json(path, info):
     path.write_text(json_text(info, failed_as_null=True))
-
-
-def _save_npz(arrays):
-    def write(path):
-        with open(path, "wb") as fh:
-            np.savez(fh, **arrays)
-
-    return write
 
 
 def _save_figure(fig):
@@ -123,7 +115,8 @@ def run_sweep(scene, axes: dict, out, *, quantity: str = "visibility", progress:
         ax.set_ylabel(names[0])
     ax.set_title(f"moiré visibility, min {float(v[best]):.3g}")
     fig.tight_layout()
-    paths = write_folder(out, {"sweep.npz": _save_npz(arrays), "sweep.png": _save_figure(fig),
+    paths = write_folder(out, {"sweep.npz": npz_writer(arrays, "sweep.npz", failed_as_mask=True),
+                               "sweep.png": _save_figure(fig),
                                "summary.json": lambda p: _json(p, summary)})
     plt.close(fig)
     return paths, summary
@@ -185,7 +178,8 @@ def run_optimize(scene, params: list[str], bounds: list, out, *, starts: int = 8
         a.set_title(title)
         a.set_axis_off()
     fig.tight_layout()
-    paths = write_folder(out, {"design.npz": _save_npz(arrays), "optimize.png": _save_figure(fig),
+    paths = write_folder(out, {"design.npz": npz_writer(arrays, "design.npz", failed_as_mask=True),
+                               "optimize.png": _save_figure(fig),
                                "summary.json": lambda p: _json(p, summary)})
     plt.close(fig)
     return paths, design

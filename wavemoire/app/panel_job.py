@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..moire.panel import PanelMoire, render_panel
-from .io import json_text, write_folder
+from .io import json_text, npz_writer, write_folder
 from .scene_file import scene_dict
 
 __all__ = ["PANEL_OUTPUTS", "run_panel", "panel_summary", "write_panel_outputs", "DENSE_OUTPUTS", "run_dense",
@@ -78,12 +78,10 @@ def write_panel_outputs(out, result: PanelMoire, info: dict):
 
     figures = panel_figures(result)
 
-    def npz(path):
-        v, u = result.coordinates()
-        with open(path, "wb") as fh:
-            np.savez(fh, moire=result.image, pitch=result.pitch, v=v, u=u, visibility=result.visibility,
-                     visibility_error=result.visibility_error, node_uv=result.node_uv,
-                     components=result.components)
+    v, u = result.coordinates()
+    npz = npz_writer(dict(moire=result.image, pitch=result.pitch, v=v, u=u, visibility=result.visibility,
+                          visibility_error=result.visibility_error, node_uv=result.node_uv,
+                          components=result.components), "moire.npz")
 
     def png(fig):
         def write(path):
@@ -149,9 +147,7 @@ def write_dense_outputs(out, scene, image, info: dict):
                  f"{pp.pitch * 1e3:.3g} mm image)", fontsize=9)
     fig.tight_layout()
 
-    def npz(path):
-        with open(path, "wb") as fh:
-            np.savez(fh, moire=image, pitch=pp.pitch, v=v, u=u)
+    npz = npz_writer(dict(moire=image, pitch=pp.pitch, v=v, u=u), "moire.npz")
 
     try:
         return write_folder(out, {"moire.npz": npz,

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import check_writable, json_text, write_folder
+from .io import check_writable, json_text, npz_writer, write_folder
 from ..color import srgb
 from ..moire.measure import spectrum_peaks
 from ..layers.render import Retina, render
@@ -150,10 +150,9 @@ def write_outputs(out, retina: Retina, info: dict) -> list[Path]:
     moire = np.asarray(retina.moire(), float)
     fig = moire_figure(retina, moire, info)
 
-    def npz(path):
-        with open(path, "wb") as fh:
-            np.savez(fh, intensity=np.asarray(retina.intensity), dx=float(retina.dx),
-                     wavelengths=np.asarray(retina.wavelengths), moire=moire, moire_dx=float(retina.plan.dx))
+    npz = npz_writer(dict(intensity=np.asarray(retina.intensity), dx=float(retina.dx),
+                          wavelengths=np.asarray(retina.wavelengths), moire=moire, moire_dx=float(retina.plan.dx)),
+                     "retina.npz")
 
     def figure(path):
         import matplotlib.pyplot as plt

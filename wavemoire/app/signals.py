@@ -43,8 +43,29 @@ def _stop(command: str, signum: int) -> None:
     os._exit(128 + signum)
 
 
+COMMANDS = ("render", "sweep", "optimize", "demo")
+_INSTALLED: list[str] = []
+
+
+def install_for_command() -> None:
+    """:func:`install` when this process is the ``wavemoire`` command, called first thing by the package, so that a
+    signal during its imports (seconds: JAX, its libraries) stops it the same way: the console script
+    (``sys.argv[0]`` ends in ``wavemoire``) or ``python -m wavemoire`` (while ``-m`` locates the package,
+    ``sys.argv[0]`` is ``"-m"``). A library import (a notebook, a script, the tests) installs nothing."""
+    import sys
+
+    argv = sys.argv or [""]
+    if argv[0] == "-m" or os.path.basename(argv[0]) == "wavemoire":
+        install(next((a for a in argv[1:2] if a in COMMANDS), ""))
+
+
 def install(command: str) -> None:
-    """Stop the process on SIGINT or SIGTERM (module docstring). Call it from the main thread."""
+    """Stop the process on SIGINT or SIGTERM (module docstring); once per process (later calls only name the
+    command). Call it from the main thread."""
+    if _INSTALLED:
+        _INSTALLED[0] = command
+        return
+    _INSTALLED.append(command)
     read, write = os.pipe()
     os.set_blocking(write, False)
     for signum in STOPPING:
@@ -55,9 +76,9 @@ def install(command: str) -> None:
         while True:
             data = os.read(read, 1)
             if data and data[0] in STOPPING:
-                _stop(command, data[0])
+                _stop(_INSTALLED[0], data[0])
 
     threading.Thread(target=watch, name="wavemoire-signals", daemon=True).start()
 
 
-__all__ = ["install", "STOPPING"]
+__all__ = ["install", "install_for_command", "STOPPING", "COMMANDS"]

@@ -8,7 +8,8 @@ outside its limit is refused at once, a traced one gets an ``error_if`` that rai
 names the value's path in the scene (``layers[0].pattern.gap``), as a user would set it, not a kernel's argument.
 
 :data:`LIMITS` holds each module's limits (the physical ones: a negative gap, a zero pupil, a film of index 0 give
-numbers without meaning or NaN); the constructors also check shapes, types and finiteness.
+numbers without meaning or NaN; a pattern's angle and offset need only be finite); the constructors also check
+shapes and types.
 """
 
 from __future__ import annotations
@@ -24,6 +25,10 @@ def _positive(v, module):
 
 def _nonnegative(v, module):
     return v >= 0
+
+
+def _finite(v, module):
+    return jnp.isfinite(v)
 
 
 def _duty(v, module):
@@ -58,14 +63,16 @@ def _limits():
     from .scene import Scene
 
     box = (_within_pitch, "> 0 and no larger than the pitch (a subpixel inside its pixel)")
+    placed = {"angle": (_finite, "finite (rad)"), "offset": (_finite, "finite (m)")}
     return {
         Scene: {"gaps": (_nonnegative, ">= 0 (m)"), "distance": (_distance, "> 0 and at most 1 km (m)"),
                 "view_angle": (_theta, "θ in [0, π/2) rad and φ finite")},
         Eye: {"pupil_diameter": (_positive, "> 0 (m)"), "focus_distance": (_positive, "> 0 (m)"),
               "eye_length": (_positive, "> 0 (m)")},
-        Lines: {"pitch": (_positive, "> 0 (m)"), "duty": (_duty, "in (0, 1]")},
-        PenTile: {"pitch": (_positive, "> 0 (m)"), "green": box, "red": box, "blue": box},
-        ITOMesh: {"pitch": (_positive, "> 0 (m)"), "gap": (_below_pitch, ">= 0 and smaller than the pitch (m)")},
+        Lines: {"pitch": (_positive, "> 0 (m)"), "duty": (_duty, "in (0, 1]"), **placed},
+        PenTile: {"pitch": (_positive, "> 0 (m)"), "green": box, "red": box, "blue": box, **placed},
+        ITOMesh: {"pitch": (_positive, "> 0 (m)"), "gap": (_below_pitch, ">= 0 and smaller than the pitch (m)"),
+                  **placed},
         ThinFilm: {"thickness": (_nonnegative, ">= 0 (m)"), "index": _POSITIVE, "substrate": _POSITIVE,
                    "cover": _POSITIVE},
         Phase: {"thickness": (_nonnegative, ">= 0 (m)"), "index": _POSITIVE, "surround": _POSITIVE},
