@@ -170,5 +170,5 @@ def require_field_memory(fn: str, u, arrays: float | int, batch=None) -> None:
     require_memory(fn, need, f"a {ny}x{nx} grid (batch {batch}, {arrays:g} work arrays)")
 
 
-__all__ = ["available_bytes", "address_space_limited", "require_compiled", "require_memory", "require_field_memory", "grid_bytes", "render_bytes", "lattice_bytes",
-           "facet_bytes", "FACET_WORK_ARRAYS", "GB"]
+__all__ = ["available_bytes", "address_space_limited", "require_compiled", "require_memory", "require_field_memory",
+           "grid_bytes", "render_bytes", "lattice_bytes", "facet_bytes", "FACET_WORK_ARRAYS", "GB"]

@@ -7,7 +7,7 @@ of these (``render``, ``visibility``, ``moire_peaks``, through :func:`wavemoire.
 outside its limit is refused at once, a traced one gets an ``error_if`` that raises at run time; either message
 names the value's path in the scene (``layers[0].pattern.gap``), as a user would set it, not a kernel's argument.
 
-:data:`LIMITS` holds each module's limits (the physical ones: a negative gap, a zero pupil, a film of index 0 give
+``_limits()`` holds each module's limits (the physical ones: a negative gap, a zero pupil, a film of index 0 give
 numbers without meaning or NaN; a pattern's angle and offset need only be finite); the constructors also check
 shapes and types.
 """
@@ -90,7 +90,7 @@ def _modules(scene):
 
 
 def checked_values(fn: str, scene):
-    """``scene`` with every value inside its limits (:data:`LIMITS`): a concrete value outside them raises a
+    """``scene`` with every value inside its limits (``_limits()``): a concrete value outside them raises a
     ``ValueError`` naming its path; traced values are returned with an ``error_if`` naming theirs (the run raises
     where one is outside). Concrete scenes come back unchanged."""
     limits = _limits()
@@ -101,7 +101,7 @@ def checked_values(fn: str, scene):
             if value is None:
                 continue
             known = _checks.concrete(_checks.primal(value))
-            got = "a traced value (checked at run time)" if known is None else repr(known.tolist())
+            got = _checks.describe(value if known is None else known)
             checked = _checks.require(value, lambda v=value, m=module, ok=ok: jnp.all(ok(v, m) & jnp.isfinite(v)),
                                       f"{fn}: {prefix}{name} must be {rule}; got {got} (a value set after the "
                                       f"scene was built skips its constructor's checks)")

@@ -290,12 +290,15 @@ def _build(scenes, key) -> Selection:
                     deltas=deltas, delta_layers=layers, half=half, tau=tau, bank=band, radius=radius, digest=key)
     try:
         _memory.require_memory("visibility", sel.work_bytes(), f"the closed-form moiré ({sel.describe()})",
-                               "raise rtol (fewer harmonic pairs), or render on the plane route (route='plane'; "
-                               "route = \"plane\" in a scene file's [render]), which needs no closed form")
+                               "raise rtol (fewer harmonic pairs), or " + PLANE_ROUTE)
     except ValueError as err:
         raise ClosedFormTooLarge(str(err)) from None
     return sel
 
+
+PLANE_ROUTE = ("render on the plane route (route='plane'; route = \"plane\" in a scene file's [render]), which "
+               "needs no closed form")
+"""What a refusal of the closed form offers instead (the command line takes it by itself)."""
 
 COMBINATION_BYTES = 48
 """Host bytes per candidate combination while the front layers' combinations are pruned (their bound, the indices
@@ -309,8 +312,7 @@ def _require_combinations(layer: int, layers: int, combinations: int, orders: in
         _memory.require_memory("visibility", COMBINATION_BYTES * float(combinations) * orders,
                                f"the closed form's {float(combinations) * orders:.3g} candidate combinations of the "
                                f"first {layer + 1} of {layers} front layers' harmonics",
-                               "raise rtol (fewer combinations), or render on the plane route (route='plane'; "
-                               "route = \"plane\" in a scene file's [render]), which needs no closed form")
+                               "raise rtol (fewer combinations), or " + PLANE_ROUTE)
     except ValueError as err:
         raise ClosedFormTooLarge(str(err)) from None
 
