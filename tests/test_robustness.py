@@ -297,3 +297,16 @@ def test_no_output_holds_nan_or_infinity(tmp_path):
     with np.load(tmp_path / "out" / "sweep.npz") as data:
         assert np.all(np.isfinite(data["intensity"])) and data["intensity"].tolist() == [1.0, 0.0, 0.0]
         assert data["intensity_failed"].tolist() == [False, True, True]
+
+
+def test_the_lattice_synthesis_estimates_its_memory_before_it_allocates(scene, monkeypatch):
+    """The lattice route's phase tables grow with its plane waves times the samples (a 5 mm ITO pitch: 2e4 waves on
+    13,120 samples a side, 12.6 GB); they are estimated while the render is traced, and refused with what to
+    change. The closed form's own selection is built (and checked) first, then the limit lowered to 1 MB."""
+    from wavemoire.moire.selection import selection
+
+    selection(scene)
+    monkeypatch.setenv("WAVEMOIRE_MEMORY_LIMIT", "1e6")
+    with pytest.raises(ValueError, match=r"render: the lattice route's \d+ plane waves on \d+ x \d+ samples .* "
+                                         r"give a smaller window"):
+        wm.render(scene)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _memory
 from .._grid import coords
 from .._numerics import expi
 from .._types import Array, Float
@@ -37,6 +38,12 @@ def lattice_intensity(scene, plan, i: int, pad: int = 0) -> Float[Array, "my mx"
     freq = jnp.reshape(lat.total[keep] @ lat.projection.T, (-1, 2))  # (C, 2) eye frame, (fx, fy)
     rd, cd = lat.rd, lat.cd
     ny, nx = (n + 2 * pad for n in plan.shape)
+    itemsize = jnp.dtype(cd).itemsize
+    _memory.require_memory("render", float(itemsize) * ((ny + nx) * amp.shape[0] + 2 * ny * nx),
+                           f"the lattice route's {amp.shape[0]} plane waves on {ny} x {nx} samples (the window "
+                           f"widened by {pad} a side for the moiré filter; two phase tables, the field and its "
+                           f"intensity)", "give a smaller window (Window(size, dx); size_mm and dx_um in a scene "
+                           "file's [window]) or raise rtol (fewer plane waves)")
     oy, ox = plan.center
     # The window's centre as one phase per component, the offsets from it in the tables (float32 keeps the small
     # phases accurate).
