@@ -101,6 +101,11 @@ def _gb(nbytes: float | int) -> str:
     return f"{gb:.0f}" if gb >= 100 else f"{gb:.3g}" if gb >= 1e-3 else f"{gb:.6f}"
 
 
+SMALLER_WINDOW = "give a smaller window (Window(size, dx); size_mm and dx_um in a scene file's [window])"
+"""What a scene's render refused for its memory can change first (the planner's, the lattice synthesis', the
+compiled render's refusals)."""
+
+
 def require_memory(fn: str, nbytes: float | int, what: str, change: str | None = None) -> None:
     """Raise ``ValueError`` when ``nbytes`` (the call's estimated peak) exceeds the available memory; the message
     says what to change (``change``, by default the grid, the batch or the precision)."""
@@ -171,4 +176,4 @@ def require_field_memory(fn: str, u, arrays: float | int, batch=None) -> None:
 
 
 __all__ = ["available_bytes", "address_space_limited", "require_compiled", "require_memory", "require_field_memory",
-           "grid_bytes", "render_bytes", "lattice_bytes", "facet_bytes", "FACET_WORK_ARRAYS", "GB"]
+           "grid_bytes", "render_bytes", "lattice_bytes", "facet_bytes", "FACET_WORK_ARRAYS", "GB", "SMALLER_WINDOW"]

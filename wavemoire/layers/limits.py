@@ -15,42 +15,47 @@ shapes and types.
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 from .. import _checks
 
+# Each limit ``ok(v, pitch)`` (``pitch``: the module's own, for the limits relative to it) is written with operators
+# and array methods only, so that it runs on numpy arrays for concrete values (the usual case: every un-jitted call
+# of visibility checks its scene, and numpy does it in microseconds) and on JAX arrays for traced ones.
 
-def _positive(v, module):
+
+def _positive(v, pitch):
     return v > 0
 
 
-def _nonnegative(v, module):
+def _nonnegative(v, pitch):
     return v >= 0
 
 
-def _finite(v, module):
-    return jnp.isfinite(v)
+def _finite(v, pitch):
+    return abs(v) < np.inf
 
 
-def _duty(v, module):
+def _duty(v, pitch):
     return (v > 0) & (v <= 1)
 
 
-def _within_pitch(v, module):  # a PenTile subpixel box inside its logical pixel
-    return (v > 0) & (v <= module.pitch * (1 + 1e-9))  # a box filling its pixel, to rounding
+def _within_pitch(v, pitch):  # a PenTile subpixel box inside its logical pixel
+    return (v > 0) & (v <= pitch * (1 + 1e-9))  # a box filling its pixel, to rounding
 
 
-def _below_pitch(v, module):  # the electrodes' gap narrower than their pitch
-    return (v >= 0) & (v < jnp.min(module.pitch))
+def _below_pitch(v, pitch):  # the electrodes' gap narrower than their pitch
+    return (v >= 0) & (v < pitch.min())
 
 
-def _distance(v, module):
+def _distance(v, pitch):
     from .scene import MAX_DISTANCE
 
     return (v > 0) & (v <= MAX_DISTANCE)
 
 
-def _theta(v, module):
-    return jnp.stack([(v[0] >= 0) & (v[0] < jnp.pi / 2), jnp.isfinite(v[1])])
+def _theta(v, pitch):
+    return (v[0] >= 0) & (v[0] < np.pi / 2) & (abs(v[1]) < np.inf)
 
 
 _POSITIVE = (_positive, "> 0")
@@ -96,15 +101,21 @@ def checked_values(fn: str, scene):
     limits = _limits()
     getters, values = [], []
     for prefix, module, get in _modules(scene):
+        pitch = getattr(module, "pitch", None)
+        known_pitch = None if pitch is None else _checks.concrete(_checks.primal(pitch))
         for name, (ok, rule) in limits.get(type(module), {}).items():
             value = getattr(module, name)
             if value is None:
                 continue
+            message = (f"{fn}: {prefix}{name} must be {rule}; got {{}} (a value set after the scene was built skips "
+                       f"its constructor's checks)")
             known = _checks.concrete(_checks.primal(value))
-            got = _checks.describe(value if known is None else known)
-            checked = _checks.require(value, lambda v=value, m=module, ok=ok: jnp.all(ok(v, m) & jnp.isfinite(v)),
-                                      f"{fn}: {prefix}{name} must be {rule}; got {got} (a value set after the "
-                                      f"scene was built skips its constructor's checks)")
+            if known is not None and (pitch is None or known_pitch is not None):  # known now (eager grad too)
+                if not np.all(ok(known, known_pitch) & (abs(known) < np.inf)):
+                    raise ValueError(message.format(_checks.describe(known)))
+                continue
+            checked = _checks.require(value, lambda v=value, ok=ok: jnp.all(ok(v, pitch) & (jnp.abs(v) < jnp.inf)),
+                                      message.format(_checks.describe(value)))
             if checked is not value:
                 getters.append(lambda s, get=get, name=name: getattr(get(s), name))
                 values.append(checked)

@@ -448,8 +448,7 @@ def _memory_check(d: _Draft) -> None:
         d.batch = int(max(1, min(scene.realizations, WORK_BUDGET // per)))
     what = f"a {shape[0]}x{shape[1]} {'tile' if d.route == 'tiles' else 'render'} of {d.n} layers"
     _memory.require_memory(FN, per * d.batch, what + (f" ({d.batch} realizations at once)" if d.batch > 1 else ""),
-                           "give a window of fewer samples (Window(size, dx); size_mm and dx_um in a scene file's "
-                           "[window])" + (", fewer realizations at once" if d.batch > 1 else "")
+                           _memory.SMALLER_WINDOW + (", fewer realizations at once" if d.batch > 1 else "")
                            + (" or fewer layers" if d.n > 8 else ""))
     if d.route == "tiles":
         d.computed.append(f"tiles route: the window rendered as tiles of up to {shape[0]} x {shape[1]} samples "
@@ -518,8 +517,8 @@ def _panel(d: _Draft) -> Plan:
         image_shape = tuple(int(max(2, round(s / pitch))) for s in size)
     theta_max = float(np.degrees(geo.view_angle[:, 0].max()))
     memory_check()
-    computed = ([f"tiles route: the panel rendered densely by render_panel_tiles (tiles at the pixels' scale, each "
-                 f"the local flat stack seen along its chief ray); render_panel gives the lattice route's image"]
+    computed = (["tiles route: the panel rendered densely by render_panel_tiles (tiles at the pixels' scale, each "
+                 "the local flat stack seen along its chief ray); render_panel gives the lattice route's image"]
                 if d.route == "tiles" else [])
     computed += [f"lattice route over a curved panel ({shape.width * 1e3:.4g} x {shape.height * 1e3:.4g} mm, sag "
                 f"{shape.sag * 1e3:.4g} mm): the local closed form at {nodes[0]} x {nodes[1]} nodes "

@@ -259,8 +259,7 @@ def _run_channel(scene, plan, lam_index, key):
     compiled = _channel.lower(scene, plan, lam_index, key).compile()
     _memory.require_compiled("render", compiled.compiled, f"the compiled render of a {plan.shape[0]}x"
                              f"{plan.shape[1]} window ({plan.route} route)",
-                             "give a window of fewer samples (Window(size, dx); size_mm and dx_um in a scene file's "
-                             "[window]) or raise the address-space limit (ulimit -v)")
+                             _memory.SMALLER_WINDOW + " or raise the address-space limit (ulimit -v)")
     return compiled(scene, plan, lam_index, key)
 
 

@@ -126,8 +126,8 @@ def load_mesh(path: str | os.PathLike) -> trimesh.Trimesh:
         raise ValueError(f"{fn}: no such file: {str(p)!r}")
     if p.suffix.lower() not in MESH_SUFFIXES:
         raise ValueError(f"{fn}: unknown mesh format {p.suffix!r}; use one of {', '.join(MESH_SUFFIXES)}")
-    _memory.require_memory(fn, MESH_READ_FACTOR * p.stat().st_size, f"reading {str(p)!r} "
-                                                                     f"({p.stat().st_size} bytes)")
+    size = p.stat().st_size
+    _memory.require_memory(fn, MESH_READ_FACTOR * size, f"reading {str(p)!r} ({size} bytes)")
     try:
         mesh = trimesh.load(p, force="mesh", process=False)
     except Exception as err:  # trimesh raises many types (ValueError, IndexError, KeyError, struct.error, ...)

@@ -42,8 +42,7 @@ def lattice_intensity(scene, plan, i: int, pad: int = 0) -> Float[Array, "my mx"
     _memory.require_memory("render", float(itemsize) * ((ny + nx) * amp.shape[0] + 2 * ny * nx),
                            f"the lattice route's {amp.shape[0]} plane waves on {ny} x {nx} samples (the window "
                            f"widened by {pad} a side for the moiré filter; two phase tables, the field and its "
-                           f"intensity)", "give a smaller window (Window(size, dx); size_mm and dx_um in a scene "
-                           "file's [window]) or raise rtol (fewer plane waves)")
+                           f"intensity)", _memory.SMALLER_WINDOW + " or raise rtol (fewer plane waves)")
     oy, ox = plan.center
     # The window's centre as one phase per component, the offsets from it in the tables (float32 keeps the small
     # phases accurate).
