@@ -267,7 +267,9 @@ def test_paper_oled_under_ito_moire_contrast_and_its_removal():
 # --- Coherence ---------------------------------------------------------------------------------------------------
 
 
-def test_partial_coherence_tends_to_the_incoherent_path():
+def test_partial_coherence_tends_to_the_geometric_image_at_zero_gap():
+    """At zero gap incoherent light makes the intensity product (the geometric model) exactly: the random-phase
+    average tends to it as 1/sqrt(K)."""
     window = wm.Window((1.024e-3, 1.024e-3), 8e-6)
     front = wm.Layer(wm.Lines(60e-6), wm.Amplitude(0.3))
 
@@ -275,7 +277,7 @@ def test_partial_coherence_tends_to_the_incoherent_path():
         return stack([front, wm.Layer(wm.Lines(64e-6, angle=0.05), emitter=True)], 0.0, window=window,
                         coherence=coherence, realizations=k)
 
-    reference = np.asarray(wm.render(scene("incoherent")).intensity)
+    reference = np.asarray(wm.render(scene("coherent"), model="geometric").intensity)
     errors = {k: rel_l2(wm.render(scene("partial", k), key=jax.random.PRNGKey(3)).intensity, reference)
               for k in (4, 64)}
     print(f"partial vs incoherent: {errors}")

@@ -37,6 +37,7 @@ from .facets.texture import sampled_facet_spectrum as sampled_facet_spectrum
 from .facets.texture import textured_facet as textured_facet
 from .facets.triangle import triangle_spectrum as triangle_spectrum
 from .color import RGB_WAVELENGTHS as RGB_WAVELENGTHS
+from .color import luminance_shares as luminance_shares
 from .color import srgb as srgb
 from .field import Field as Field
 from .layers.layer import Layer as Layer
@@ -47,8 +48,10 @@ from .moire.measure import moire_contrast as moire_contrast
 from .moire.measure import moire_image as moire_image
 from .moire.measure import spectrum_peaks as spectrum_peaks
 from .layers.patterns import ITOMesh as ITOMesh
+from .layers.patterns import MetalMesh as MetalMesh
 from .layers.patterns import Lines as Lines
 from .layers.patterns import PenTile as PenTile
+from .layers.patterns import RGBStripe as RGBStripe
 from .layers.plan import Plan as Plan
 from .layers.render import Retina as Retina
 from .layers.render import render as render
@@ -70,6 +73,8 @@ from .app.scene_file import scene_dict as scene_dict
 from .layers.scene import Window as Window
 from .moire.csf import contrast_sensitivity as contrast_sensitivity
 from .moire.component import MoireComponent as MoireComponent
+from .moire.iso import iso_limit as iso_limit
+from .moire.visibility import iso_judgement as iso_judgement
 from .moire.visibility import moire_peaks as moire_peaks
 from .moire.visibility import visibility as visibility
 from .optimizer.optimize import Design as Design
@@ -152,10 +157,13 @@ __all__ = [
     "LineFilter",
     "line_defect",
     "srgb",
+    "luminance_shares",
     "RGB_WAVELENGTHS",
     "Lines",
     "PenTile",
+    "RGBStripe",
     "ITOMesh",
+    "MetalMesh",
     "Amplitude",
     "Phase",
     "ThinFilm",
@@ -185,6 +193,8 @@ __all__ = [
     "contrast_sensitivity",
     "visibility",
     "moire_peaks",
+    "iso_limit",
+    "iso_judgement",
     "MoireComponent",
     "sweep",
     "SweepInfo",

@@ -7,6 +7,12 @@ displayed at full luminance), converted to linear sRGB (``colour.XYZ_to_sRGB``, 
 monochromatic primaries of a display lie outside the sRGB gamut), encoded with the sRGB transfer function
 (``colour.cctf_encoding``) and quantised to uint8. With ``balance=True`` the channels are first weighted so that
 equal intensities in every channel give the D65 white point (a display's white balance).
+
+The luminance of a white screen (``luminance_shares``): the channels mixed to D65 white, each channel's share of the
+white's luminance ``Y`` (the CIE photopic efficiency ``V(λ) = ȳ(λ)`` times its balance weight). A white display's
+luminance image is then ``Y(x) = Σ_k s_k I_k(x) / Ī_k``, each channel relative to its own mean: the moiré a viewer sees
+on a white screen, whatever the channels' rendered scales. At 632 / 532 / 473 nm the shares are 0.270 / 0.633 /
+0.096 (the sRGB primaries' 0.213 / 0.715 / 0.072: these monochromatic primaries are more saturated).
 """
 
 from __future__ import annotations
@@ -16,10 +22,37 @@ import numpy as np
 from . import _checks
 from ._types import ArrayLike, Real
 
-__all__ = ["srgb", "RGB_WAVELENGTHS"]
+__all__ = ["srgb", "RGB_WAVELENGTHS", "luminance_shares"]
 
 RGB_WAVELENGTHS = (632e-9, 532e-9, 473e-9)
 """The red, green and blue wavelengths (m) used by default."""
+
+
+def _balance(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(weights (c,), xyz (c, 3))``: the CIE 1931 tristimulus values of unit intensity at each wavelength, and the
+    weights (>= 0) that mix equal intensities to D65 white (least squares for fewer than three channels)."""
+    import colour
+
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    xyz = np.asarray(cmfs[lam * 1e9]).reshape(len(lam), 3)
+    d65 = colour.xy_to_XYZ(colour.CCS_ILLUMINANTS["CIE 1931 2 Degree Standard Observer"]["D65"])
+    w, *_ = np.linalg.lstsq(xyz.T, d65, rcond=None)
+    return np.where(w > 0, w, 0.0), xyz
+
+
+def luminance_shares(wavelengths, fn: str = "luminance_shares") -> tuple[float, ...]:
+    """Each channel's share of a white screen's luminance (module docstring; sums to 1). One channel: ``(1.0,)``."""
+    lam = np.atleast_1d(np.asarray(wavelengths, float))
+    if len(lam) == 1:
+        return (1.0,)
+    if not np.all((lam >= 360e-9) & (lam <= 830e-9)):
+        raise ValueError(f"{fn}: scene.wavelengths: a multi-channel scene's luminance weighs each channel by the CIE "
+                         f"photopic efficiency, defined in [360 nm, 830 nm]; got {lam.tolist()}")
+    w, xyz = _balance(lam)
+    y = w * xyz[:, 1]
+    if not np.sum(y) > 0:
+        raise ValueError(f"{fn}: scene.wavelengths {lam.tolist()} mix to no white luminance")
+    return tuple(float(v) for v in y / np.sum(y))
 
 
 def srgb(
@@ -46,13 +79,8 @@ def srgb(
         raise ValueError(f"{fn}: intensity must be finite and >= 0")
     if not (isinstance(white, int | float) and white > 0):
         raise ValueError(f"{fn}: white must be a number > 0; got {white!r}")
-    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
-    xyz_per_channel = np.asarray(cmfs[lam * 1e9])  # (c, 3)
-    weights = np.ones(len(lam))
-    if balance:  # equal channel intensities -> D65 white: solve Σ w_k xyz_k ∝ XYZ(D65)
-        d65 = colour.xy_to_XYZ(colour.CCS_ILLUMINANTS["CIE 1931 2 Degree Standard Observer"]["D65"])
-        w, *_ = np.linalg.lstsq(xyz_per_channel.T, d65, rcond=None)
-        weights = np.where(w > 0, w, 0.0)
+    w, xyz_per_channel = _balance(lam)
+    weights = w if balance else np.ones(len(lam))  # balanced: equal channel intensities give D65 white
     xyz = np.einsum("c,chw,cj->hwj", weights, i, xyz_per_channel)
     peak = float(np.max(xyz[..., 1]))
     xyz = xyz * (white / peak) if peak > 0 else xyz

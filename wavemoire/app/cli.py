@@ -149,15 +149,15 @@ def _render(args) -> None:
     if scene.plan.panel is not None:
         return _render_panel(scene, out)
     try:
-        retina, seconds = run_render(scene, key=jax.random.PRNGKey(args.seed))
+        retina, seconds = run_render(scene, key=jax.random.PRNGKey(args.seed), model=args.model)
     except ClosedFormTooLarge as err:
         if scene.route is not None or scene.window is not None:
             raise
         print(f"lattice route refused: {err}; rendering on the plane route instead")
         scene = scene.rebuilt(route="plane")
         print(scene.plan)
-        retina, seconds = run_render(scene, key=jax.random.PRNGKey(args.seed))
-    info = summary(scene, retina, seconds)
+        retina, seconds = run_render(scene, key=jax.random.PRNGKey(args.seed), model=args.model)
+    info = summary(scene, retina, seconds, args.model)
     paths = write_outputs(out, retina, info)
     moire = info["moire"]
     for what in ("predicted", "measured"):
@@ -173,6 +173,10 @@ def _render(args) -> None:
               f"rtol {report['rtol']:g}); " + (f"the render ({report['render']['route']} route) is the same field"
                                                  if report["render"]["band"] is None else
                                                  f"the render's band gives {report['render']['visibility']:.4g}"))
+        iso = report["iso"]
+        print(f"ISO 9241-303: {'pass' if iso['pass'] else 'FAIL'} (worst component at {iso['worst_ratio']:.3g} of "
+              f"the limit: contrast {iso['components'][0]['contrast']:.3g} at "
+              f"{iso['components'][0]['cycles_per_degree']:.3g} cycles/degree)")
         for c in report["components"]:
             print(f"  moiré component: period {c['period'] * 1e3:.4g} mm, orientation {c['orientation']:.4f} rad, "
                   f"{c['cycles_per_degree']:.3g} c/deg, contrast {c['contrast']:.3e} ± {c['error']:.1e}, "
@@ -295,6 +299,9 @@ def main(argv: list[str] | None = None) -> int:
                                                                "built-in scene")
     render.add_argument("--out", default="out", help="output folder (default ./out), written atomically")
     render.add_argument("--seed", type=_seed, default=0, help="seed of the partial-coherence realizations")
+    render.add_argument("--model", choices=("wave", "geometric"), default="wave",
+                        help="the optics: wave (default) or geometric (the intensity product of the layers' "
+                             "transmittances, the industry's baseline)")
     render.add_argument("--dense", type=_dense, metavar="panel|V_MM,U_MM,SIZE_MM,DX_UM", default=None,
                         help="a panel scene: render it densely (tiles at the pixels' scale, each seen along its "
                              "chief ray, into a resumable zarr store) instead of by the lattice route: 'panel' for "

@@ -44,27 +44,31 @@ def image(retina: Retina) -> np.ndarray:
     return srgb(intensity, retina.wavelengths)
 
 
-def closed_form_report(scene) -> dict:
+def closed_form_report(scene, model: str = "wave") -> dict:
     """The scene's closed-form visibility (threshold multiples, Barten's CSF) with its estimated error, its
     strongest components with theirs, and what the render leaves out of it (:meth:`~wavemoire.Plan.moire_error`); ``{"skipped": why}`` for a
     scene the closed form does not describe."""
     from ..moire.selection import ClosedFormTooLarge
     from ..moire.spectrum import check_scene
-    from ..moire.visibility import moire_peaks, visibility
+    from ..moire.visibility import iso_judgement, moire_peaks, visibility
 
     try:
         check_scene("render", scene)
     except ValueError as err:
         return {"skipped": str(err)}
     try:
-        value, error = (float(x) for x in visibility(scene, error=True))
+        value, error = (float(x) for x in visibility(scene, error=True, model=model))
     except ClosedFormTooLarge as err:  # a near viewer's: the scene was rendered on the plane route
         return {"skipped": str(err)}
     rendered = scene.plan.moire_error()
     return {
+        "model": model, "coherence": scene.coherence,
         "visibility": value, "error": error, "rtol": scene.rtol,
-        "units": "multiples of the detection threshold (Barten 2003 CSF, 100 cd/m², 10°; V >= 1 is visible)",
-        "components": [p.as_dict() for p in moire_peaks(scene, count=COMPONENTS)],
+        "units": "multiples of the detection threshold (Barten 2003 CSF, 100 cd/m², 10°; V >= 1 is visible)"
+                 + ("; a white screen's luminance (each lit channel relative to its mean, weighted by its share of "
+                    "D65 white)" if sum(1 for e in scene.plan.emitters if e) > 1 else ""),
+        "components": [p.as_dict() for p in moire_peaks(scene, count=COMPONENTS, model=model)],
+        "iso": iso_judgement(scene, model=model),
         "render": {"route": rendered["route"], "band": rendered["band"], "visibility": rendered["visibility"],
                    "error": rendered["error"],
                    "note": "the lattice route's image is the closed form's field (its moiré is the converged one, "
@@ -74,7 +78,7 @@ def closed_form_report(scene) -> dict:
     }
 
 
-def summary(scene, retina: Retina, seconds: float) -> dict:
+def summary(scene, retina: Retina, seconds: float, model: str = "wave") -> dict:
     """JSON-ready: the scene as loaded (SI), the plan, the run time, the predicted and measured moiré, and the
     closed-form visibility with its estimated error (:func:`closed_form_report`)."""
     plan = retina.plan
@@ -93,17 +97,17 @@ def summary(scene, retina: Retina, seconds: float) -> dict:
             "measured_peaks": [p.as_dict() for p in peaks],
             "low_frequency_limit": plan.low_frequency,
         },
-        "visibility": closed_form_report(scene),
+        "visibility": closed_form_report(scene, model),
     }
 
 
-def run_render(scene, *, key=None, progress: bool = True):
+def run_render(scene, *, key=None, progress: bool = True, model: str = "wave"):
     """Render with a progress bar (shown for renders that take more than 2 seconds); ``(retina, seconds)``."""
     from tqdm.auto import tqdm
 
     t0 = time.perf_counter()
     with tqdm(total=len(scene.wavelengths), desc="render", unit="channel", delay=2.0, disable=not progress) as bar:
-        retina = render(scene, key=key, progress=lambda i: bar.update(1))
+        retina = render(scene, key=key, progress=lambda i: bar.update(1), model=model)
         retina.intensity.block_until_ready()
     return retina, time.perf_counter() - t0
 
@@ -122,11 +126,24 @@ def moire_figure(retina: Retina, moire: np.ndarray, info: dict):
     # The colour scale from the inner 90 % (the window's edges darken over the light's spread across the gaps).
     inner = moire[ny // 20: ny - ny // 20, nx // 20: nx - nx // 20]
     limit = max(float(np.percentile(np.abs(inner), 99.5)) * 100, 1e-12)
-    fig, ax = plt.subplots(figsize=(6.4, 5.2))
+    lit = [i for i, e in enumerate(retina.plan.emitters) if e]
+    colour = len(lit) > 1
+    fig, axes = plt.subplots(1, 2 if colour else 1, figsize=(12.4 if colour else 6.4, 5.2), squeeze=False)
+    ax = axes[0, 0]
     im = ax.imshow(moire * 100, origin="lower", extent=extent, cmap="RdBu_r", vmin=-limit, vmax=limit)
-    fig.colorbar(im, ax=ax, label="moiré: intensity relative to the mean (%)")
-    ax.set_xlabel("x on the front layer (mm)")
-    ax.set_ylabel("y on the front layer (mm)")
+    fig.colorbar(im, ax=ax, label="moiré: " + ("luminance" if colour else "intensity") + " relative to the mean (%)")
+    for a in axes[0]:
+        a.set_xlabel("x on the front layer (mm)")
+        a.set_ylabel("y on the front layer (mm)")
+    if colour:  # the moiré's colour on a white screen, in sRGB, its contrast stretched by a stated gain
+        per = np.stack([np.asarray(retina.moire(channel=i), float) if i in lit else np.zeros_like(moire)
+                        for i in range(len(retina.wavelengths))])
+        gain = 0.5 / max(float(np.percentile(np.abs(per[lit][:, ny // 20: ny - ny // 20, nx // 20: nx - nx // 20]),
+                                             99.5)), 1e-12)
+        rgb = srgb(np.clip(1 + gain * per, 0, None) * np.array([1.0 if i in lit else 0.0 for i in range(len(per))]
+                                                            )[:, None, None], retina.wavelengths)
+        axes[0, 1].imshow(rgb, origin="lower", extent=extent)
+        axes[0, 1].set_title(f"the moiré's colour on a white screen (sRGB), contrast x{gain:.3g}", fontsize=9)
     report = info.get("visibility", {})
     if report.get("components"):
         c = report["components"][0]

@@ -3,8 +3,8 @@ in SI units, JSON-ready).
 
 The file mirrors the constructors (README, "Scene files"): ``[viewer]`` (the eye's distance to the front layer and
 its viewing angle), ``[eye]``, ``[light]``, optional ``[window]`` and ``[render]`` (route, facet method, line filter),
-and one ``[[layer]]`` per layer, front to back, each with a ``pattern`` table (``type`` = ``"Lines"``, ``"PenTile"``
-or ``"ITOMesh"`` and that constructor's parameters), an optional ``material`` table (``type`` = ``"Amplitude"``,
+and one ``[[layer]]`` per layer, front to back, each with a ``pattern`` table (``type`` = ``"Lines"``, ``"PenTile"``,
+``"RGBStripe"``, ``"ITOMesh"`` or ``"MetalMesh"`` and that constructor's parameters), an optional ``material`` table (``type`` = ``"Amplitude"``,
 ``"Phase"`` or ``"ThinFilm"``), an optional ``surface`` table (``type`` = a mesh builder, ``"flat_rectangle"``,
 ``"cylindrical_cap"``, ``"spherical_cap"``, ``"curved_panel"``, with its parameters, or ``"mesh"`` with a ``path``
 relative to the scene file) and the ``gap`` to the next layer behind. Values are SI; a key may carry a unit suffix that the loader converts: lengths ``_m``, ``_mm``, ``_um``,
@@ -31,7 +31,7 @@ from ..retina.line_filter import LineFilter
 from ..retina.spectrum import METHODS
 from ..layers.layer import Layer
 from ..layers.materials import Amplitude, Phase, ThinFilm
-from ..layers.patterns import COLOURS, ITOMesh, Lines, PenTile
+from ..layers.patterns import COLOURS, ITOMesh, Lines, MetalMesh, PenTile, RGBStripe
 from ..layers.scene import COHERENCE, ROUTES, Scene, Window
 
 
@@ -124,6 +124,16 @@ PATTERNS = {
                           "angle": Key("number", ANGLE, "any"), "offset": Key("pair", LENGTH, "any"),
                           "kind": Key("choice", choices=("rect", "diamond")),
                           "gap": Key("number", LENGTH, "positive")}),
+    "MetalMesh": (MetalMesh, {"pitch": Key("pair", LENGTH, "positive"),
+                              "angle": Key("number", ANGLE, "any"), "offset": Key("pair", LENGTH, "any"),
+                              "linewidth": Key("number", LENGTH, "positive"),
+                              "kind": Key("choice", choices=("square", "diamond"))}),
+    "RGBStripe": (RGBStripe, {"pitch": Key("pair", LENGTH, "positive"),
+                              "angle": Key("number", ANGLE, "any"), "offset": Key("pair", LENGTH, "any"),
+                              "channels": Key("choices", choices=COLOURS),
+                              "red": Key("pair", LENGTH, "positive"),
+                              "green": Key("pair", LENGTH, "positive"),
+                              "blue": Key("pair", LENGTH, "positive")}),
 }
 
 

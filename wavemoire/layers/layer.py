@@ -23,7 +23,8 @@ class Layer(eqx.Module):
     treated as opaque to what lies behind it (an OLED panel's own backplane).
 
     Attributes:
-        pattern: a :class:`~wavemoire.Lines`, :class:`~wavemoire.PenTile` or :class:`~wavemoire.ITOMesh`.
+        pattern: a :class:`~wavemoire.Lines`, :class:`~wavemoire.PenTile`, :class:`~wavemoire.RGBStripe`,
+            :class:`~wavemoire.ITOMesh` or :class:`~wavemoire.MetalMesh`.
         material: the patterned regions' :class:`~wavemoire.Amplitude`, :class:`~wavemoire.Phase` or
             :class:`~wavemoire.ThinFilm`; ``None``: opaque where the pattern is (``Amplitude(0)``), or, for an
             emitter, nothing transmitted.
@@ -43,7 +44,7 @@ class Layer(eqx.Module):
                  surface: object = None):
         fn = "Layer"
         if not isinstance(pattern, Pattern):
-            raise ValueError(f"{fn}: pattern must be a wavemoire pattern (Lines, PenTile, ITOMesh); got "
+            raise ValueError(f"{fn}: pattern must be a wavemoire pattern (Lines, PenTile, RGBStripe, ITOMesh, MetalMesh); got "
                              f"{type(pattern).__name__}")
         if material is not None and not isinstance(material, Material):
             raise ValueError(f"{fn}: material must be Amplitude, Phase, ThinFilm or None; got {type(material).__name__}")

@@ -44,6 +44,14 @@ def _within_pitch(v, pitch):  # a PenTile subpixel box inside its logical pixel
     return (v > 0) & (v <= pitch * (1 + 1e-9))  # a box filling its pixel, to rounding
 
 
+def _within_third(v, pitch):  # an RGB-stripe subpixel box inside its third of the pixel
+    return (v > 0) & (v <= pitch * np.array([1 / 3, 1.0]) * (1 + 1e-9))
+
+
+def _line(v, pitch):  # a metal line narrower than half its spacing
+    return (v > 0) & (v < pitch.min() / 2)
+
+
 def _below_pitch(v, pitch):  # the electrodes' gap narrower than their pitch
     return (v >= 0) & (v < pitch.min())
 
@@ -64,7 +72,7 @@ _POSITIVE = (_positive, "> 0")
 def _limits():
     from ..eye.model import Eye
     from .materials import Phase, ThinFilm
-    from .patterns import ITOMesh, Lines, PenTile
+    from .patterns import ITOMesh, Lines, MetalMesh, PenTile, RGBStripe
     from .scene import Scene
 
     box = (_within_pitch, "> 0 and no larger than the pitch (a subpixel inside its pixel)")
@@ -78,6 +86,10 @@ def _limits():
         PenTile: {"pitch": (_positive, "> 0 (m)"), "green": box, "red": box, "blue": box, **placed},
         ITOMesh: {"pitch": (_positive, "> 0 (m)"), "gap": (_below_pitch, ">= 0 and smaller than the pitch (m)"),
                   **placed},
+        MetalMesh: {"pitch": (_positive, "> 0 (m)"), "linewidth": (_line, "> 0 and under half the pitch (m)"),
+                    **placed},
+        RGBStripe: {"pitch": (_positive, "> 0 (m)"), "green": (_within_third, box[1]), "red": (_within_third, box[1]),
+                    "blue": (_within_third, box[1]), **placed},
         ThinFilm: {"thickness": (_nonnegative, ">= 0 (m)"), "index": _POSITIVE, "substrate": _POSITIVE,
                    "cover": _POSITIVE},
         Phase: {"thickness": (_nonnegative, ">= 0 (m)"), "index": _POSITIVE, "surround": _POSITIVE},

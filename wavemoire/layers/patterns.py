@@ -1,5 +1,5 @@
 """Periodic patterns of display layers as analytic unit cells on lattices: line gratings, PenTile OLED subpixels,
-ITO electrode meshes.
+RGB-stripe pixels, ITO electrode meshes and metal-mesh lines.
 
 A pattern is a fill fraction ``p(x) ∈ [0, 1]`` (where the material is, or where light comes from) that repeats on a
 lattice ``x + m a1 + n a2``. Its Fourier series ``p(x) = Σ_G c_G exp(i2π G·x)`` runs over the reciprocal lattice
@@ -36,7 +36,7 @@ from .._types import Array, Float, Param, PitchLike, PointLike, Shape2
 from ..facets.texture import FourierTexture
 from ..facets.triangle import triangle_spectrum
 
-__all__ = ["Pattern", "Lines", "PenTile", "ITOMesh", "COLOURS"]
+__all__ = ["Pattern", "Lines", "PenTile", "ITOMesh", "MetalMesh", "RGBStripe", "COLOURS"]
 
 COLOURS = ("red", "green", "blue")
 
@@ -305,12 +305,7 @@ class PenTile(Pattern):
                                   f"{_checks.describe(self.pitch)} (m) along either axis, or neighbouring subpixels "
                                   f"overlap; got {_checks.describe(box)}")
             setattr(self, name, box)
-        if isinstance(channels, str):
-            channels = (channels,)
-        if not isinstance(channels, list | tuple) or not channels or any(c not in COLOURS for c in channels) or \
-                len(set(channels)) != len(channels):
-            raise ValueError(f"{fn}: channels must be distinct names among {list(COLOURS)}; got {channels!r}")
-        self.channels = tuple(channels)
+        self.channels = _colours(fn, channels)
         self.nominal = self._nominal()
 
     @property
@@ -383,3 +378,121 @@ class ITOMesh(Pattern):
         shrink = 1 - (g / 2) * jnp.sqrt((2 / px) ** 2 + (2 / py) ** 2)
         hx, hy = px / 2 * shrink, py / 2 * shrink
         return [jnp.stack([jnp.stack([hx, z]), jnp.stack([z, hy]), jnp.stack([-hx, z]), jnp.stack([z, -hy])])]
+
+
+class MetalMesh(Pattern):
+    """Opaque metal-mesh electrodes of a touch sensor: thin lines of width ``linewidth`` (a few µm) on a lattice.
+
+    ``kind="square"``: lines along x and y, ``pitch = (px, py)`` apart. ``kind="diamond"``: lines along the edges of
+    rhombi with diagonals ``px`` and ``py`` (the lattice ``(px/2, ±py/2)``, as :class:`ITOMesh`'s diamond). The fill
+    (where the metal is) is the union of two line families: along lattice axis ``j`` the stripes of width
+    ``linewidth`` fill the fraction ``f_j = linewidth |a_k| / |cell|`` of the perpendicular spacing, so the
+    coefficients are exact, ``c(m, n) = A_m δ_n0 + δ_m0 B_n - A_m B_n`` with ``A_m = f_1 sinc(m f_1)``,
+    ``B_n = f_2 sinc(n f_2)`` (one line of each family through the origin). As a :class:`~wavemoire.Layer` without a
+    material the lines are opaque. Attributes: pitch ``(px, py)`` (m), angle (rad), offset (m), linewidth (m), kind
+    (static).
+    """
+
+    pitch: Float[Array, "2"]
+    angle: Float[Array, ""]
+    offset: Float[Array, "2"]
+    linewidth: Float[Array, ""]
+    kind: str = eqx.field(static=True)
+    nominal: tuple = eqx.field(static=True)
+
+    def __init__(self, pitch: PitchLike = (100e-6, 100e-6), angle: Param = 0.0, offset: PointLike = (0.0, 0.0),
+                 linewidth: Param = 5e-6, kind: str = "square"):
+        fn = "MetalMesh"
+        rd = jnp.result_type(float)
+        self.pitch = _checks.pitch(fn, pitch, rd, name="pitch")
+        self.angle = _real_param(fn, "angle", angle, rd, positive=False, unit="rad")
+        self.offset = _checks.pair(fn, "offset", offset, rd)
+        self.kind = _checks.method(fn, "kind", kind, ("square", "diamond"))
+        w = _checks.scalar(fn, "linewidth", _real_param(fn, "linewidth", linewidth, rd))
+        self.linewidth = _checks.require(w, lambda: jnp.all(self._fractions(w) < 1),
+                                         f"{fn}: linewidth must be narrower than the lines' spacing (the metal would "
+                                         f"cover the cell); got {_checks.describe(w)} for pitch "
+                                         f"{_checks.describe(self.pitch)}")
+        self.nominal = self._nominal()
+
+    def _cell(self):
+        px, py = self.pitch[0], self.pitch[1]
+        if self.kind == "square":
+            return jnp.stack([jnp.stack([px, 0 * px]), jnp.stack([0 * py, py])]).T
+        return jnp.stack([jnp.stack([px / 2, py / 2]), jnp.stack([px / 2, -py / 2])]).T
+
+    def _fractions(self, linewidth):
+        """``(f_1, f_2)``: the fraction of each lattice coordinate's period that the lines along the other axis
+        fill (the perpendicular spacing of the lines along ``a_2`` is ``|cell| / |a_2|``)."""
+        a = self._cell()
+        area = jnp.abs(jnp.linalg.det(a))
+        return linewidth * jnp.stack([jnp.linalg.norm(a[:, 1]), jnp.linalg.norm(a[:, 0])]) / area
+
+    def lattice(self):
+        return _rotation(self.angle) @ self._cell()
+
+    def coefficients(self, orders, channel: str | None = None):
+        g = orders @ self.reciprocal().T
+        f = self._fractions(self.linewidth)
+        m, n = orders[:, 0], orders[:, 1]
+        cd = jnp.result_type(self.pitch.dtype, jnp.complex64)
+        a_m, b_n = f[0] * sinc(m * f[0]), f[1] * sinc(n * f[1])
+        c = (a_m * (n == 0) + b_n * (m == 0) - a_m * b_n).astype(cd)
+        return g, c * expi(-2 * jnp.pi * (g @ self.offset_vector()), cd)
+
+
+class RGBStripe(Pattern):
+    """An RGB-stripe pixel (LCD-type panels): red, green and blue subpixel boxes side by side along x in each pixel
+    of the rectangular lattice ``pitch = (px, py)``, centred at ``-px/3``, ``0`` and ``+px/3`` (the black matrix
+    between them). Attributes: pitch (m), angle (rad), offset (m), channels (static: which colours emit), red,
+    green, blue: subpixel box sizes ``(sx, sy)`` (m), each at most ``(px/3, py)``.
+    """
+
+    pitch: Float[Array, "2"]
+    angle: Float[Array, ""]
+    offset: Float[Array, "2"]
+    red: Float[Array, "2"]
+    green: Float[Array, "2"]
+    blue: Float[Array, "2"]
+    channels: tuple[str, ...] = eqx.field(static=True)
+    nominal: tuple = eqx.field(static=True)
+
+    def __init__(self, pitch: PitchLike = (150e-6, 150e-6), angle: Param = 0.0, offset: PointLike = (0.0, 0.0),
+                 channels: tuple[str, ...] = COLOURS, *, red: PitchLike = (40e-6, 130e-6),
+                 green: PitchLike = (40e-6, 130e-6), blue: PitchLike = (40e-6, 130e-6)):
+        fn = "RGBStripe"
+        rd = jnp.result_type(float)
+        self.pitch = _checks.pitch(fn, pitch, rd, name="pitch")
+        self.angle = _real_param(fn, "angle", angle, rd, positive=False, unit="rad")
+        self.offset = _checks.pair(fn, "offset", offset, rd)
+        for name, size in (("red", red), ("green", green), ("blue", blue)):
+            box = _checks.pitch(fn, size, rd, name=name)
+            box = _checks.require(box, lambda b=box: jnp.all(b <= self.pitch * jnp.stack([1 / 3, 1.0]) * (1 + 1e-9)),
+                                  f"{fn}: {name} (a subpixel's box) must be at most a third of the pitch along x and "
+                                  f"the pitch along y {_checks.describe(self.pitch)} (m), or neighbouring subpixels "
+                                  f"overlap; got {_checks.describe(box)}")
+            setattr(self, name, box)
+        self.channels = _colours(fn, channels)
+        self.nominal = self._nominal()
+
+    def lattice(self):
+        z = 0 * self.pitch[0]
+        a = jnp.stack([jnp.stack([self.pitch[0], z]), jnp.stack([z, self.pitch[1]])]).T
+        return _rotation(self.angle) @ a
+
+    def polygons(self, channel=None):
+        px = self.pitch[0]
+        at = {"red": -1 / 3, "green": 0.0, "blue": 1 / 3}
+        size = {"red": self.red, "green": self.green, "blue": self.blue}
+        return [_box(jnp.stack([at[colour] * px, 0 * px]), size[colour])
+                for colour in (self.channels if channel is None else (channel,))]
+
+
+def _colours(fn, channels) -> tuple[str, ...]:
+    """The colour channels a multi-colour pattern emits: distinct names among ``COLOURS``."""
+    if isinstance(channels, str):
+        channels = (channels,)
+    if not isinstance(channels, list | tuple) or not channels or any(c not in COLOURS for c in channels) or \
+            len(set(channels)) != len(channels):
+        raise ValueError(f"{fn}: channels must be distinct names among {list(COLOURS)}; got {channels!r}")
+    return tuple(channels)

@@ -162,7 +162,7 @@ def _channels(d: _Draft) -> None:
             layer = scene.layers[k]
             if not layer.emitter:
                 continue
-            if isinstance(layer.pattern, PenTile):
+            if getattr(layer.pattern, "channels", None) is not None:  # a colour pattern: PenTile, RGBStripe
                 colour = colour_of(wl)
                 if colour in layer.pattern.channels:
                     on.append((k, colour))
@@ -174,7 +174,7 @@ def _channels(d: _Draft) -> None:
                              f"computed)")
     if not any(emitters):
         raise ValueError(f"{FN}: no emitter emits at any of the scene's wavelengths "
-                         f"{[round(w * 1e9, 1) for w in d.lam]} nm (PenTile channels vs wavelengths)")
+                         f"{[round(w * 1e9, 1) for w in d.lam]} nm (the pattern's colour channels vs wavelengths)")
     d.emitters = emitters
     d.lit = [i for i, e in enumerate(emitters) if e]
     d.cut = [None if d.D is None else d.D / (2 * wl * d.L) for wl in d.lam]
@@ -375,14 +375,15 @@ def _lines(d: _Draft) -> None:
         if p:
             d.computed.append(f"gap {k} ({nom['gaps'][k] * 1e3:.4g} mm): angular-spectrum propagation in the eye's "
                               f"frame (perspective scale {d.radii[k] / d.radii[k + 1]:.6f})")
-        elif scene.coherence != "incoherent" and route in PLANE_ROUTES:
+        elif route in PLANE_ROUTES:
             d.skipped.append(f"gap {k}: zero, no propagation")
     if scene.coherence == "incoherent":
-        d.computed.append("incoherent: geometric intensity through the layers' |t|^2, blurred by each emitter "
-                          "plane's intensity PSF (no field propagation across gaps)")
-        d.skipped.append("field propagation across gaps and random-phase realizations (incoherent path)")
+        d.computed.append(f"incoherent: the render averages {scene.realizations} random-phase emitter "
+                          f"realizations (its noise falls as 1/sqrt(realizations)); visibility and moire_peaks give "
+                          f"the incoherent image's moiré exactly, in closed form")
     elif scene.coherence == "partial":
-        d.computed.append(f"partial coherence: {scene.realizations} random-phase emitter realizations averaged")
+        d.computed.append(f"partial coherence: {scene.realizations} random-phase emitter realizations averaged "
+                          f"(visibility and moire_peaks give their expectation, the incoherent closed form)")
     else:
         d.skipped.append("random-phase realizations (coherent: one field)")
     if d.D is None:
@@ -444,7 +445,7 @@ def _memory_check(d: _Draft) -> None:
     shape = tuple(min(n, DEFAULT_TILE) for n in d.shape) if d.route == "tiles" else d.shape
     per = _memory.render_bytes(shape, d.n, complex_itemsize(scene), d.route, d.margin)
     d.batch = 1
-    if scene.coherence == "partial":
+    if scene.coherence != "coherent":
         d.batch = int(max(1, min(scene.realizations, WORK_BUDGET // per)))
     what = f"a {shape[0]}x{shape[1]} {'tile' if d.route == 'tiles' else 'render'} of {d.n} layers"
     _memory.require_memory(FN, per * d.batch, what + (f" ({d.batch} realizations at once)" if d.batch > 1 else ""),
@@ -561,5 +562,5 @@ def plan_render(scene) -> Plan:
                 emitters=tuple(d.emitters), propagate=d.propagate, periodic=d.periodic, route=d.route,
                 center=d.center, flat_sizes=d.flat_sizes, surface_uv=d.surface_uv, beats=d.beats,
                 low_frequency=float(d.low), margin=d.margin, coherence=scene.coherence,
-                realizations=scene.realizations if scene.coherence == "partial" else 1, batch=d.batch,
+                realizations=scene.realizations if scene.coherence != "coherent" else 1, batch=d.batch,
                 computed=tuple(d.computed), skipped=tuple(d.skipped))

@@ -11,12 +11,17 @@ its own material; each transmittance is ``t_bare + (t - t_bare) p`` (``exp(iφp)
 frame (``converging=True``), at any focus and pupil. Coherence:
 
 * ``"coherent"`` (the paper's): ``|CdFr M|²``;
-* ``"partial"``: each emitter sample carries an independent random phase; the mean of ``|CdFr M|²`` over
-  ``realizations`` (a vmapped axis, batched to bound memory; ``key`` seeds it) tends to the incoherent image as
-  ``1/sqrt(K)``;
-* ``"incoherent"``: each emitter's geometric intensity ``(R_e/L)² p_e² Π_{k<e} |T_k|²`` convolved with the intensity
-  PSF of its own plane (defocus ``1/R_e - 1/L`` added): exact for incoherent light where a layer varies little over
-  the light cone a point sends to the pupil (``D g / R`` wide, 5 µm for a 3 mm pupil 0.5 mm behind at 0.3 m).
+* ``"partial"`` and ``"incoherent"``: each emitter sample carries an independent random phase; the mean of
+  ``|CdFr M|²`` over ``realizations`` (a vmapped axis, batched to bound memory; ``key`` seeds it) tends to the
+  incoherent wave image as ``1/sqrt(K)`` (its expectation is that image: each emitter point radiating alone, its
+  cone of light diffracted at the layers' edges; the closed forms of :mod:`wavemoire.moire.spectrum` give it
+  exactly).
+
+``model="geometric"`` renders instead the intensity-product model of geometric optics (the industry's baseline,
+:mod:`wavemoire.moire.geometric`), whatever the coherence: each emitter's geometric intensity
+``(R_e/L)² p_e² Π_{k<e} |T_k|²`` convolved with the intensity PSF of its own plane (defocus ``1/R_e - 1/L`` added):
+the shadow of the layers, without the diffraction of each point's light cone at their edges (right where a layer
+varies little over that cone, ``D g / R`` wide: 5 µm for a 3 mm pupil 0.5 mm behind at 0.3 m).
 
 A periodic window (``Window(periodic=True)``: a scene that repeats with it) is rendered as it is: the gaps are
 propagated circularly and the eye (CdFr, a circular convolution in its frame) sees the repeating panel. Any other
@@ -174,7 +179,7 @@ def _flip(a):
     return jnp.roll(a[..., ::-1, ::-1], (1 - ny % 2, 1 - nx % 2), axis=(-2, -1))
 
 
-def _incoherent(scene, plan, lam, sources):
+def _geometric(scene, plan, lam, sources):
     L, R = scene.distance, scene.radii()
     ny, nx = plan.shape
     total = 0.0
@@ -250,25 +255,26 @@ class _Grid:
         return getattr(self.plan, name)
 
 
-def _run_channel(scene, plan, lam_index, key):
+def _run_channel(scene, plan, lam_index, key, model="wave"):
     """:func:`_channel`; under an address-space limit (``ulimit -v``) compiled first and refused, before it runs,
     where XLA's memory plan for it does not fit (:func:`wavemoire._memory.require_compiled`)."""
     traced = any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves((scene, key)))
     if traced or not _memory.address_space_limited():  # under a trace: the outer call is the one to check
-        return _channel(scene, plan, lam_index, key)
-    compiled = _channel.lower(scene, plan, lam_index, key).compile()
+        return _channel(scene, plan, lam_index, key, model=model)
+    compiled = _channel.lower(scene, plan, lam_index, key, model=model).compile()
     _memory.require_compiled("render", compiled.compiled, f"the compiled render of a {plan.shape[0]}x"
                              f"{plan.shape[1]} window ({plan.route} route)",
                              _memory.SMALLER_WINDOW + " or raise the address-space limit (ulimit -v)")
-    return compiled(scene, plan, lam_index, key)
+    return compiled(scene, plan, lam_index, key, model=model)
 
 
 @eqx.filter_jit
-def _channel(scene, plan, lam_index, key, center=None):
+def _channel(scene, plan, lam_index, key, center=None, model="wave"):
     """``(intensity, low)`` of one channel: ``low`` the lattice route's moiré-band part (:class:`Retina`), else
-    ``None``. ``center`` (plane route only) replaces the window's centre ``plan.center`` with a traced ``(y, x)``."""
+    ``None``. ``center`` (plane route only) replaces the window's centre ``plan.center`` with a traced ``(y, x)``.
+    ``model="geometric"``: the intensity-product model on the plan's grid."""
     lam = jnp.asarray(scene.wavelengths[lam_index], jnp.result_type(scene.distance))
-    if plan.route == "lattice":
+    if plan.route == "lattice" and model == "wave":
         from ..moire.synthesis import lattice_intensity
 
         wide = lattice_intensity(scene, plan, lam_index, plan.margin)
@@ -281,17 +287,21 @@ def _channel(scene, plan, lam_index, key, center=None):
         out = jnp.abs(_eye(scene, plan, _surface_front_field(scene, grid, lam, lam_index), lam)[0]) ** 2
         return out[m:m + plan.shape[0], m:m + plan.shape[1]], None
     sources = _emitted(scene, grid, lam_index)
-    if plan.coherence == "incoherent":
-        out = _incoherent(scene, grid, lam, sources)
-    elif plan.coherence == "partial":
+    if model == "geometric":
+        out = _geometric(scene, grid, lam, sources)
+    elif plan.coherence != "coherent":
         out = _partial(scene, grid, lam, sources, key)
     else:
         out = _coherent(scene, grid, lam, sources)
     return out[m:m + plan.shape[0], m:m + plan.shape[1]], None
 
 
-def render(scene: Scene, *, key: jax.Array | None = None, progress: Callable[[int], object] | None = None
-           ) -> Retina:
+MODELS = ("wave", "geometric")
+"""The optics of a render or a moiré figure: wave optics (the default) or the geometric intensity product."""
+
+
+def render(scene: Scene, *, key: jax.Array | None = None, progress: Callable[[int], object] | None = None,
+           model: str = "wave") -> Retina:
     """The retinal image of a scene (see the module docstring).
 
     Args:
@@ -299,12 +309,18 @@ def render(scene: Scene, *, key: jax.Array | None = None, progress: Callable[[in
         key: a ``jax.random`` key for the partial-coherence realizations (default ``PRNGKey(0)``); unused otherwise.
         progress: optional callable ``progress(channel_index)`` called after each channel (for progress bars; do
             not pass it under ``jit``).
+        model: ``"wave"`` (wave optics at the scene's coherence) or ``"geometric"`` (the intensity-product model:
+            the layers' shadows blurred by the eye's incoherent point spread; module docstring).
 
     Returns:
         a :class:`Retina`; differentiable in every traced leaf of the scene, jittable with ``eqx.filter_jit``.
     """
     scene = _checks.scene("render", scene)
+    _checks.method("render", "model", model, MODELS)
     plan = scene.plan
+    if model == "geometric" and plan.route not in ("plane", "lattice"):
+        raise ValueError(f"render: model='geometric' is the flat intensity product (route 'plane' or 'lattice'); "
+                         f"this scene's route is {plan.route!r}")
     if plan.panel is not None:
         raise ValueError("render: scene: a curved panel has no panel-sized retina: call render_panel(scene) (the "
                          "lattice route: its moiré image, local visibility and worst spot) or render_panel_tiles("
@@ -315,11 +331,13 @@ def render(scene: Scene, *, key: jax.Array | None = None, progress: Callable[[in
     key = jax.random.PRNGKey(0) if key is None else key
     channels = []
     for i in range(len(scene.wavelengths)):
-        channels.append(_run_channel(scene, plan, i, jax.random.fold_in(key, i)) if plan.emitters[i] else None)
+        channels.append(_run_channel(scene, plan, i, jax.random.fold_in(key, i), model)
+                        if plan.emitters[i] else None)
         if progress is not None:
             progress(i)
     zero = jnp.zeros(plan.shape, next(c for c in channels if c is not None)[0].dtype)
     intensity = jnp.stack([zero if c is None else c[0] for c in channels])
-    low = jnp.stack([zero if c is None else c[1] for c in channels]) if plan.route == "lattice" else None
+    low = jnp.stack([zero if c is None else c[1] for c in channels]) if channels and any(
+        c is not None and c[1] is not None for c in channels) else None
     d_retina = plan.dx * jnp.reshape(scene.eye.eye_length, ()) / scene.distance
     return Retina(intensity, d_retina, tuple(scene.wavelengths), plan, low)

@@ -285,7 +285,7 @@ class Scene(eqx.Module):
             h.update(np.asarray(leaf).tobytes())
         h.update(repr((self.nominal, self.eye.pupil_edge, self.eye.chromatic, self.plan.window, self.plan.center,
                        self.plan.dx, self.plan.layers,
-                       self.plan.emitters, self.wavelengths, self.band, self.rtol,
+                       self.plan.emitters, self.wavelengths, self.band, self.rtol, self.coherence, self.realizations,
                        [(type(layer.pattern).__name__, layer.pattern.nominal, getattr(layer.pattern, "channels", None),
                          getattr(layer.pattern, "kind", None), layer.emitter, type(layer.material).__name__)
                         for layer in self.layers])).encode())

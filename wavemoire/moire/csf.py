@@ -27,11 +27,12 @@ import jax.numpy as jnp
 
 from .._numerics import safe_sqrt
 from .._types import Array, Float, Param
+from .iso import iso_limit
 
 __all__ = ["CSFS", "contrast_sensitivity", "barten", "barten_1999", "mannos_sakrison", "barten_pupil",
            "cycles_per_degree"]
 
-CSFS = ("barten", "barten-1999", "mannos-sakrison")
+CSFS = ("barten", "barten-1999", "mannos-sakrison", "iso")
 
 # Barten (2003) constants.
 K = 3.0  # signal-to-noise ratio for detection
@@ -96,11 +97,14 @@ def contrast_sensitivity(u: Param, *, csf: str = "barten", luminance=100.0, fiel
                          pupil=None) -> Float[Array, "..."]:
     """The eye's contrast sensitivity at ``u`` cycles/degree (module docstring): ``csf="barten"`` (Barten 2003,
     absolute, for a ``luminance`` in cd/m² over a ``field`` in degrees), ``"barten-1999"`` (his physical model;
-    ``pupil`` in mm, or ``None`` for his pupil of the luminance) or ``"mannos-sakrison"`` (relative)."""
+    ``pupil`` in mm, or ``None`` for his pupil of the luminance) or ``"mannos-sakrison"`` (relative); ``"iso"``: the inverse of the ISO 9241-303 moiré limit
+    (:func:`~wavemoire.moire.iso.iso_limit`: ``S C <= 1`` passes)."""
     if csf not in CSFS:
         raise ValueError(f"contrast_sensitivity: csf must be one of {list(CSFS)}; got {csf!r}")
     if csf == "barten":
         return barten(u, luminance=luminance, field=field)
     if csf == "barten-1999":
         return barten_1999(u, luminance=luminance, field=field, pupil=pupil)
+    if csf == "iso":
+        return 1 / iso_limit(u)
     return mannos_sakrison(u)

@@ -16,6 +16,7 @@ import numpy as np
 from .._fft import lowpass
 from .._grid import coords
 from .._numerics import expi
+from ..color import luminance_shares
 from .._types import Array, Float
 from ..layers.render import Retina
 from .component import MoireComponent
@@ -32,16 +33,22 @@ def _window(n, kind, dtype):
 
 
 def _channels(fn, retina, channel, stack=None):
-    """One channel of ``stack`` (default the retina's intensity; ``(channels, ny, nx)``), or their sum."""
+    """One channel of ``stack`` (default the retina's intensity; ``(channels, ny, nx)``), or (``None``) the white
+    screen's luminance: the lit channels each relative to its own mean, weighted by its share of a D65 white's
+    luminance (:func:`~wavemoire.color.luminance_shares`; one lit channel: that channel)."""
     if not isinstance(retina, Retina):
         raise ValueError(f"{fn}: retina must be a wavemoire.Retina (from render); got {type(retina).__name__}")
     stack = retina.intensity if stack is None else stack
     c = stack.shape[0]
     if channel is None:
-        return jnp.sum(stack, axis=0)
+        lit = [i for i, e in enumerate(retina.plan.emitters) if e] or list(range(c))
+        if len(lit) == 1:
+            return stack[lit[0]]
+        shares = luminance_shares([retina.wavelengths[i] for i in lit], fn)
+        return sum(s * stack[i] / jnp.mean(stack[i]) for s, i in zip(shares, lit))
     if not (isinstance(channel, int) and -c <= channel < c):
-        raise ValueError(f"{fn}: channel must be None (all channels summed) or an index in [-{c}, {c}); got "
-                         f"{channel!r}")
+        raise ValueError(f"{fn}: channel must be None (the luminance of the lit channels) or an index in [-{c}, "
+                         f"{c}); got {channel!r}")
     return stack[channel]
 
 

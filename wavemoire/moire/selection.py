@@ -74,6 +74,7 @@ class Selection:
         half: ``(2,)`` half-size of the box of the last layer's order differences per ``Δ``.
         tau: the combination tolerance; ``bank``: the highest frequency examined (cycles/m); ``radius``: the
             pupil disc's radius with its margin (cycles/m, layer frame).
+        nodes: the incoherent quadrature's emitter directions per reciprocal axis (``(1, 1)``: coherent light).
     """
 
     front: tuple
@@ -92,6 +93,7 @@ class Selection:
     bank: float
     radius: float
     digest: str
+    nodes: tuple[int, int] = (1, 1)
 
     def __hash__(self):
         return hash(self.digest)
@@ -230,7 +232,9 @@ def _build(scenes, key) -> Selection:
 
     # Front combinations, pruned layer by layer with the remaining layers' bound 1.
     fine = tau / FINER
-    level = fine  # nothing below the combinations' own bound can pass below
+    incoherent = plan.coherence != "coherent"
+    # Nothing below the combinations' own bound can pass below (incoherent: below the pairs' bound).
+    level = PAIR_RATIO * fine if incoherent else fine
     idx = np.zeros((1, 0), int)
     bound = np.ones(1)
     freq = np.zeros((1, 2))
@@ -243,8 +247,23 @@ def _build(scenes, key) -> Selection:
         idx = np.concatenate([idx[s], keep[t][:, None]], axis=1)
         bound = cand[s, t]
         freq = freq[s] + g[keep[t]]
-    bound = bound * envelope(np.hypot(freq[:, 0], freq[:, 1]) - radius)
-    keep = bound >= fine
+    # The last layer's partner window (below) and, for incoherent light, the emitter's tilt: up to half a cell.
+    a = np.asarray(last.nominal, float).reshape(2, 2)
+    b = np.linalg.inv(a).T / (L / radii[used[-1]])  # front-plane reciprocal vectors (columns)
+    active = np.array(last.active_axes)
+    corners = np.array([[u, v] for u in (-0.5, 0.5) for v in (-0.5, 0.5)]) * active
+    residual = np.max(np.hypot(*(corners @ b.T).T))
+    if incoherent:
+        # Every combination finds emitter directions that reach the pupil; a pair's moiré is bounded by the
+        # emitter intensity's harmonic at their frequencies' difference, so a combination's strongest pair is with
+        # itself (bound²) or with the undiffracted light (bound times that harmonic at its own frequency).
+        own = bound
+        bound = own * np.maximum(own, envelope(np.hypot(freq[:, 0], freq[:, 1]) - 2 * radius))
+        keep = bound >= PAIR_RATIO * fine
+        own = own[keep]
+    else:
+        bound = bound * envelope(np.hypot(freq[:, 0], freq[:, 1]) - radius)
+        keep = bound >= fine
     idx, bound, freq = idx[keep], bound[keep], freq[keep]
     order = np.argsort(-bound, kind="stable")
     idx, bound, freq = idx[order], bound[order], freq[order]
@@ -255,15 +274,11 @@ def _build(scenes, key) -> Selection:
         front.append(orders[unique].astype(float))
         combo[:, j] = inverse.ravel()
     combo_orders = np.stack([front[j][combo[:, j]] for j in range(len(fronts))], axis=1).astype(int)
-    coarse = bound >= tau
+    coarse = bound >= (PAIR_RATIO * tau if incoherent else tau)
 
     # The partner window: the last layer's orders whose frequency can lie in the disc, given a residual of up to
     # half a cell from the rounded anchor.
-    a = np.asarray(last.nominal, float).reshape(2, 2)
-    b = np.linalg.inv(a).T / (L / radii[used[-1]])  # front-plane reciprocal vectors (columns)
-    active = np.array(last.active_axes)
-    corners = np.array([[u, v] for u in (-0.5, 0.5) for v in (-0.5, 0.5)]) * active
-    residual = np.max(np.hypot(*(corners @ b.T).T))
+    # The window is around the anchor rounded from the (tilted) frequency: the residual holds either way.
     reach = [int(math.ceil((radius + residual) * np.linalg.norm(a[:, j]) * (L / radii[used[-1]]))) + 1
              if active[j] else 0 for j in range(2)]
     grid = np.stack(np.meshgrid(np.arange(-reach[0], reach[0] + 1), np.arange(-reach[1], reach[1] + 1),
@@ -271,15 +286,23 @@ def _build(scenes, key) -> Selection:
     window = grid[np.hypot(*(grid @ b.T).T) <= radius + residual].astype(float)
 
     # Pairs of combinations.
-    s, t = np.nonzero(bound[:, None] * bound[None, :] >= PAIR_RATIO * fine)
+    if incoherent:
+        own = own[order]
+        _require_combinations(len(fronts) - 1, len(fronts), len(own), len(own))
+        diff = np.hypot(freq[:, None, 0] - freq[None, :, 0], freq[:, None, 1] - freq[None, :, 1])
+        pair_bound = own[:, None] * own[None, :] * envelope(diff - 2 * radius)
+        del diff
+    else:
+        pair_bound = bound[:, None] * bound[None, :]
+    s, t = np.nonzero(pair_bound >= PAIR_RATIO * fine)
     delta = (combo_orders[s] - combo_orders[t]).reshape(len(s), -1)
     nonzero = np.any(delta != 0, axis=1)
     first = np.argmax(delta != 0, axis=1)
     positive = delta[np.arange(len(delta)), first] > 0
     keep = nonzero & positive
     s, t, delta = s[keep], t[keep], delta[keep]
-    pair_coarse = (coarse[s] & coarse[t]
-                   & (bound[s] * bound[t] >= PAIR_RATIO * tau))
+    pair_coarse = coarse[s] & coarse[t] & (pair_bound[s, t] >= PAIR_RATIO * tau)
+    del pair_bound
     deltas, pair_delta = np.unique(delta, axis=0, return_inverse=True)
     deltas = deltas.reshape(len(deltas), len(fronts), 2)
     layers = np.sum(np.any(deltas != 0, axis=2), axis=1)
@@ -287,13 +310,39 @@ def _build(scenes, key) -> Selection:
     half = tuple(int(x) + (1 if active[j] else 0) for j, x in enumerate(span))
     sel = Selection(front=tuple(front), combo=combo, combo_orders=combo_orders, combo_coarse=coarse,
                     window=window, pair_s=s, pair_t=t, pair_delta=pair_delta.ravel(), pair_coarse=pair_coarse,
-                    deltas=deltas, delta_layers=layers, half=half, tau=tau, bank=band, radius=radius, digest=key)
+                    deltas=deltas, delta_layers=layers, half=half, tau=tau, bank=band, radius=radius, digest=key,
+                    nodes=_nodes(scene, b) if incoherent else (1, 1))
     try:
         _memory.require_memory("visibility", sel.work_bytes(), f"the closed-form moiré ({sel.describe()})",
                                "raise rtol (fewer harmonic pairs), or " + PLANE_ROUTE)
     except ValueError as err:
         raise ClosedFormTooLarge(str(err)) from None
     return sel
+
+
+NODE_SPACING = 1.0
+"""The incoherent quadrature's spacing of emitter directions, in widths of the pupil's soft edge (its erfc spread in
+cycles/m): the trapezoid rule's error then falls like ``exp(-2π² / NODE_SPACING²)`` (``benchmarks/models.py``)."""
+MIN_NODES = 4
+"""At least this many directions per axis (the half grid of the error estimate has half)."""
+MAX_NODES = 64
+
+
+def _nodes(scene, b) -> tuple[int, int]:
+    """Emitter directions per reciprocal axis of the last layer (front-plane vectors ``b``, columns) for the
+    incoherent quadrature: the cell's extent along each axis over ``NODE_SPACING`` widths of the pupil's soft edge
+    at the longest lit wavelength (the narrowest in cycles/m), even, between ``MIN_NODES`` and ``MAX_NODES``."""
+    plan = scene.plan
+    pupil = scene.eye.pupil_diameter
+    if pupil is None:
+        return (MIN_NODES, MIN_NODES)
+    lam = max(scene.wavelengths[i] for i, e in enumerate(plan.emitters) if e)
+    ll = lam * float(np.asarray(scene.distance))
+    wy, wx = plan.window
+    spread = float(pupil_spread(scene.eye.pupil_edge, ll / wy, ll / wx)) / ll  # cycles/m
+    extent = np.linalg.norm(b, axis=0)  # the cell's width along each reciprocal axis
+    n = [int(min(MAX_NODES, max(MIN_NODES, 2 * math.ceil(e / (2 * NODE_SPACING * spread))))) for e in extent]
+    return (n[0], n[1])
 
 
 PLANE_ROUTE = ("render on the plane route (route='plane'; route = \"plane\" in a scene file's [render]), which "

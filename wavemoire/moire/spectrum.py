@@ -49,6 +49,7 @@ from ..elements.aperture import pupil_spread, soft_disc
 from ..eye.focus import residual_defocus
 from ..layers.geometry import front_gap, stack_radii
 from ..retina.view import eye_projection
+from ..color import luminance_shares
 from .selection import selection
 
 __all__ = ["lattice_spectrum", "check_scene", "Spectrum", "Lattice", "lattice", "channel_amplitude", "gap_transfer",
@@ -59,9 +60,6 @@ def check_scene(fn: str, scene) -> None:
     """Refuse, before any work, a scene the closed form does not describe."""
     _checks.scene(fn, scene)
     plan = scene.plan
-    if plan.coherence != "coherent":
-        raise ValueError(f"{fn}: scene.coherence: the closed-form moiré spectrum is for coherent scenes (the "
-                         f"paper's model); got {plan.coherence!r}: measure the render instead (source='retina')")
     used = plan.layers
     if len(used) < 2:
         raise ValueError(f"{fn}: scene.layers: moiré needs two layers the light crosses; this scene renders "
@@ -76,6 +74,11 @@ def check_scene(fn: str, scene) -> None:
         panel = " (a curved panel: render_panel(scene) gives its local visibility map)" if plan.panel else ""
         raise ValueError(f"{fn}: scene.layers {curved}: curved layers have no single lattice frequency{panel}; use "
                          f"source='retina'")
+    if plan.coherence != "coherent" and not all(scene.layers[used[-1]].pattern.active_axes):
+        raise ValueError(f"{fn}: scene.layers[{used[-1]}]: the incoherent closed form integrates the emitter's "
+                         f"directions over its reciprocal cell, which needs an emitter periodic along both axes (a "
+                         f"pixel lattice); a line-grating emitter has none along its lines: use source='retina' or "
+                         f"coherence='coherent'")
 
 
 @dataclass(frozen=True)
@@ -83,9 +86,13 @@ class Spectrum:
     """The moiré components of a scene's retinal intensity (traced arrays, one entry per component slot).
 
     Attributes:
-        component: complex coefficients relative to the mean (``2 |component|`` is the contrast), summed over the lit
-            channels; ``finer``: the same from the finer selection (the error estimate); ``converged``: with a band
-            override, the unbanded result of the finer selection (else ``None``).
+        component: complex coefficients relative to the mean (``2 |component|`` is the contrast): a single
+            channel's, or the lit channels' weighted by their share of a white screen's luminance (each relative to
+            its own mean, :func:`~wavemoire.color.luminance_shares`); ``finer``: the same from the finer selection
+            (the error estimate); ``converged``: with a band override, the unbanded result of the finer selection
+            (else ``None``); ``half_nodes``: the incoherent models' same from half the emitter directions per axis
+            (the quadrature's error estimate; else ``None``).
+        channels: ``(C, M)`` each lit channel's ``component`` (relative to its own mean).
         frequency: front-plane frequencies ``(M, 2)`` (cycles/m, the eye's frame).
         moire: ``(M,)`` whether the slot is a moiré component (two or more layers involved).
         orders: ``(M, 2N)`` the layers' orders (whole numbers as floats; traced for the last layer).
@@ -94,18 +101,22 @@ class Spectrum:
     component: jax.Array
     finer: jax.Array
     converged: jax.Array | None
+    half_nodes: jax.Array | None
+    channels: jax.Array
     frequency: jax.Array
     moire: jax.Array
     orders: jax.Array
 
 
-jax.tree_util.register_dataclass(Spectrum, data_fields=["component", "finer", "converged", "frequency", "moire",
-                                                        "orders"], meta_fields=[])
+jax.tree_util.register_dataclass(Spectrum, data_fields=["component", "finer", "converged", "half_nodes", "channels",
+                                                        "frequency", "moire", "orders"], meta_fields=[])
 
 
 def lattice_spectrum(scene, *, fn: str = "visibility", band: float | None = None) -> Spectrum:
-    """The moiré components of the scene's coherent retinal intensity (module docstring), as a :class:`Spectrum`;
-    ``band`` (cycles/m) overrides ``scene.band`` (e.g. the render's, to see what its band leaves out)."""
+    """The moiré components of the scene's retinal intensity (module docstring), as a :class:`Spectrum`; ``band``
+    (cycles/m) overrides ``scene.band`` (e.g. the render's, to see what its band leaves out). Coherent scenes: the
+    autocorrelation of the front-plane field's plane waves; incoherent (and partial: its expectation) ones: the
+    same integrated over the directions the emitter's points radiate in (:func:`emitter_directions`)."""
     check_scene(fn, scene)
     lat = lattice(scene)
     sel = lat.sel
@@ -113,30 +124,123 @@ def lattice_spectrum(scene, *, fn: str = "visibility", band: float | None = None
     band = band if band is not None else scene.band
     band = band if band is not None else (scene.plan.band if scene.eye.pupil_diameter is None else None)
     variants = [False] + ([True] if band is not None else [])
-    sums = {v: [0.0, 0.0, 0.0, 0.0] for v in variants}  # reported, finer components; reported, finer DC
+    bands = [band if banded else None for banded in variants]
+    shares = luminance_shares([scene.wavelengths[i] for i in lat.channels], fn)
+    if sel.nodes == (1, 1):
+        sums = _sums(scene, lat, bands)
+        half = None
+    else:
+        u, even = emitter_directions(sel.nodes, lat.rd)
+
+        def step(carry, x):
+            total, subset = carry
+            s = _sums(scene, lattice(scene, tilt=x[0]), bands)
+            return (jax.tree.map(jnp.add, total, s), jax.tree.map(lambda a, b: a + x[1] * b, subset, s)), None
+
+        zero = jax.tree.map(jnp.zeros_like, jax.eval_shape(lambda: _sums(scene, lattice(scene, tilt=u[0]), bands)))
+        (sums, half), _ = jax.lax.scan(step, (zero, zero), (u, even))
+
+    frequency, moire, orders = _components(sel, lat.f_delta, lat.anchor_of, lat.recip_w, lat.projection, lat.rd)
+    if sel.nodes != (1, 1):
+        # The emitter's intensity harmonic at each component's last-layer order; the mean intensity exactly: each
+        # combination's light, integrated over the emitter's directions, fills the pupil alike (the DC
+        # combination's, ``q``), so the mean is that times the layers' mean intensities (Parseval) and not only
+        # the kept combinations' (light diffracted to high orders by sharp edges still reaches the eye from other
+        # points of the emitter).
+        last = scene.layers[lat.used[-1]]
+        zero = jnp.zeros((1, 2), lat.rd)
+        for v, b in enumerate(bands):
+            for c, i in enumerate(lat.channels):
+                lam = jnp.asarray(scene.wavelengths[i], lat.rd)
+                channel = dict(scene.plan.emitters[i]).get(lat.used[-1])
+                rho = intensity_series(last, jnp.concatenate([orders[:, -2:], zero]), lam, channel, lat.scale_w, b,
+                                       lat.rd, lat.cd)
+                mean, h0 = rho[-1], 1.0  # the mean intensity; the undiffracted combination's coefficients
+                for j in range(len(lat.used) - 1):
+                    layer = scene.layers[lat.used[j]]
+                    scale = scene.distance / lat.radii[j]
+                    mean = mean * intensity_series(layer, zero, lam, None, scale, b, lat.rd, lat.cd)[0]
+                    _, h = layer.coefficients(zero, lam, scale=scale)
+                    h0 = h0 * (jnp.real(h[0]) ** 2 + jnp.imag(h[0]) ** 2)
+                for acc in (sums, half):
+                    r = acc[v][c]
+                    dc = jnp.real(mean) * r[4] / h0
+                    acc[v][c] = [r[0] * rho[:-1], r[1] * rho[:-1], dc, dc]
+
+    def combine(v, i):  # (luminance-weighted component, per-channel components) of variant v, sum i
+        per = jnp.stack([v[c][i] / v[c][2 + i] for c in range(len(shares))])
+        return jnp.tensordot(jnp.asarray(shares, lat.rd), per, axes=1), per
+
+    top = len(variants) - 1  # the band's variant where there is one
+    reported, per = combine(sums[top], 0)
+    finer = combine(sums[top], 1)[0]
+    converged = combine(sums[0], 1)[0] if band is not None else None
+    coarse = combine(half[top], 0)[0] if half is not None else None
+    return Spectrum(reported, finer, converged, coarse, per, frequency, moire, orders)
+
+
+def emitter_directions(nodes: tuple[int, int], dtype) -> tuple[jax.Array, jax.Array]:
+    """The emitter's plane-wave directions of the incoherent quadrature: ``u`` ``(n0 n1, 2)`` in the emitter's
+    reciprocal-lattice coordinates, a uniform ``n0 x n1`` grid of its cell (the integrand, summed over the emitter's
+    orders, is periodic on the reciprocal lattice: the trapezoid rule, spectrally accurate once the grid resolves the
+    pupil's soft edge), and ``even`` ``(n0 n1,)``: 1 on the half grid (every other node per axis), whose sum is the
+    embedded error estimate."""
+    n0, n1 = nodes
+    i, j = np.meshgrid(np.arange(n0), np.arange(n1), indexing="ij")
+    u = np.stack([(i - n0 // 2) / n0, (j - n1 // 2) / n1], axis=-1).reshape(-1, 2)
+    even = (((i - n0 // 2) % 2 == 0) & ((j - n1 // 2) % 2 == 0)).reshape(-1)
+    return jnp.asarray(u, dtype), jnp.asarray(even, dtype)
+
+
+def intensity_series(layer, orders, lam, channel, scale, band, rd, cd):
+    """``τ`` at ``orders`` ``(M, 2)`` (static or traced): the Fourier coefficients of a layer's intensity
+    transmittance ``|t|²`` (or an emitter's intensity ``|p|²``) at wavelength ``lam``. A fill of 0 and 1 is its own
+    square, so ``τ = |t_bare|² δ_n0 + (|t|² - |t_bare|²) c_n`` (an emitter's ``ρ = c``) exactly; band-limited
+    (``band``, cycles/m, the layer seen at ``scale`` on the front plane), the autocorrelation of its tapered
+    amplitude series, as the render synthesises and squares it."""
+    zero = jnp.all(orders == 0, axis=-1)
+    if band is None:
+        _, c = layer.pattern.coefficients(orders, channel=channel if layer.emitter else None)
+        if layer.emitter:
+            return c.astype(cd)
+        t, tb = layer.material.transmission(lam), layer.material.bare(lam)
+        t2, tb2 = jnp.abs(t) ** 2, jnp.abs(tb) ** 2
+        return ((t2 - tb2) * c + jnp.where(zero, tb2, 0)).astype(cd)
+
+    def tapered(o):
+        g, h = layer.coefficients(o, lam, channel=channel, scale=scale)
+        return (h * taper(safe_sqrt(jnp.sum(g**2, axis=-1)), band)).astype(cd)
+
+    a = jnp.asarray(layer.pattern.band_orders(band, scale=scale), rd)
+    h_a = tapered(a)
+    return jax.lax.map(lambda n: jnp.sum(h_a * jnp.conj(tapered(a - n[None]))), orders, batch_size=256)
+
+
+def _sums(scene, lat, bands) -> list:
+    """Per variant (band), per lit channel: ``[reported, finer, reported DC, finer DC]`` (unnormalised); for
+    incoherent light also the undiffracted combination's power (``[.., p0]``)."""
+    sel = lat.sel
+    zero = np.nonzero(~np.any(sel.combo_orders.reshape(len(sel.combo), -1) != 0, axis=1))[0]
+
+    def dc_power(power, i, band):
+        return [] if sel.nodes == (1, 1) else [jnp.sum(power[zero[0]])]
+
     pair_index = _pair_index(sel, lat.anchor, lat.f_delta, lat.anchor_of)
     extra_offset = jnp.asarray(np.where(sel.pair_coarse, 0, sel.components).astype(np.int32))[:, None, None]
     coarse_combos = jnp.asarray(sel.combo_coarse)
+    out = [[] for _ in bands]
     for i in lat.channels:
-        amps = channel_amplitude(scene, lat, i, [band if banded else None for banded in variants])
-        for banded, amp in zip(variants, amps):
+        amps = channel_amplitude(scene, lat, i, bands)
+        for v, amp in enumerate(amps):
             prod = amp[sel.pair_s][:, :, None] * jnp.conj(amp[sel.pair_t])[:, None, :]  # (Q, W, W)
             # One scatter for both levels: the pairs only in the finer level go to a second half.
             both = jnp.zeros(2 * sel.components, lat.cd).at[pair_index + extra_offset].add(prod)
             reported = both[: sel.components]
-            finer = reported + both[sel.components:]
             power = jnp.real(amp) ** 2 + jnp.imag(amp) ** 2  # smooth at amp = 0 (|z| is not)
-            acc = sums[banded]
-            acc[0], acc[1] = acc[0] + reported, acc[1] + finer
-            acc[2] = acc[2] + jnp.sum(jnp.where(coarse_combos[:, None], power, 0))
-            acc[3] = acc[3] + jnp.sum(power)
-
-    frequency, moire, orders = _components(sel, lat.f_delta, lat.anchor_of, lat.recip_w, lat.projection, lat.rd)
-    reported = sums[False][0] / sums[False][2]
-    finer = sums[False][1] / sums[False][3]
-    if band is None:
-        return Spectrum(reported, finer, None, frequency, moire, orders)
-    return Spectrum(sums[True][0] / sums[True][2], sums[True][1] / sums[True][3], finer, frequency, moire, orders)
+            out[v].append([reported, reported + both[sel.components:],
+                           jnp.sum(jnp.where(coarse_combos[:, None], power, 0)), jnp.sum(power)]
+                          + dc_power(power, i, bands[v]))
+    return out
 
 
 @dataclass(frozen=True)
@@ -145,7 +249,8 @@ class Lattice:
     selection ``sel``, the front combinations' frequencies ``f_front`` ``(K, 2)`` and per layer ``front_g``, the
     last layer's partner orders ``partner`` ``(K, W, 2)`` and frequencies ``g_last``, their sums ``total`` (layer
     frame; ``total @ projection.T`` in the eye's), the order differences' ``f_delta`` ``(U, 2)``, the lit
-    ``channels`` and the constants of the geometry."""
+    ``channels``, the emitter's tilt ``shift`` (cycles/m; zero for coherent light) and the constants of the
+    geometry."""
 
     sel: object
     used: list
@@ -165,10 +270,14 @@ class Lattice:
     total: jax.Array
     channels: tuple
     anchor_of: object
+    shift: jax.Array
 
 
-def lattice(scene) -> Lattice:
-    """The scene's :class:`Lattice` (its :func:`~wavemoire.moire.selection.selection` with the traced geometry)."""
+def lattice(scene, tilt=None) -> Lattice:
+    """The scene's :class:`Lattice` (its :func:`~wavemoire.moire.selection.selection` with the traced geometry);
+    ``tilt`` ``(2,)``: the emitter's light leaves it tilted by ``tilt`` in its reciprocal-lattice coordinates (the
+    incoherent quadrature's direction, :func:`emitter_directions`): every component's frequency is shifted by it and
+    the last layer's partners re-anchored around the shifted frequencies."""
     sel = selection(scene)
     plan = scene.plan
     used = list(plan.layers)
@@ -199,15 +308,16 @@ def lattice(scene) -> Lattice:
         front_g[j] = jnp.asarray(sel.front[j], rd)[sel.combo[:, j]] @ b.T
         f_front = f_front + front_g[j]
         f_delta = f_delta + jnp.asarray(sel.deltas[:, j], rd) @ b.T
-    anchor = anchor_of(f_front)  # (K, 2)
+    shift = jnp.zeros(2, rd) if tilt is None else jnp.asarray(tilt, rd) @ recip_w.T  # cycles/m, layer frame
+    anchor = anchor_of(f_front + shift[None])  # (K, 2)
     partner = anchor[:, None, :] + window[None]  # (K, W, 2) the last layer's orders
     g_last = partner @ recip_w.T
-    total = f_front[:, None] + g_last  # (K, W, 2) layer frame
+    total = f_front[:, None] + g_last + shift[None, None]  # (K, W, 2) layer frame: the frequencies arriving at the eye
     channels = tuple(i for i, emitters in enumerate(plan.emitters) if emitters)
     return Lattice(sel=sel, used=used, rd=rd, cd=cd, radii=radii, projection=projection,
                    window=tuple(plan.window), recip_w=recip_w, scale_w=scale_w, front_g=front_g, f_front=f_front,
                    f_delta=f_delta, anchor=anchor, partner=partner, g_last=g_last, total=total, channels=channels,
-                   anchor_of=anchor_of)
+                   anchor_of=anchor_of, shift=shift)
 
 
 def channel_amplitude(scene, lat: Lattice, i: int, bands=(None,)) -> list[jax.Array]:
@@ -226,10 +336,14 @@ def channel_amplitude(scene, lat: Lattice, i: int, bands=(None,)) -> list[jax.Ar
         orders = jnp.asarray(sel.front[j], rd)
         _, h = layer.coefficients(orders, lam, scale=L / lat.radii[j])
         coefficients.append(h[sel.combo[:, j]][:, None].astype(cd))
-    _, h_last = last.coefficients(jnp.reshape(lat.partner, (-1, 2)), lam, channel=channel, scale=lat.scale_w)
-    coefficients.append(jnp.reshape(h_last, (-1, len(sel.window))).astype(cd))
+    if sel.nodes == (1, 1):
+        _, h_last = last.coefficients(jnp.reshape(lat.partner, (-1, 2)), lam, channel=channel, scale=lat.scale_w)
+        coefficients.append(jnp.reshape(h_last, (-1, len(sel.window))).astype(cd))
+    else:  # incoherent: every direction carries the emitter's light; its intensity enters per component
+        coefficients.append(jnp.ones(lat.partner.shape[:2], cd))
     return [_amplitude(scene, used, coefficients, lat.front_g, lat.g_last, lat.total, lat.projection, lam,
-                       lat.radii, scene.view_angle[0], scene.view_angle[1], lat.window, cd, band) for band in bands]
+                       lat.radii, scene.view_angle[0], scene.view_angle[1], lat.window, cd, band, lat.shift,
+                       sel.nodes != (1, 1)) for band in bands]
 
 
 def _box(sel):
@@ -275,17 +389,18 @@ def gap_transfer(behind, carrier, root0, lam, z, cd):
     return jnp.where(propagating, expi(phase, cd), 0)
 
 
-def eye_transfer(scene, f2, lam, window, cd):
+def eye_transfer(scene, f2, lam, window, cd, extra_defocus=0.0):
     """The eye's coherent transfer at front-plane ``|F|² = f2`` (eye frame): the pupil at ``x2 = λ L F`` with its
     soft edge (:func:`~wavemoire.elements.aperture.soft_disc`), and the residual defocus phase ``π W λ L² |F|²``.
 
     The edge is the eye's ``pupil_edge``, or the pupil pixel of a window ``window`` (m, ``(Wy, Wx)`` or a scalar)
     where that is wider, as :func:`~wavemoire.elements.aperture.pupil_spread` sets it on the render's pupil grid
-    (pitch ``λL/W``)."""
+    (pitch ``λL/W``). ``extra_defocus`` (dioptres) is added to the eye's: a plane other than the front one (the
+    geometric model's emitter plane)."""
     L = scene.distance
     eye = scene.eye
     ll = lam * L
-    out = expi(jnp.pi * _residual_defocus(scene, lam) * ll * L * f2, cd)
+    out = expi(jnp.pi * _residual_defocus(scene, lam, extra_defocus) * ll * L * f2, cd)
     if eye.pupil_diameter is None:
         return out
     wy, wx = np.broadcast_to(np.asarray(window, float), (2,))
@@ -293,26 +408,27 @@ def eye_transfer(scene, f2, lam, window, cd):
     return out * soft_disc(ll**2 * f2, jnp.reshape(eye.pupil_diameter, ()) / 2, spread)
 
 
-def _residual_defocus(scene, lam):
+def _residual_defocus(scene, lam, extra=0.0):
     eye = scene.eye
     return residual_defocus(scene.distance, jnp.reshape(eye.eye_length, ()), jnp.reshape(eye.focal_length, ()),
-                            jnp.reshape(eye.defocus(lam), ()))
+                            jnp.reshape(eye.defocus(lam), ()) + extra)
 
 
 def _amplitude(scene, used, coefficients, front_g, g_last, total, projection, lam, radii, theta, phi, window, cd,
-               band):
+               band, shift, incoherent):
     """``A`` of every front combination and partner order ``(K, W)`` (module docstring)."""
     n = len(used)
     L = scene.distance
     amp = 1.0
     for j, h in enumerate(coefficients):
-        if band is not None:
+        if band is not None and not (incoherent and j == n - 1):  # incoherent: the band is in the intensity
             g = g_last if j == n - 1 else front_g[j][:, None]
             h = h * taper(safe_sqrt(jnp.sum(g**2, axis=-1)), band)
         amp = amp * h
-    # The light heads for the eye: a carrier s0 = sin θ / λ along the azimuth in the layer frame.
-    carrier = jnp.reshape(jnp.sin(theta) / lam * jnp.stack([jnp.cos(phi), jnp.sin(phi)]), (1, 1, 2))
-    root0 = jnp.cos(theta)  # sqrt(1 - λ² |s0|²)
+    # The light heads for the eye: a carrier s0 = sin θ / λ along the azimuth in the layer frame (and the emitter's
+    # tilt of the incoherent quadrature).
+    carrier = jnp.reshape(jnp.sin(theta) / lam * jnp.stack([jnp.cos(phi), jnp.sin(phi)]) + shift, (1, 1, 2))
+    root0 = direction_cosine_root(lam**2 * jnp.sum(carrier**2))[0]  # sqrt(1 - λ² |s0|²): cos θ untilted
     behind = g_last
     for j in range(n - 1, 0, -1):
         if j < n - 1:

@@ -25,13 +25,15 @@ import numpy as np
 
 from .. import _checks
 from .._numerics import safe_sqrt
+from ..layers.render import MODELS
 from ..layers.scene import Scene
 from .component import MoireComponent
 from .csf import CSFS, contrast_sensitivity, cycles_per_degree
+from .iso import iso_ratio
 from .selection import selection
 from .spectrum import check_scene, lattice_spectrum
 
-__all__ = ["visibility", "moire_peaks", "SOURCES"]
+__all__ = ["visibility", "moire_peaks", "SOURCES", "spectrum", "iso_judgement"]
 
 SOURCES = ("theory", "retina")
 MIN_BINS = 3
@@ -82,18 +84,39 @@ def _pooled(component, moire, s, beta):
     return _pool(jnp.where(moire, s**2 * contrast2, 0.0), beta)
 
 
+def spectrum(scene, model: str = "wave", band=None, fn: str = "visibility"):
+    """The scene's closed-form moiré :class:`~wavemoire.moire.spectrum.Spectrum` under ``model``: ``"wave"``
+    (:func:`~wavemoire.moire.spectrum.lattice_spectrum`, at the scene's coherence) or ``"geometric"``
+    (:func:`~wavemoire.moire.geometric.geometric_spectrum`)."""
+    if model == "geometric" or in_contact(scene):
+        from .geometric import geometric_spectrum
+
+        return geometric_spectrum(scene, fn=fn, band=band)
+    return lattice_spectrum(scene, fn=fn, band=band)
+
+
+def in_contact(scene) -> bool:
+    """Incoherent (or partial) light through layers all in contact with the emitter (every gap zero as built): each
+    point's light crosses the layers where it is emitted, so wave optics makes exactly the intensity product with
+    the pupil's OTF, the geometric closed form (exact: the wave form's sum over pairs of harmonics would converge
+    only like the tail of a sharp edge's series, ``1/N``). Static: from the gaps the scene was built with."""
+    return scene.plan.coherence != "coherent" and all(g == 0 for g in scene.nominal["gaps"])
+
+
 @eqx.filter_jit
-def _theory(scene, csf_name, beta, luminance, field, band=None):
-    spec = lattice_spectrum(scene, band=band)
+def _theory(scene, csf_name, beta, luminance, field, band=None, model="wave"):
+    spec = spectrum(scene, model, band)
     _, s = _weights(scene, spec.frequency, csf_name, luminance, field)
     value = _pooled(spec.component, spec.moire, s, beta)
     error = ERROR_FACTOR * jnp.abs(value - _pooled(spec.finer, spec.moire, s, beta))
     if spec.converged is not None:  # a band override: what the band leaves out, against the finer level
         error = jnp.abs(value - _pooled(spec.converged, spec.moire, s, beta))
+    if spec.half_nodes is not None:  # the quadrature over the emitter's directions (or the OTF's)
+        error = error + jnp.abs(value - _pooled(spec.half_nodes, spec.moire, s, beta))
     return value, error
 
 
-def _measured_frequencies(fn, scene, count, csf_name, luminance, field):
+def _measured_frequencies(fn, scene, count, csf_name, luminance, field, model="wave"):
     """The ``count`` components weighed on the retina: the theory's strongest weighted ones (traced frequencies,
     the selection fixed by the scene as built), or the plan's predicted beats (fixed)."""
     try:
@@ -103,11 +126,12 @@ def _measured_frequencies(fn, scene, count, csf_name, luminance, field):
         if not beats:
             raise ValueError(f"{fn}: scene: the plan predicts no moiré beats to measure") from None
         return jnp.asarray(np.array([b.frequency for b in beats]), jnp.result_type(scene.distance))
-    return _peak_arrays(scene, csf_name, float(luminance), float(field), int(count))[1]
+    return _peak_arrays(scene, csf_name, float(luminance), float(field), int(count), model)[1]
 
 
 def visibility(scene: Scene, *, csf: str = "barten", beta: float = 2.0, luminance: float = 100.0, field: float = 10.0,
-               source: str = "theory", count: int = 16, key=None, error: bool = False, band: float | None = None):
+               source: str = "theory", count: int = 16, key=None, error: bool = False, band: float | None = None,
+               model: str = "wave"):
     """The CSF-weighted visibility ``V`` of a scene's moiré (module docstring); a scalar, differentiable in every
     traced leaf of the scene (pattern pitch, angle, offset, gaps, distance, the eye's focus, the viewing angle).
 
@@ -128,6 +152,8 @@ def visibility(scene: Scene, *, csf: str = "barten", beta: float = 2.0, luminanc
         band: evaluate at this band instead (cycles/m, ``source="theory"``): harmonics tapered as the render
             synthesises them, e.g. ``scene.plan.band`` for the moiré the render shows; the error is then what the
             band leaves out (no warning).
+        model: ``"wave"`` (wave optics at the scene's coherence: coherent, or incoherent in closed form, a partial
+            scene's expectation) or ``"geometric"`` (the intensity-product model, :mod:`wavemoire.moire.geometric`).
 
     Jit with ``eqx.filter_jit``; the frequencies weighed move with the traced parameters (the set of components is
     fixed when the scene is built).
@@ -139,10 +165,11 @@ def visibility(scene: Scene, *, csf: str = "barten", beta: float = 2.0, luminanc
         raise ValueError(f"{fn}: error must be True or False; got {error!r}")
     if band is not None and not (isinstance(band, int | float) and 0 < band < float("inf")):
         raise ValueError(f"{fn}: band must be None or a finite number > 0 (cycles/m); got {band!r}")
+    _checks.method(fn, "model", model, MODELS)
     if source == "theory":
         check_scene(fn, scene)
         value, estimate = _theory(scene, csf, float(beta), float(luminance), float(field),
-                                  None if band is None else float(band))
+                                  None if band is None else float(band), model)
         if band is None:
             _warn_band(fn, scene, value, estimate)
         _warn_empty(fn, scene, value)
@@ -155,7 +182,7 @@ def visibility(scene: Scene, *, csf: str = "barten", beta: float = 2.0, luminanc
     from .measure import moire_contrast
     from ..layers.render import render
 
-    freq = _measured_frequencies(fn, scene, count, csf, luminance, field)
+    freq = _measured_frequencies(fn, scene, count, csf, luminance, field, model)
     # A component within the Hann window's main lobe around DC (under 2 bins along both axes: fewer than 2
     # periods in the window) cannot be measured: it is faded out between 2 and 3 bins (C¹), with a warning.
     height, width = scene.plan.window
@@ -172,7 +199,7 @@ def visibility(scene: Scene, *, csf: str = "barten", beta: float = 2.0, luminanc
              f"{MIN_BINS} periods in the {height * 1e3:.3g} x {width * 1e3:.3g} mm window (periods "
              f"{', '.join(f'{p * 1e3:.3g}' for p in short[:4])} mm) and are left out; a window of "
              f"{MIN_BINS * max(short) * 1e3:.3g} mm measures them", stacklevel=2)
-    retina = render(scene, key=key)
+    retina = render(scene, key=key, model=model)
     contrast = jax.vmap(lambda f: moire_contrast(retina, f))(freq)
     _, s = _weights(scene, freq, csf, luminance, field)
     return _pool((measurable * s * contrast) ** 2, float(beta))
@@ -211,41 +238,81 @@ def _warn_band(fn, scene, value, estimate):
 
 
 @eqx.filter_jit
-def _peak_arrays(scene, csf_name, luminance, field, count):
-    spec = lattice_spectrum(scene)
+def _peak_arrays(scene, csf_name, luminance, field, count, model="wave"):
+    spec = spectrum(scene, model)
     u, s = _weights(scene, spec.frequency, csf_name, luminance, field)
     contrast = jnp.where(spec.moire, 2 * jnp.abs(spec.component), 0.0)
     error = ERROR_FACTOR * 2 * jnp.abs(spec.component - spec.finer)
     if spec.converged is not None:
         error = 2 * jnp.abs(spec.component - spec.converged)
+    if spec.half_nodes is not None:
+        error = error + 2 * jnp.abs(spec.component - spec.half_nodes)
     top = jax.lax.top_k(s * contrast, count)[1]
-    return top, spec.frequency[top], u[top], contrast[top], s[top], error[top], spec.orders[top]
+    return (top, spec.frequency[top], u[top], contrast[top], s[top], error[top], spec.orders[top],
+            2 * jnp.abs(spec.channels[:, top]))
 
 
-def peak_arrays(scene: Scene, *, csf: str = "barten", luminance: float = 100.0, field: float = 10.0, count: int = 8):
+def peak_arrays(scene: Scene, *, csf: str = "barten", luminance: float = 100.0, field: float = 10.0, count: int = 8,
+                model: str = "wave"):
     """The ``count`` most visible moiré components as arrays (traced; for sweeps): ``{"frequency" (count, 2),
-    "cycles_per_degree", "contrast", "weight", "visibility", "error", "orders" (count, 2N)}``."""
+    "cycles_per_degree", "contrast", "weight", "visibility", "error", "orders" (count, 2N), "iso_ratio" (the
+    contrast over the ISO 9241-303 limit), "channel_contrast" (channels, count): each lit channel's own}``."""
     fn = "moire_peaks"
     scene = _options(fn, scene, csf, 2.0, luminance, field, count)
+    _checks.method(fn, "model", model, MODELS)
     check_scene(fn, scene)
-    components = selection(scene).components
+    if model == "geometric" or in_contact(scene):
+        from .geometric import geometric_selection
+
+        components = geometric_selection(scene).components
+    else:
+        components = selection(scene).components
     if count > components:
         raise ValueError(f"{fn}: count must be at most the {components} moiré components the closed form holds for "
                          f"this scene; got {count}")
-    top, freq, u, contrast, s, error, orders = _peak_arrays(scene, csf, float(luminance), float(field), int(count))
+    top, freq, u, contrast, s, error, orders, per = _peak_arrays(scene, csf, float(luminance), float(field),
+                                                                 int(count), model)
     return {"frequency": freq, "cycles_per_degree": u, "contrast": contrast, "weight": s, "visibility": s * contrast,
-            "error": error, "orders": orders}
+            "error": error, "orders": orders, "iso_ratio": iso_ratio(contrast, u), "channel_contrast": per}
 
 
 def moire_peaks(scene: Scene, *, csf: str = "barten", luminance: float = 100.0, field: float = 10.0,
-                count: int = 8) -> list[MoireComponent]:
-    """The ``count`` moiré components that :func:`visibility` weighs most (host-side), most visible first."""
-    arrays = peak_arrays(scene, csf=csf, luminance=luminance, field=field, count=count)
+                count: int = 8, model: str = "wave") -> list[MoireComponent]:
+    """The ``count`` moiré components that :func:`visibility` weighs most (host-side), most visible first; each
+    with its ISO 9241-303 judgement (``iso_limit``, ``iso_pass``) and, for several lit channels, each one's contrast
+    (``channel_contrast``; ``contrast`` is the white screen's luminance contrast)."""
+    arrays = peak_arrays(scene, csf=csf, luminance=luminance, field=field, count=count, model=model)
     out = []
+    lit = [scene.wavelengths[i] for i, e in enumerate(scene.plan.emitters) if e]
     for j in range(count):
         o = np.rint(np.asarray(arrays["orders"][j])).astype(int)
+        per = tuple(float(x) for x in np.asarray(arrays["channel_contrast"][:, j])) if len(lit) > 1 else None
         out.append(MoireComponent(tuple(float(x) for x in arrays["frequency"][j]), float(arrays["contrast"][j]),
                                   float(arrays["cycles_per_degree"][j]), float(arrays["weight"][j]),
                                   tuple((int(o[2 * i]), int(o[2 * i + 1])) for i in range(len(o) // 2)),
-                                  error=float(arrays["error"][j])))
+                                  error=float(arrays["error"][j]), channel_contrast=per))
     return out
+
+
+def iso_judgement(scene: Scene, *, count: int = 8, model: str = "wave") -> dict:
+    """The scene's moiré against ISO 9241-303 (host-side; :mod:`wavemoire.moire.iso`): the ``count`` components with
+    the largest ratio of contrast to the standard's limit at their angular frequency, the worst ratio, its margin
+    (limit - contrast) and whether every component passes. JSON-ready."""
+    fn = "iso_judgement"
+    scene = _checks.scene(fn, scene)
+    check_scene(fn, scene)
+    if model == "geometric" or in_contact(scene):
+        from .geometric import geometric_selection
+
+        count = min(count, geometric_selection(scene).components)
+    else:
+        count = min(count, selection(scene).components)
+    peaks = moire_peaks(scene, csf="iso", count=count, model=model)
+    worst = peaks[0]
+    return {"standard": "ISO 9241-303: moiré fundamental contrast <= 0.07 from 0.5 to 7 cycles/degree, rising "
+                        "linearly to 1 at 12 cycles/degree",
+            "model": model, "worst_ratio": worst.visibility, "worst_margin": worst.iso_margin,
+            "pass": bool(all(p.iso_pass for p in peaks)),
+            "components": [{"period": p.period, "orientation": p.orientation, "cycles_per_degree": p.cycles_per_degree,
+                            "contrast": p.contrast, "iso_limit": p.iso_limit, "ratio": p.visibility,
+                            "pass": p.iso_pass} for p in peaks]}

@@ -39,6 +39,7 @@ from .sweep import sweep, widen
 
 __all__ = ["optimize", "Design", "result_name", "projected_newton", "projected_gradient"]
 
+OBJECTIVES = ("visibility", "iso")
 GRID_BUDGET = 4096
 MAX_GRID = 64
 
@@ -71,6 +72,11 @@ class Design:
             (``"optimality"``, ``"stopped"``). ``error``: the estimated truncation error of ``visibility_after``
             (the optimum's own selection; ``scene.rtol`` says to what tolerance it was made).
         seconds: ``{"sweep", "refine", "polish"}`` wall time.
+        objective: ``"visibility"`` or ``"iso"`` (then ``visibility_*``, the landscape and the starts hold the pooled
+            ratio of the components' contrasts to the ISO 9241-303 limit, Minkowski ``β = ISO_BETA``: a smooth
+            maximum).
+        iso: the optimum's ISO 9241-303 judgement (:func:`~wavemoire.moire.visibility.iso_judgement`): the worst
+            component's ratio to the limit and whether every component passes.
     """
 
     scene: object
@@ -88,6 +94,8 @@ class Design:
     stopped: str = ""
     error: float = math.nan
     seconds: dict = field(default_factory=dict)
+    objective: str = "visibility"
+    iso: dict = field(default_factory=dict)
 
     @property
     def improvement(self) -> float:
@@ -102,7 +110,8 @@ class Design:
                 "starts": {k: (list(v) if k in ("result", "stopped") else np.asarray(v).tolist()) for k, v in self.starts.items()},
                 "landscape_minimum": float(np.min(self.landscape["visibility"])), "optimality": self.optimality,
                 "active_bounds": [list(a) for a in self.active], "stopped": self.stopped,
-                "visibility_error": self.error, "rtol": self.scene.rtol, "seconds": self.seconds}
+                "visibility_error": self.error, "rtol": self.scene.rtol, "seconds": self.seconds,
+                "objective": self.objective, "iso": self.iso}
 
 
 def _check_bounds(fn, params, bounds):
@@ -292,8 +301,8 @@ def _iterates(scene, paths, options, lo, hi, u0, solver, max_steps):
 
 
 def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None = None, max_steps: int = 64,
-             rtol: float = 1e-6, atol: float = 1e-6, options: dict | None = None, progress: bool | None = None
-             ) -> Design:
+             rtol: float = 1e-6, atol: float = 1e-6, options: dict | None = None, progress: bool | None = None,
+             objective: str = "visibility") -> Design:
     """Minimise :func:`~wavemoire.visibility` over ``params`` (parameter paths, one number each, e.g.
     ``"layers[0].pattern.pitch[0]"``, ``"layers[0].pattern.angle"``) within ``bounds`` ``[(lo, hi), ...]``
     (module docstring).
@@ -302,10 +311,14 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
         starts: starting points refined together.
         grid: cells per parameter of the coarse sweep (default ``GRID_BUDGET ** (1/d)``, at least 3).
         max_steps, rtol, atol: the BFGS limits (in the unbounded coordinates; atol on the visibility).
-        options: keyword arguments of :func:`~wavemoire.visibility` (``csf``, ``beta``, ...).
+        options: keyword arguments of :func:`~wavemoire.visibility` (``csf``, ``beta``, ``model``, ...).
+        objective: ``"visibility"`` (the CSF-weighted visibility) or ``"iso"`` (the worst ratio of a moiré
+            component's contrast to the ISO 9241-303 limit at its angular frequency, as a smooth maximum: ``csf="iso"``
+            pooled with ``β = ISO_BETA``; ``options`` may not set ``csf`` or ``beta`` then).
     """
     fn = "optimize"
-    from ..moire.visibility import visibility
+    from ..moire.iso import ISO_BETA
+    from ..moire.visibility import iso_judgement, visibility
 
     _checks.scene(fn, scene)
     if isinstance(params, str):
@@ -324,6 +337,13 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
     n = grid if grid is not None else max(3, min(MAX_GRID, int(round(GRID_BUDGET ** (1 / d)))))
     _checks.positive_int(fn, "grid", n, lo=2)
     options = dict(options or {})
+    _checks.method(fn, "objective", objective, OBJECTIVES)
+    if objective == "iso":
+        taken = sorted(set(options) & {"csf", "beta"})
+        if taken:
+            raise ValueError(f"{fn}: options {taken}: objective='iso' pools the ISO 9241-303 ratios itself (csf='iso', "
+                             f"beta={ISO_BETA:g}); leave them out")
+        options.update(csf="iso", beta=ISO_BETA)
     options.setdefault("source", "theory")
     if options["source"] != "theory":
         raise ValueError(f"{fn}: options: source must be 'theory' (gradients of the closed-form spectrum); "
@@ -387,6 +407,7 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
     for i, p in enumerate(paths):
         optimum = p.set(optimum, x[best, i])
     error = float(visibility(optimum, error=True, **options)[1])  # options' source is "theory" (checked above)
+    judged = iso_judgement(optimum, model=options.get("model", "wave"))
     side = {-1: "lower", 1: "upper"}
     active = tuple((params[i], side[int(a)]) for i, a in enumerate(polished[best][3]) if a != 0)
     return Design(scene=optimum, params=tuple(params), bounds=b, value=x[best], visibility_before=before,
@@ -397,4 +418,5 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
                           "stopped": tuple(p[5] for p in polished)},
                   best=best, landscape={"axes": axes, "visibility": landscape}, trajectory=trajectory,
                   optimality=float(polished[best][2]), active=active, stopped=polished[best][5], error=error,
-                  seconds={"sweep": t1 - t0, "refine": t2 - t1, "polish": t3 - t2})
+                  seconds={"sweep": t1 - t0, "refine": t2 - t1, "polish": t3 - t2}, objective=objective,
+                  iso=judged)
