@@ -1,5 +1,6 @@
 """Layered moiré scenes: the render of the default scene against the FFTs it needs, its memory, and coherent /
-partial (K = 4, 16, 64) / incoherent renders, with the partial average's error against the incoherent path.
+partial (K = 4, 16, 64) renders and the geometric model (``render(model="geometric")``, formerly
+``coherence="incoherent"``), with the partial average's error against it.
 
 What is measured
 ----------------
@@ -13,14 +14,17 @@ is the overhead of everything else (the band-limited synthesis of both patterns,
 pupil). Also: the rasterization of each layer alone, the plan (host-side, at ``Scene`` construction), XLA's buffer
 plan (temp + arguments + outputs) against the planner's estimate, and the first (compiling) call.
 
-**2. Coherence.** One scene rendered coherent, partial with K = 4, 16, 64 realizations, and incoherent; time of each
-(``render / coherent``) and the partial average's relative L2 error against the incoherent image, the mean over
-``seeds`` keys (the coherent image is compared in shape, each image over its mean: the random-phase and incoherent
-models put only the fraction of the light the pupil collects from a source radiating over the grid's whole angular
-band on the retina, the coherent one all of it). Two scenes: ``zero gap`` (an amplitude grating directly on an emitting grating: the incoherent path
-is then exact, so the error is the average's own statistics and must fall like ``1/sqrt(K)``) and ``0.5 mm gap``
-(the default OLED + ITO stack on a 1.2 mm window: the incoherent path is geometric across the gap, so the error
-falls like ``1/sqrt(K)`` to a floor set by the light cone's diffraction at the ITO's edges). The fitted slope of
+**2. Coherence.** One scene rendered coherent, partial with K = 4, 16, 64 realizations, and by the geometric model
+(``render(model="geometric")``: the intensity product blurred by the eye's incoherent PSF, what
+``coherence="incoherent"`` rendered before the incoherent wave model existed); time of each (``render / coherent``) and
+the partial average's relative L2 error against the geometric image, the mean over ``seeds`` keys (the coherent image
+is compared in shape, each image over its mean: the random-phase model puts only the fraction of the light the pupil
+collects from a source radiating over the grid's whole angular band on the retina, the coherent one all of it). Two
+scenes: ``zero gap`` (an amplitude grating directly on an emitting grating: the geometric image is then the exact
+incoherent one, so the error is the average's own statistics and must fall like ``1/sqrt(K)``) and ``0.5 mm gap``
+(the default OLED + ITO stack on a 1.2 mm window: the geometric model leaves out the light cone's diffraction at
+the ITO's edges, so the error falls like ``1/sqrt(K)`` to that floor; ``benchmarks/models.py`` measures the average
+against the exact incoherent closed form instead). The fitted slope of
 ``log error`` against ``log K`` is reported (``-0.5`` for ``1/sqrt(K)``).
 
 **3. Windows: a tile against a window twice as large.** The default stack on the plane route, non-periodic windows
@@ -61,8 +65,8 @@ from _bench import (  # noqa: E402
 KS = (4, 16, 64)
 
 
-def intensity_of(scene, key=None):
-    return wm.render(scene, key=key).intensity
+def intensity_of(scene, key=None, model="wave"):
+    return wm.render(scene, key=key, model=model).intensity
 
 
 def part_default(args, repeats, budget, report, data):
@@ -119,21 +123,23 @@ def coherence_scenes():
 
 
 def part_coherence(args, repeats, budget, report, data):
-    report.section("2. Coherent, partial (K realizations) and incoherent")
+    report.section("2. Coherent, partial (K realizations) and the geometric model (formerly coherence='incoherent')")
     seeds = 2 if args.quick else 4
-    table = report.table(["scene", "coherence", "time", "/ coherent", "rel L2 vs incoherent (mean over seeds)",
+    table = report.table(["scene", "coherence", "time", "/ coherent", "rel L2 vs geometric (mean over seeds)",
                           "spread over seeds"], "llrrrr")
     data["coherence"] = {}
     for name, (layers, gap, window, eye) in coherence_scenes().items():
         scenes = {"coherent": wm.Scene(layers, gap, eye, 0.3, window=window),
-                  "incoherent": wm.Scene(layers, gap, eye, 0.3, window=window, coherence="incoherent")}
+                  "geometric": wm.Scene(layers, gap, eye, 0.3, window=window)}
         for k in KS:
             scenes[f"partial K={k}"] = wm.Scene(layers, gap, eye, 0.3, window=window, coherence="partial",
                                                 realizations=k)
         fns = []
         for label, s in scenes.items():
             p, st = eqx.partition(s, eqx.is_inexact_array)
-            fns.append((lambda p, key, st=st: intensity_of(eqx.combine(p, st), key), (p, jax.random.PRNGKey(1))))
+            model = "geometric" if label == "geometric" else "wave"
+            fns.append((lambda p, key, st=st, model=model: intensity_of(eqx.combine(p, st), key, model),
+                        (p, jax.random.PRNGKey(1))))
         timings, outs = time_jit(fns, repeats, budget, outputs=True)
         ref = outs[1]
         errors = {}

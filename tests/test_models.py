@@ -314,3 +314,45 @@ def eqx_set(scene, x):
     pattern = scene.layers[0].pattern
     return eqx.tree_at(lambda s: (s.layers[0].pattern.pitch, s.layers[0].pattern.angle), scene,
                        (pattern.pitch.at[0].set(x[0]), x[1]))
+
+
+def test_render_command_on_a_white_incoherent_scene(tmp_path, capsys):
+    """``wavemoire render --model geometric`` and the wave model on a white, incoherent scene: the summary names
+    the model and carries the ISO judgement; the moiré figure is written."""
+    import json
+
+    from wavemoire.app.cli import main
+
+    path = tmp_path / "white.toml"
+    path.write_text("""
+[viewer]
+distance = 0.3
+[eye]
+pupil_mm = 2
+[light]
+coherence = "incoherent"
+wavelengths_nm = [632, 532, 473]
+realizations = 4
+[window]
+size_mm = [0.8, 0.8]
+dx_um = 8
+[render]
+rtol = 0.03
+[[layer]]
+pattern = { type = "ITOMesh", pitch_um = [138, 70] }
+material = { type = "ThinFilm", thickness_nm = 50, index = 1.9 }
+gap_mm = 0.5
+[[layer]]
+emitter = true
+pattern = { type = "PenTile", channels = ["red", "green", "blue"] }
+""")
+    for model in ("geometric", "wave"):
+        out = tmp_path / model
+        assert main(["render", str(path), "--model", model, "--out", str(out)]) == 0
+        info = json.loads((out / "summary.json").read_text())
+        report = info["visibility"]
+        assert report["model"] == model and report["coherence"] == "incoherent"
+        assert report["iso"]["pass"] in (True, False) and report["iso"]["worst_ratio"] > 0
+        assert len(report["components"][0]["channel_contrast"]) == 3
+        assert (out / "moire.png").stat().st_size > 0 and (out / "retina.png").stat().st_size > 0
+    assert "ISO 9241-303:" in capsys.readouterr().out

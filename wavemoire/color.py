@@ -40,8 +40,13 @@ def _balance(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.where(w > 0, w, 0.0), xyz
 
 
-def luminance_shares(wavelengths, fn: str = "luminance_shares") -> tuple[float, ...]:
+def luminance_shares(wavelengths) -> tuple[float, ...]:
     """Each channel's share of a white screen's luminance (module docstring; sums to 1). One channel: ``(1.0,)``."""
+    return shares("luminance_shares", wavelengths)
+
+
+def shares(fn: str, wavelengths) -> tuple[float, ...]:
+    """:func:`luminance_shares`, its errors naming the caller ``fn``."""
     lam = np.atleast_1d(np.asarray(wavelengths, float))
     if len(lam) == 1:
         return (1.0,)

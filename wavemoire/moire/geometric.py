@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..color import luminance_shares
+from ..color import shares as white_shares
 from ..elements.aperture import pupil_spread
 from ..layers.geometry import stack_radii
 from ..retina.view import eye_projection
@@ -235,7 +235,7 @@ def geometric_spectrum(scene, *, fn: str = "visibility", band: float | None = No
     moire = jnp.reshape(involved >= 2, (-1,))
     coarse = jnp.asarray(np.repeat(sel.coarse, W))
     channels = tuple(i for i, emitters in enumerate(plan.emitters) if emitters)
-    shares = luminance_shares([scene.wavelengths[i] for i in channels], fn)
+    shares = white_shares(fn, [scene.wavelengths[i] for i in channels])
     extra = 1 / radii[n - 1] - 1 / L  # the emitter's plane, as the render's geometric path focuses it
     variants = [None] + ([band] if band is not None else [])
     result = {}

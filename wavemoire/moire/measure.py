@@ -16,7 +16,7 @@ import numpy as np
 from .._fft import lowpass
 from .._grid import coords
 from .._numerics import expi
-from ..color import luminance_shares
+from ..color import shares as white_shares
 from .._types import Array, Float
 from ..layers.render import Retina
 from .component import MoireComponent
@@ -44,7 +44,7 @@ def _channels(fn, retina, channel, stack=None):
         lit = [i for i, e in enumerate(retina.plan.emitters) if e] or list(range(c))
         if len(lit) == 1:
             return stack[lit[0]]
-        shares = luminance_shares([retina.wavelengths[i] for i in lit], fn)
+        shares = white_shares(fn, [retina.wavelengths[i] for i in lit])
         return sum(s * stack[i] / jnp.mean(stack[i]) for s, i in zip(shares, lit))
     if not (isinstance(channel, int) and -c <= channel < c):
         raise ValueError(f"{fn}: channel must be None (the luminance of the lit channels) or an index in [-{c}, "

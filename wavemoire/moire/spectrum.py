@@ -49,7 +49,7 @@ from ..elements.aperture import pupil_spread, soft_disc
 from ..eye.focus import residual_defocus
 from ..layers.geometry import front_gap, stack_radii
 from ..retina.view import eye_projection
-from ..color import luminance_shares
+from ..color import shares as white_shares
 from .selection import selection
 
 __all__ = ["lattice_spectrum", "check_scene", "Spectrum", "Lattice", "lattice", "channel_amplitude", "gap_transfer",
@@ -125,7 +125,7 @@ def lattice_spectrum(scene, *, fn: str = "visibility", band: float | None = None
     band = band if band is not None else (scene.plan.band if scene.eye.pupil_diameter is None else None)
     variants = [False] + ([True] if band is not None else [])
     bands = [band if banded else None for banded in variants]
-    shares = luminance_shares([scene.wavelengths[i] for i in lat.channels], fn)
+    shares = white_shares(fn, [scene.wavelengths[i] for i in lat.channels])
     if sel.nodes == (1, 1):
         sums = _sums(scene, lat, bands)
         half = None
@@ -211,9 +211,17 @@ def intensity_series(layer, orders, lam, channel, scale, band, rd, cd):
         g, h = layer.coefficients(o, lam, channel=channel, scale=scale)
         return (h * taper(safe_sqrt(jnp.sum(g**2, axis=-1)), band)).astype(cd)
 
-    a = jnp.asarray(layer.pattern.band_orders(band, scale=scale), rd)
-    h_a = tapered(a)
-    return jax.lax.map(lambda n: jnp.sum(h_a * jnp.conj(tapered(a - n[None]))), orders, batch_size=256)
+    # Σ_a h(a) conj(h(a - n)) over the band's static orders: the harmonics on their order grid, autocorrelated by
+    # FFT on a grid of 4 A + 1 a side (no wrap-around), read at the (whole-number) orders asked for.
+    a = np.asarray(layer.pattern.band_orders(band, scale=scale), int)
+    reach = np.max(np.abs(a), axis=0)
+    size = tuple(int(4 * r + 1) for r in reach)
+    grid = jnp.zeros(size, cd).at[a[:, 0] % size[0], a[:, 1] % size[1]].set(tapered(jnp.asarray(a, rd)))
+    spectrum = jnp.fft.fft2(grid)
+    corr = jnp.fft.ifft2(spectrum * jnp.conj(spectrum))
+    n = jax.lax.stop_gradient(jnp.round(orders)).astype(jnp.int32)
+    inside = jnp.all(jnp.abs(n) <= 2 * jnp.asarray(reach)[None], axis=-1)
+    return jnp.where(inside, corr[n[:, 0] % size[0], n[:, 1] % size[1]], 0).astype(cd)
 
 
 def _sums(scene, lat, bands) -> list:

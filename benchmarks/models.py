@@ -1,0 +1,253 @@
+"""Real displays: coherent wave optics, incoherent wave optics and the geometric (intensity-product) model side by
+side, the incoherent closed form against the random-phase render, and the ISO 9241-303 judgement and optimisation.
+
+What is measured
+----------------
+**1. Three models on three stacks** (the defaults a user gets: ``rtol = 1e-2``, a 3 mm pupil at 0.3 m focused on
+the front layer): the paper's ITO film over a green PenTile (0.5 mm), an opaque 5 µm metal mesh (100 µm, 30°)
+over a white PenTile (0.2 mm) and the same mesh over a white RGB stripe (150 µm, 0.2 mm). Per model: the
+visibility with its estimated error, the time of one evaluation (jitted, compile excluded), the strongest
+component and the ISO 9241-303 worst ratio (contrast over the limit at its cycles/degree; <= 1 passes).
+
+**2. The random-phase average against the incoherent closed form**: the per-component RMS relative error of the
+K-realization render (the six most visible components) against the closed form at the render's band, the mean over four
+seeds: on a periodic window (exact bins: the render's contrasts are exact Fourier coefficients) and on the default
+stack's ITO over a green PenTile, 0.5 mm, on a non-periodic 2.4 mm window (Hann-windowed contrasts: leakage of
+neighbouring components adds a floor).
+
+**3. The incoherent quadrature: error against time**: the emitter directions' spacing in widths of the pupil's
+soft edge (``selection.NODE_SPACING``; the default 1.0) on the paper's stack, incoherent: V, its error against a
+spacing of 0.125, the embedded estimate (the half grid) and the time of one evaluation.
+
+**4. Where wave optics changes the answer**: the 5 µm metal mesh over a green PenTile and the paper's ITO film,
+incoherent, at gaps from 0 to 1 mm: the wave and geometric visibilities and their ratio.
+
+**5. ISO optimisation**: a 10 µm metal mesh (170 µm) 0.2 mm over a white PenTile, incoherent; ``optimize`` of its
+angle in [0°, 45°] with ``objective="iso"``: the landscape of the smooth worst ratio, the optimum and its exact ISO
+judgement.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import equinox as eqx  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import wavemoire as wm  # noqa: E402
+from _bench import run_parts  # noqa: E402
+from wavemoire.moire import selection as selection_module  # noqa: E402
+from wavemoire.moire.spectrum import lattice_spectrum  # noqa: E402
+from wavemoire.moire.visibility import _weights  # noqa: E402
+
+L = 0.3
+WHITE = (632e-9, 532e-9, 473e-9)
+
+
+def ito_stack(coherence="coherent"):
+    ito = wm.Layer(wm.ITOMesh((138e-6, 70e-6)), wm.ThinFilm(50e-9, 1.9))
+    return wm.Scene([ito, wm.Layer(wm.PenTile(), emitter=True)], 0.5e-3, wm.Eye(3e-3, L), L, coherence=coherence)
+
+
+def mesh_stack(coherence="coherent", rear="pentile", gap=0.2e-3, white=True, pitch=100e-6, angle=30.0, width=5e-6,
+               rtol=1e-2):
+    mesh = wm.Layer(wm.MetalMesh((pitch, pitch), angle=math.radians(angle), linewidth=width))
+    channels = ("red", "green", "blue") if white else ("green",)
+    pattern = wm.PenTile(channels=channels) if rear == "pentile" else wm.RGBStripe(channels=channels)
+    return wm.Scene([mesh, wm.Layer(pattern, emitter=True)], gap, wm.Eye(3e-3, L), L,
+                    wavelengths=WHITE if white else (532e-9,), coherence=coherence, rtol=rtol)
+
+
+def timed(f, repeats=3):
+    f()
+    best = math.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        jax.block_until_ready(f())
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def models(args, repeats, budget, report, data):
+    table = report.table(["stack", "model", "V", "error", "time (s)", "strongest: period (mm), c/deg, contrast",
+                          "ISO worst ratio", "ISO"], "llrrrlrl")
+    stacks = [("ITO film over green PenTile, 0.5 mm", ito_stack),
+              ("5 µm metal mesh over white PenTile, 0.2 mm", lambda c: mesh_stack(c)),
+              ("5 µm metal mesh over white RGB stripe, 0.2 mm", lambda c: mesh_stack(c, rear="stripe"))]
+    data["models"] = {}
+    for name, make in stacks:
+        for label, coherence, model in (("wave, coherent", "coherent", "wave"),
+                                        ("wave, incoherent", "incoherent", "wave"),
+                                        ("geometric", "incoherent", "geometric")):
+            scene = make(coherence)
+            v, e = (float(x) for x in wm.visibility(scene, error=True, model=model))
+            seconds = timed(lambda: wm.visibility(scene, model=model), 1 if args.quick else 3)
+            peak = wm.moire_peaks(scene, count=1, model=model)[0]
+            iso = wm.iso_judgement(scene, model=model)
+            data["models"][(name, label)] = v
+            table.add(name, label, f"{v:.4g}", f"{e:.2g}", f"{seconds:.3g}",
+                      f"{peak.period * 1e3:.3g}, {peak.cycles_per_degree:.3g}, {peak.contrast:.3g}",
+                      f"{iso['worst_ratio']:.3g}", "pass" if iso["pass"] else "FAIL")
+
+
+def periodic_stack(coherence, k=4):
+    w, gap = 1.2e-3, 0.5e-3
+    s = (L + gap) / L
+    ito = wm.Layer(wm.ITOMesh((w / 11, w / 13), gap=20e-6), wm.Amplitude(0.5))
+    oled = wm.Layer(wm.PenTile((w / 9 * s, w / 10 * s)), emitter=True)
+    return wm.Scene([ito, oled], gap, wm.Eye(3e-3, L), L, coherence=coherence, realizations=k,
+                    window=wm.Window((w, w), 8e-6, periodic=True))
+
+
+def window_stack(coherence, k=4):
+    ito = wm.Layer(wm.ITOMesh((138e-6, 70e-6)), wm.ThinFilm(50e-9, 1.9))
+    return wm.Scene([ito, wm.Layer(wm.PenTile(), emitter=True)], 0.5e-3, wm.Eye(3e-3, L), L, coherence=coherence,
+                    realizations=k, window=wm.Window((2.4e-3, 2.4e-3), 4e-6), route="plane")
+
+
+def partial(args, repeats, budget, report, data):
+    table = report.table(["window", "K", "RMS relative error (mean of 4 seeds)", "seeds", "x sqrt(K)",
+                          "render time (s)"], "lrrlrr")
+    data["partial"] = {}
+    ks = (4, 16, 64) if args.quick else (4, 16, 64, 256, 1024, 4096)
+    for name, make, hann in (("periodic 1.2 mm (exact bins)", periodic_stack, None),
+                             ("default stack, 2.4 mm (Hann)", window_stack, "hann")):
+        inc = make("incoherent")
+        spec = lattice_spectrum(inc, band=inc.plan.band)
+        c = np.asarray(2 * np.abs(spec.component)) * np.asarray(spec.moire)
+        _, weight = _weights(inc, spec.frequency, "barten", 100.0, 10.0)
+        top = np.argsort(-(c * np.asarray(weight)))[:6]  # the six most visible (low frequencies a window resolves)
+        freqs = np.asarray(spec.frequency)[top]
+        for k in ks if hann is None else ks[:4]:
+            errs, seconds = [], 0.0
+            for seed in range(4):
+                t = time.perf_counter()
+                retina = wm.render(make("partial", k), key=jax.random.PRNGKey(seed))
+                retina.intensity.block_until_ready()
+                seconds += time.perf_counter() - t
+                m = np.array([float(wm.moire_contrast(retina, jnp.asarray(f), window=hann)) for f in freqs])
+                errs.append(float(np.sqrt(np.mean((m / c[top] - 1) ** 2))))
+            mean = float(np.mean(errs))
+            data["partial"].setdefault(name, []).append((k, mean))
+            table.add(name, k, f"{mean:.3g}", ", ".join(f"{e:.2g}" for e in errs), f"{mean * math.sqrt(k):.3g}",
+                      f"{seconds / 4:.3g}")
+
+
+def quadrature(args, repeats, budget, report, data):
+    table = report.table(["NODE_SPACING", "directions", "V", "error vs 0.125", "embedded estimate", "time (s)"],
+                         "rrrrrr")
+    saved = selection_module.NODE_SPACING
+    rows = []
+    try:
+        for spacing in (0.125, 2.0, 1.5, 1.0, 0.5, 0.25):
+            selection_module.NODE_SPACING = spacing
+            selection_module._CACHE.clear()
+            scene = ito_stack("incoherent")
+            v, e = (float(x) for x in wm.visibility(scene, error=True))
+            seconds = timed(lambda: wm.visibility(scene), 1 if args.quick else 3)
+            n = selection_module.selection(scene).nodes
+            rows.append((spacing, n, v, e, seconds))
+    finally:
+        selection_module.NODE_SPACING = saved
+        selection_module._CACHE.clear()
+    reference = rows[0][2]
+    data["quadrature"] = rows
+    for spacing, n, v, e, seconds in rows[1:]:
+        table.add(f"{spacing:g}" + (" (default)" if spacing == saved else ""), f"{n[0]} x {n[1]}", f"{v:.6g}",
+                  f"{abs(v - reference):.2g}", f"{e:.2g}", f"{seconds:.3g}")
+
+
+def gaps(args, repeats, budget, report, data):
+    table = report.table(["stack", "gap (mm)", "V wave, incoherent", "V geometric", "wave / geometric"], "lrrrr")
+    data["gaps"] = {}
+    for name, make in (("5 µm metal mesh over green PenTile",
+                        lambda g: mesh_stack("incoherent", gap=g, white=False)),
+                       ("ITO film over green PenTile", None)):
+        for gap in (0.0, 0.02e-3, 0.1e-3, 0.5e-3, 1.0e-3):
+            if make is None:
+                ito = wm.Layer(wm.ITOMesh((138e-6, 70e-6)), wm.ThinFilm(50e-9, 1.9))
+                scene = wm.Scene([ito, wm.Layer(wm.PenTile(), emitter=True)], gap, wm.Eye(3e-3, L), L,
+                                 coherence="incoherent")
+            else:
+                scene = make(gap)
+            vw, vg = float(wm.visibility(scene)), float(wm.visibility(scene, model="geometric"))
+            data["gaps"].setdefault(name, []).append((gap, vw, vg))
+            table.add(name, f"{gap * 1e3:g}", f"{vw:.4g}", f"{vg:.4g}", f"{vw / vg:.3g}" if vg > 0 else "-")
+
+
+def iso(args, repeats, budget, report, data):
+    scene = mesh_stack("incoherent", pitch=170e-6, angle=0.0, width=10e-6, rtol=0.03)
+    before = wm.iso_judgement(scene)
+    t = time.perf_counter()
+    design = wm.optimize(scene, ["layers[0].pattern.angle"], [(0.0, math.radians(45))], objective="iso",
+                         grid=8 if args.quick else 16, starts=2, max_steps=8 if args.quick else 16, progress=False)
+    seconds = time.perf_counter() - t
+    data["iso"] = design
+    table = report.table(["design", "angle (°)", "smooth worst ratio", "worst ratio", "worst component (c/deg, "
+                          "contrast, limit)", "ISO"], "lrrrll")
+    for label, angle, smooth, judged in (("start", 0.0, design.visibility_before, before),
+                                         ("optimum", math.degrees(float(design.value[0])), design.visibility_after,
+                                          design.iso)):
+        c = judged["components"][0]
+        table.add(label, f"{angle:.3g}", f"{smooth:.3g}", f"{judged['worst_ratio']:.3g}",
+                  f"{c['cycles_per_degree']:.3g}, {c['contrast']:.3g}, {c['iso_limit']:.3g}",
+                  "pass" if judged["pass"] else "FAIL")
+    report.note(f"ISO optimisation: {seconds:.0f} s in all (sweep {design.seconds['sweep']:.0f} s over "
+                f"{len(design.landscape['axes'][0])} angles, refine {design.seconds['refine']:.0f} s, polish "
+                f"{design.seconds['polish']:.0f} s); the landscape is in the plot.", flush=True)
+    lands = report.table(["angle (°)"] + [f"{math.degrees(a):.3g}" for a in design.landscape["axes"][0]])
+    lands.add("smooth worst ratio", *[f"{x:.3g}" for x in np.asarray(design.landscape["visibility"])])
+
+
+def plot(data, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
+    ax = axes[0]
+    for name, rows in data.get("partial", {}).items():
+        k, e = np.array(rows).T
+        ax.loglog(k, e, "o-", label=name)
+    if data.get("partial"):
+        k = np.array([4, 1024])
+        first = next(iter(data["partial"].values()))
+        ax.loglog(k, first[0][1] * np.sqrt(k[0] / k), "k:", label="1/sqrt(K)")
+    ax.set_xlabel("random-phase realizations K")
+    ax.set_ylabel("RMS relative error vs the incoherent closed form")
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    for name, rows in data.get("gaps", {}).items():
+        g, vw, vg = np.array(rows).T
+        ax.plot(g * 1e3, vw / vg, "o-", label=name)
+    ax.axhline(1, color="k", lw=0.5)
+    ax.set_xlabel("gap (mm)")
+    ax.set_ylabel("V wave (incoherent) / V geometric")
+    ax.legend(fontsize=8)
+    ax = axes[2]
+    design = data.get("iso")
+    if design is not None:
+        a = np.degrees(design.landscape["axes"][0])
+        ax.plot(a, np.asarray(design.landscape["visibility"]), "o-", label="landscape (smooth worst ratio)")
+        ax.plot(np.degrees(design.value[0]), design.visibility_after, "r*", ms=12, label="optimum")
+        ax.axhline(1, color="k", lw=0.5, label="ISO 9241-303 limit")
+        ax.set_xlabel("metal mesh angle (°)")
+        ax.set_ylabel("contrast / ISO limit")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    run_parts(__doc__, "models", "Real displays: wave (coherent, incoherent) and geometric models, ISO 9241-303",
+              {"models": models, "partial": partial, "quadrature": quadrature, "gaps": gaps, "iso": iso}, plot,
+              "Each figure with the defaults a user gets unless the row says otherwise.",
+              quick_help="fewer realizations and a coarser ISO landscape", budget=None, repeats=False)
