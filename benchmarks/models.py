@@ -122,7 +122,10 @@ def partial(args, repeats, budget, report, data):
         spec = lattice_spectrum(inc, band=inc.plan.band)
         c = np.asarray(2 * np.abs(spec.component)) * np.asarray(spec.moire)
         _, weight = _weights(inc, spec.frequency, "barten", 100.0, 10.0)
-        top = np.argsort(-(c * np.asarray(weight)))[:6]  # the six most visible (low frequencies a window resolves)
+        # The six most visible that the window resolves (at least 3 periods along an axis: visibility's MIN_BINS).
+        f = np.asarray(spec.frequency)
+        bins = np.maximum(np.abs(f[:, 0]) * inc.plan.window[1], np.abs(f[:, 1]) * inc.plan.window[0])
+        top = np.argsort(-(c * np.asarray(weight) * (bins >= 3)))[:6]
         freqs = np.asarray(spec.frequency)[top]
         for k in ks if hann is None else ks[:4]:
             errs, seconds = [], 0.0

@@ -356,3 +356,19 @@ pattern = { type = "PenTile", channels = ["red", "green", "blue"] }
         assert len(report["components"][0]["channel_contrast"]) == 3
         assert (out / "moire.png").stat().st_size > 0 and (out / "retina.png").stat().st_size > 0
     assert "ISO 9241-303:" in capsys.readouterr().out
+
+
+@pytest.mark.slow  # a few minutes: the white incoherent closed form over a landscape, then BFGS
+def test_optimize_iso_finds_a_metal_mesh_angle_that_passes():
+    """A 10 µm metal mesh (170 µm) 0.2 mm over a white PenTile, incoherent, fails ISO 9241-303 at 0°; optimising its
+    angle for the worst ISO ratio finds one that passes (the judgement of the optimum is exact, from moire_peaks
+    with the standard's limit; the landscape is the smooth maximum)."""
+    mesh = wm.Layer(wm.MetalMesh((170e-6, 170e-6), linewidth=10e-6))
+    oled = wm.Layer(wm.PenTile(channels=("red", "green", "blue")), emitter=True)
+    scene = stack([mesh, oled], 0.2e-3, wavelengths=(632e-9, 532e-9, 473e-9), coherence="incoherent", rtol=0.03)
+    assert not wm.iso_judgement(scene)["pass"]
+    design = wm.optimize(scene, ["layers[0].pattern.angle"], [(0.0, np.radians(45))], objective="iso", grid=8,
+                         starts=1, max_steps=8, progress=False)
+    print(np.degrees(design.value), design.iso["worst_ratio"], design.landscape["visibility"])
+    assert design.objective == "iso" and design.iso["pass"] and design.iso["worst_ratio"] < 1
+    assert design.visibility_after <= float(np.min(design.landscape["visibility"])) * (1 + 1e-6)

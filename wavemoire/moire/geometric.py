@@ -33,9 +33,9 @@ import numpy as np
 from ..color import shares as white_shares
 from ..elements.aperture import pupil_spread
 from ..layers.geometry import stack_radii
-from ..retina.view import eye_projection
-from .selection import BANK_FACTOR, BANK_ORDERS, FINER, MARGIN, TAU_PER_RTOL, _bank
-from .spectrum import Spectrum, check_scene, eye_transfer, intensity_series
+from .selection import (BANK_FACTOR, BANK_ORDERS, FINER, MARGIN, TAU_PER_RTOL, Digested, _bank,
+                        coefficient_envelope, partner_window)
+from .spectrum import Spectrum, check_scene, eye_transfer, frame, intensity_series
 
 __all__ = ["geometric_spectrum", "GeometricSelection", "otf", "OTF_SPACING"]
 
@@ -45,7 +45,7 @@ OTF_SPACING = 0.5
 
 
 @dataclass(frozen=True, eq=False)
-class GeometricSelection:
+class GeometricSelection(Digested):
     """The static structure of the geometric closed form: the front combinations ``combo_orders`` ``(K, N-1, 2)``
     (one of each ``±m``) with their reported-level flags ``coarse``, the last layer's window ``window`` ``(W, 2)``,
     the OTF quadrature's nodes per axis ``nodes`` and the radius of the OTF's support ``radius`` (cycles/m)."""
@@ -57,12 +57,6 @@ class GeometricSelection:
     radius: float
     tau: float
     digest: str
-
-    def __hash__(self):
-        return hash(self.digest)
-
-    def __eq__(self, other):
-        return isinstance(other, GeometricSelection) and other.digest == self.digest
 
     @property
     def components(self) -> int:
@@ -116,13 +110,7 @@ def _build(scene, key) -> GeometricSelection:
         bank = max(BANK_FACTOR * fc, BANK_ORDERS * finest)
     banks = [_bank(scene, k, bank, L / radii[k]) for k in used]
     *fronts, (w_orders, w_g, w_mag) = banks
-    w_f = np.hypot(w_g[:, 0], w_g[:, 1])
-    srt = np.argsort(w_f)
-    f_sorted, env_sorted = w_f[srt], np.maximum.accumulate(w_mag[srt][::-1])[::-1] / w_mag.max()
-
-    def envelope(f):
-        i = np.minimum(np.searchsorted(f_sorted, np.maximum(f, 0.0)), len(f_sorted) - 1)
-        return env_sorted[i]
+    envelope = coefficient_envelope(w_g, w_mag)
 
     idx = np.zeros((1, 0), int)
     bound = np.ones(1)
@@ -144,17 +132,7 @@ def _build(scene, key) -> GeometricSelection:
     order = np.argsort(-bound, kind="stable")
     combo, bound = combo[order], bound[order]
 
-    last = scene.layers[used[-1]].pattern
-    a = np.asarray(last.nominal, float).reshape(2, 2)
-    b = np.linalg.inv(a).T / (L / radii[used[-1]])
-    active = np.array(last.active_axes)
-    corners = np.array([[u, v] for u in (-0.5, 0.5) for v in (-0.5, 0.5)]) * active
-    residual = np.max(np.hypot(*(corners @ b.T).T))
-    reach = [int(math.ceil((radius + residual) * np.linalg.norm(a[:, j]) * (L / radii[used[-1]]))) + 1
-             if active[j] else 0 for j in range(2)]
-    grid = np.stack(np.meshgrid(np.arange(-reach[0], reach[0] + 1), np.arange(-reach[1], reach[1] + 1),
-                                indexing="ij"), axis=-1).reshape(-1, 2)
-    window = grid[np.hypot(*(grid @ b.T).T) <= radius + residual].astype(float)
+    window, _ = partner_window(scene.layers[used[-1]].pattern, L / radii[used[-1]], radius)
     if pupil is None:
         nodes = 1
     else:
@@ -204,14 +182,7 @@ def geometric_spectrum(scene, *, fn: str = "visibility", band: float | None = No
     check_scene(fn, scene)
     sel = geometric_selection(scene)
     plan = scene.plan
-    used = list(plan.layers)
-    n = len(used)
-    rd = jnp.result_type(scene.distance)
-    cd = jnp.result_type(rd, jnp.complex64)
-    L = scene.distance
-    theta, phi = scene.view_angle[0], scene.view_angle[1]
-    radii = stack_radii(L, scene.gaps, jnp.cos(theta))
-    projection = eye_projection(theta, phi)
+    used, n, rd, cd, L, radii, projection = frame(scene)
     band = band if band is not None else scene.band
     band = band if band is not None else (plan.band if scene.eye.pupil_diameter is None else None)
     last = scene.layers[used[-1]]

@@ -59,8 +59,18 @@ MAX_BANK = 400_000
 _CACHE: dict = {}
 
 
+class Digested:
+    """Equal and hashed by ``digest`` (the scene content it was built from): a static structure that jit caches."""
+
+    def __hash__(self):
+        return hash(self.digest)
+
+    def __eq__(self, other):
+        return type(other) is type(self) and other.digest == self.digest
+
+
 @dataclass(frozen=True, eq=False)
-class Selection:
+class Selection(Digested):
     """The static structure (numpy) of a scene's closed-form moiré (module docstring).
 
     Attributes:
@@ -94,12 +104,6 @@ class Selection:
     radius: float
     digest: str
     nodes: tuple[int, int] = (1, 1)
-
-    def __hash__(self):
-        return hash(self.digest)
-
-    def __eq__(self, other):
-        return isinstance(other, Selection) and other.digest == self.digest
 
     @property
     def components(self) -> int:
@@ -221,14 +225,7 @@ def _build(scenes, key) -> Selection:
     *fronts, (w_orders, w_g, w_mag) = banks
     last = scene.layers[used[-1]].pattern
 
-    # The last layer's envelope: the largest coefficient at or above each frequency.
-    w_f = np.hypot(w_g[:, 0], w_g[:, 1])
-    srt = np.argsort(w_f)
-    f_sorted, env_sorted = w_f[srt], np.maximum.accumulate(w_mag[srt][::-1])[::-1] / w_mag.max()
-
-    def envelope(f):
-        i = np.minimum(np.searchsorted(f_sorted, np.maximum(f, 0.0)), len(f_sorted) - 1)
-        return env_sorted[i]
+    envelope = coefficient_envelope(w_g, w_mag)
 
     # Front combinations, pruned layer by layer with the remaining layers' bound 1.
     fine = tau / FINER
@@ -247,12 +244,6 @@ def _build(scenes, key) -> Selection:
         idx = np.concatenate([idx[s], keep[t][:, None]], axis=1)
         bound = cand[s, t]
         freq = freq[s] + g[keep[t]]
-    # The last layer's partner window (below) and, for incoherent light, the emitter's tilt: up to half a cell.
-    a = np.asarray(last.nominal, float).reshape(2, 2)
-    b = np.linalg.inv(a).T / (L / radii[used[-1]])  # front-plane reciprocal vectors (columns)
-    active = np.array(last.active_axes)
-    corners = np.array([[u, v] for u in (-0.5, 0.5) for v in (-0.5, 0.5)]) * active
-    residual = np.max(np.hypot(*(corners @ b.T).T))
     if incoherent:
         # Every combination finds emitter directions that reach the pupil; a pair's moiré is bounded by the
         # emitter intensity's harmonic at their frequencies' difference, so a combination's strongest pair is with
@@ -276,14 +267,9 @@ def _build(scenes, key) -> Selection:
     combo_orders = np.stack([front[j][combo[:, j]] for j in range(len(fronts))], axis=1).astype(int)
     coarse = bound >= (PAIR_RATIO * tau if incoherent else tau)
 
-    # The partner window: the last layer's orders whose frequency can lie in the disc, given a residual of up to
-    # half a cell from the rounded anchor.
     # The window is around the anchor rounded from the (tilted) frequency: the residual holds either way.
-    reach = [int(math.ceil((radius + residual) * np.linalg.norm(a[:, j]) * (L / radii[used[-1]]))) + 1
-             if active[j] else 0 for j in range(2)]
-    grid = np.stack(np.meshgrid(np.arange(-reach[0], reach[0] + 1), np.arange(-reach[1], reach[1] + 1),
-                                indexing="ij"), axis=-1).reshape(-1, 2)
-    window = grid[np.hypot(*(grid @ b.T).T) <= radius + residual].astype(float)
+    window, b = partner_window(last, L / radii[used[-1]], radius)
+    active = np.array(last.active_axes)
 
     # Pairs of combinations.
     if incoherent:
@@ -318,6 +304,37 @@ def _build(scenes, key) -> Selection:
     except ValueError as err:
         raise ClosedFormTooLarge(str(err)) from None
     return sel
+
+
+def coefficient_envelope(g, mag):
+    """``envelope(f)``: the largest of a layer's coefficient magnitudes ``mag`` (relative to the largest) at or
+    above the frequency ``f`` (its harmonics at ``g`` ``(K, 2)``, cycles/m): a bound for a partner that must lie at
+    least ``f`` from DC."""
+    f = np.hypot(g[:, 0], g[:, 1])
+    srt = np.argsort(f)
+    f_sorted, env_sorted = f[srt], np.maximum.accumulate(mag[srt][::-1])[::-1] / mag.max()
+
+    def envelope(x):
+        i = np.minimum(np.searchsorted(f_sorted, np.maximum(x, 0.0)), len(f_sorted) - 1)
+        return env_sorted[i]
+
+    return envelope
+
+
+def partner_window(pattern, scale: float, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(window (W, 2), b)``: the static offsets of a last layer's orders around an anchor rounded to the nearest
+    order (a residual of up to half a cell) whose frequency can lie within ``radius`` (cycles/m) of DC, and the
+    layer's front-plane reciprocal vectors ``b`` (columns; the pattern seen at ``scale``)."""
+    a = np.asarray(pattern.nominal, float).reshape(2, 2)
+    b = np.linalg.inv(a).T / scale
+    active = np.array(pattern.active_axes)
+    corners = np.array([[u, v] for u in (-0.5, 0.5) for v in (-0.5, 0.5)]) * active
+    residual = np.max(np.hypot(*(corners @ b.T).T))
+    reach = [int(math.ceil((radius + residual) * np.linalg.norm(a[:, j]) * scale)) + 1 if active[j] else 0
+             for j in range(2)]
+    grid = np.stack(np.meshgrid(np.arange(-reach[0], reach[0] + 1), np.arange(-reach[1], reach[1] + 1),
+                                indexing="ij"), axis=-1).reshape(-1, 2)
+    return grid[np.hypot(*(grid @ b.T).T) <= radius + residual].astype(float), b
 
 
 NODE_SPACING = 1.0

@@ -281,6 +281,18 @@ class Lattice:
     shift: jax.Array
 
 
+def frame(scene):
+    """``(used, n, rd, cd, L, radii, projection)``: the rendered layers and their count, the real and complex dtypes,
+    the viewing distance, the layers' distances along the line of sight and the projection of the layer frame into
+    the eye's (traced)."""
+    used = list(scene.plan.layers)
+    rd = jnp.result_type(scene.distance)
+    theta, phi = scene.view_angle[0], scene.view_angle[1]
+    radii = stack_radii(scene.distance, scene.gaps, jnp.cos(theta))
+    return (used, len(used), rd, jnp.result_type(rd, jnp.complex64), scene.distance, radii,
+            eye_projection(theta, phi))
+
+
 def lattice(scene, tilt=None) -> Lattice:
     """The scene's :class:`Lattice` (its :func:`~wavemoire.moire.selection.selection` with the traced geometry);
     ``tilt`` ``(2,)``: the emitter's light leaves it tilted by ``tilt`` in its reciprocal-lattice coordinates (the
@@ -288,14 +300,7 @@ def lattice(scene, tilt=None) -> Lattice:
     the last layer's partners re-anchored around the shifted frequencies."""
     sel = selection(scene)
     plan = scene.plan
-    used = list(plan.layers)
-    n = len(used)
-    rd = jnp.result_type(scene.distance)
-    cd = jnp.result_type(rd, jnp.complex64)
-    L = scene.distance
-    theta, phi = scene.view_angle[0], scene.view_angle[1]
-    radii = stack_radii(L, scene.gaps, jnp.cos(theta))  # along the line of sight
-    projection = eye_projection(theta, phi)  # layer frame -> eye frame
+    used, n, rd, cd, L, radii, projection = frame(scene)
     last = scene.layers[used[-1]]
     scale_w = L / radii[n - 1]
     lattice_w = last.pattern.lattice() * scale_w  # the last layer's lattice vectors on the front plane (columns)
