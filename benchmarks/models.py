@@ -148,7 +148,7 @@ def quadrature(args, repeats, budget, report, data):
     saved = selection_module.NODE_SPACING
     rows = []
     try:
-        for spacing in (0.125, 2.0, 1.5, 1.0, 0.5, 0.25):
+        for spacing in (0.125, 2.0, 1.0, 0.5, 0.25):
             selection_module.NODE_SPACING = spacing
             selection_module._CACHE.clear()
             scene = ito_stack("incoherent")

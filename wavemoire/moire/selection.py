@@ -60,13 +60,17 @@ _CACHE: dict = {}
 
 
 class Digested:
-    """Equal and hashed by ``digest`` (the scene content it was built from): a static structure that jit caches."""
+    """Equal and hashed by ``digest`` (the scene content it was built from) and its quadrature ``nodes`` (set by a
+    module constant, which a study may change): a static structure that jit caches."""
+
+    def _key(self):
+        return self.digest, getattr(self, "nodes", None)
 
     def __hash__(self):
-        return hash(self.digest)
+        return hash(self._key())
 
     def __eq__(self, other):
-        return type(other) is type(self) and other.digest == self.digest
+        return type(other) is type(self) and other._key() == self._key()
 
 
 @dataclass(frozen=True, eq=False)

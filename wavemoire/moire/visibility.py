@@ -11,7 +11,8 @@ suprathreshold moiré):
 
 With Barten's CSF (absolute) ``V >= 1`` means the moiré can be seen. Contrasts come from the closed-form lattice
 spectrum (``source="theory"``, :mod:`wavemoire.moire.spectrum`: exact for the coherent render of flat lattices in
-general position, milliseconds, smooth) or are measured on the rendered retina at the same frequencies
+general position, milliseconds, smooth; for incoherent light the expectation of the random-phase render; with
+``model="geometric"`` the intensity product, :mod:`wavemoire.moire.geometric`) or are measured on the rendered retina at the same frequencies
 (``source="retina"``: any scene the render takes, the ``count`` strongest components chosen by the theory when it
 applies, else the predicted beats of the plan).
 """
@@ -142,7 +143,7 @@ def visibility(scene: Scene, *, csf: str = "barten", beta: float = 2.0, luminanc
         beta: Minkowski pooling exponent (>= 1; 2: energy; large: the most visible component).
         luminance: mean luminance of the display (cd/m², Barten's CSFs).
         field: angular size of the display region watched (degrees, Barten's CSFs).
-        source: ``"theory"`` (the closed-form lattice spectrum, coherent flat scenes: fast and smooth) or
+        source: ``"theory"`` (the closed-form lattice spectrum of flat scenes, coherent or incoherent: fast and smooth) or
             ``"retina"`` (render the scene and measure the ``count`` strongest components on it).
         count: components measured for ``source="retina"``.
         key: the partial-coherence key for ``source="retina"``.
