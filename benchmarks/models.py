@@ -116,6 +116,7 @@ def partial(args, repeats, budget, report, data):
                           "render time (s)"], "lrrlrr")
     data["partial"] = {}
     ks = (4, 16, 64) if args.quick else (4, 16, 64, 256, 1024, 4096)
+    hann_ks = ks[:3]  # the default stack's weak moiré is far below the speckle of a 2.4 mm window: 3 rows show the trend
     for name, make, hann in (("periodic 1.2 mm (exact bins)", periodic_stack, None),
                              ("default stack, 2.4 mm (Hann)", window_stack, "hann")):
         inc = make("incoherent")
@@ -127,7 +128,7 @@ def partial(args, repeats, budget, report, data):
         bins = np.maximum(np.abs(f[:, 0]) * inc.plan.window[1], np.abs(f[:, 1]) * inc.plan.window[0])
         top = np.argsort(-(c * np.asarray(weight) * (bins >= 3)))[:6]
         freqs = np.asarray(spec.frequency)[top]
-        for k in ks if hann is None else ks[:4]:
+        for k in ks if hann is None else hann_ks:
             errs, seconds = [], 0.0
             for seed in range(4):
                 t = time.perf_counter()
@@ -189,7 +190,7 @@ def iso(args, repeats, budget, report, data):
     before = wm.iso_judgement(scene)
     t = time.perf_counter()
     design = wm.optimize(scene, ["layers[0].pattern.angle"], [(0.0, math.radians(45))], objective="iso",
-                         grid=8 if args.quick else 16, starts=2, max_steps=8 if args.quick else 16, progress=False)
+                         grid=8 if args.quick else 12, starts=2, max_steps=8 if args.quick else 12, progress=False)
     seconds = time.perf_counter() - t
     data["iso"] = design
     table = report.table(["design", "angle (°)", "smooth worst ratio", "worst ratio", "worst component (c/deg, "

@@ -316,15 +316,7 @@ def eqx_set(scene, x):
                        (pattern.pitch.at[0].set(x[0]), x[1]))
 
 
-def test_render_command_on_a_white_incoherent_scene(tmp_path, capsys):
-    """``wavemoire render --model geometric`` and the wave model on a white, incoherent scene: the summary names
-    the model and carries the ISO judgement; the moiré figure is written."""
-    import json
-
-    from wavemoire.app.cli import main
-
-    path = tmp_path / "white.toml"
-    path.write_text("""
+WHITE_FILE = """
 [viewer]
 distance = 0.3
 [eye]
@@ -345,17 +337,39 @@ gap_mm = 0.5
 [[layer]]
 emitter = true
 pattern = { type = "PenTile", channels = ["red", "green", "blue"] }
-""")
-    for model in ("geometric", "wave"):
-        out = tmp_path / model
-        assert main(["render", str(path), "--model", model, "--out", str(out)]) == 0
-        info = json.loads((out / "summary.json").read_text())
-        report = info["visibility"]
-        assert report["model"] == model and report["coherence"] == "incoherent"
-        assert report["iso"]["pass"] in (True, False) and report["iso"]["worst_ratio"] > 0
-        assert len(report["components"][0]["channel_contrast"]) == 3
-        assert (out / "moire.png").stat().st_size > 0 and (out / "retina.png").stat().st_size > 0
+"""
+
+
+def _render_command(tmp_path, capsys, text, model, channels):
+    import json
+
+    from wavemoire.app.cli import main
+
+    path = tmp_path / "scene.toml"
+    path.write_text(text)
+    out = tmp_path / model
+    assert main(["render", str(path), "--model", model, "--out", str(out)]) == 0
+    report = json.loads((out / "summary.json").read_text())["visibility"]
+    assert report["model"] == model and report["coherence"] == "incoherent"
+    worst = max(c["contrast"] / c["iso_limit"] for c in report["iso"]["components"])
+    assert abs(report["iso"]["worst_ratio"] - worst) <= 1e-12 * worst
+    assert report["iso"]["pass"] is all(c["contrast"] <= c["iso_limit"] for c in report["iso"]["components"])
+    assert len(report["components"][0].get("channel_contrast", [None])) == channels
+    assert (out / "moire.png").stat().st_size > 0 and (out / "retina.png").stat().st_size > 0
     assert "ISO 9241-303:" in capsys.readouterr().out
+
+
+def test_render_command_on_an_incoherent_scene_with_the_geometric_model(tmp_path, capsys):
+    """``wavemoire render --model geometric``: the summary names the model and carries the ISO judgement (its worst
+    ratio that of its components against their limits); the images are written."""
+    green = WHITE_FILE.replace("[632, 532, 473]", "[532]").replace('["red", "green", "blue"]', '["green"]')
+    _render_command(tmp_path, capsys, green, "geometric", 1)
+
+
+@pytest.mark.slow  # 45 s: the white incoherent closed form, banded (the render's) and converged
+def test_render_command_on_a_white_incoherent_scene(tmp_path, capsys):
+    """The wave model on a white incoherent scene: each component's three channels, the sRGB images."""
+    _render_command(tmp_path, capsys, WHITE_FILE, "wave", 3)
 
 
 @pytest.mark.slow  # a few minutes: the white incoherent closed form over a landscape, then BFGS

@@ -68,7 +68,7 @@ def closed_form_report(scene, model: str = "wave") -> dict:
                  + ("; a white screen's luminance (each lit channel relative to its mean, weighted by its share of "
                     "D65 white)" if sum(1 for e in scene.plan.emitters if e) > 1 else ""),
         "components": [p.as_dict() for p in moire_peaks(scene, count=COMPONENTS, model=model)],
-        "iso": iso_judgement(scene, model=model),
+        "iso": iso_judgement(scene, count=COMPONENTS, model=model),  # moire_peaks' compiled program
         "render": {"route": rendered["route"], "band": rendered["band"], "visibility": rendered["visibility"],
                    "error": rendered["error"],
                    "note": "the lattice route's image is the closed form's field (its moiré is the converged one, "

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 
 from .._types import Array, Float, Param
 
-__all__ = ["iso_limit", "iso_ratio", "ISO_FLOOR", "ISO_CORNERS", "ISO_BETA"]
+__all__ = ["iso_limit", "iso_ratio", "ISO_FLOOR", "ISO_CORNERS", "ISO_BETA", "ISO_COUNT"]
 
 ISO_FLOOR = 0.07
 """The limit of a moiré's fundamental contrast from 0.5 to 7 cycles/degree."""
@@ -28,6 +28,10 @@ ISO_CORNERS = (7.0, 12.0)
 ISO_BETA = 16.0
 """The Minkowski exponent of the smooth maximum that ``optimize(objective="iso")`` minimises: at most
 ``M^(1/16)`` above the worst ratio of ``M`` components (1.14x for 8), and exact where one component dominates."""
+
+
+ISO_COUNT = 8
+"""Components with the largest ratios that the ISO judgement lists (``iso_judgement``, ``summary.json``)."""
 
 
 def iso_limit(u: Param) -> Float[Array, "..."]:

@@ -30,7 +30,7 @@ from ..layers.render import MODELS
 from ..layers.scene import Scene
 from .component import MoireComponent
 from .csf import CSFS, contrast_sensitivity, cycles_per_degree
-from .iso import iso_ratio
+from .iso import ISO_COUNT, iso_ratio
 from .selection import selection
 from .spectrum import check_scene, lattice_spectrum
 
@@ -249,8 +249,9 @@ def _peak_arrays(scene, csf_name, luminance, field, count, model="wave"):
     if spec.half_nodes is not None:
         error = error + 2 * jnp.abs(spec.component - spec.half_nodes)
     top = jax.lax.top_k(s * contrast, count)[1]
+    worst = jax.lax.top_k(iso_ratio(contrast, u), min(ISO_COUNT, contrast.shape[0]))[1]  # the ISO judgement's
     return (top, spec.frequency[top], u[top], contrast[top], s[top], error[top], spec.orders[top],
-            2 * jnp.abs(spec.channels[:, top]))
+            2 * jnp.abs(spec.channels[:, top]), spec.frequency[worst], u[worst], contrast[worst])
 
 
 def peak_arrays(scene: Scene, *, csf: str = "barten", luminance: float = 100.0, field: float = 10.0, count: int = 8,
@@ -271,10 +272,11 @@ def peak_arrays(scene: Scene, *, csf: str = "barten", luminance: float = 100.0, 
     if count > components:
         raise ValueError(f"{fn}: count must be at most the {components} moiré components the closed form holds for "
                          f"this scene; got {count}")
-    top, freq, u, contrast, s, error, orders, per = _peak_arrays(scene, csf, float(luminance), float(field),
-                                                                 int(count), model)
+    top, freq, u, contrast, s, error, orders, per, f_iso, u_iso, c_iso = _peak_arrays(
+        scene, csf, float(luminance), float(field), int(count), model)
     return {"frequency": freq, "cycles_per_degree": u, "contrast": contrast, "weight": s, "visibility": s * contrast,
-            "error": error, "orders": orders, "iso_ratio": iso_ratio(contrast, u), "channel_contrast": per}
+            "error": error, "orders": orders, "iso_ratio": iso_ratio(contrast, u), "channel_contrast": per,
+            "iso_worst": {"frequency": f_iso, "cycles_per_degree": u_iso, "contrast": c_iso}}
 
 
 def moire_peaks(scene: Scene, *, csf: str = "barten", luminance: float = 100.0, field: float = 10.0,
@@ -296,24 +298,29 @@ def moire_peaks(scene: Scene, *, csf: str = "barten", luminance: float = 100.0, 
 
 
 def iso_judgement(scene: Scene, *, count: int = 8, model: str = "wave") -> dict:
-    """The scene's moiré against ISO 9241-303 (host-side; :mod:`wavemoire.moire.iso`): the ``count`` components with
-    the largest ratio of contrast to the standard's limit at their angular frequency, the worst ratio, its margin
-    (limit - contrast) and whether every component passes. JSON-ready."""
+    """The scene's moiré against ISO 9241-303 (host-side; :mod:`wavemoire.moire.iso`): the ``ISO_COUNT``
+    components with the largest ratio of contrast to the standard's limit at their angular frequency, the worst
+    ratio, its margin (limit - contrast) and whether every component passes. JSON-ready. It shares the compiled
+    program of ``moire_peaks(scene, count=count, model=model)`` (whose ``count`` components it does not need)."""
     fn = "iso_judgement"
     scene = _checks.scene(fn, scene)
     check_scene(fn, scene)
+    _checks.positive_int(fn, "count", count)
     if model == "geometric" or in_contact(scene):
         from .geometric import geometric_selection
 
         count = min(count, geometric_selection(scene).components)
     else:
         count = min(count, selection(scene).components)
-    peaks = moire_peaks(scene, csf="iso", count=count, model=model)
-    worst = peaks[0]
+    worst = peak_arrays(scene, count=count, model=model)["iso_worst"]
+    rows = []
+    for f, u, c in zip(np.asarray(worst["frequency"]), np.asarray(worst["cycles_per_degree"]),
+                       np.asarray(worst["contrast"])):
+        p = MoireComponent((float(f[0]), float(f[1])), float(c), cycles_per_degree=float(u))
+        rows.append({"period": p.period, "orientation": p.orientation, "cycles_per_degree": p.cycles_per_degree,
+                     "contrast": p.contrast, "iso_limit": p.iso_limit, "ratio": p.contrast / p.iso_limit,
+                     "pass": p.iso_pass})
     return {"standard": "ISO 9241-303: moiré fundamental contrast <= 0.07 from 0.5 to 7 cycles/degree, rising "
                         "linearly to 1 at 12 cycles/degree",
-            "model": model, "worst_ratio": worst.visibility, "worst_margin": worst.iso_margin,
-            "pass": bool(all(p.iso_pass for p in peaks)),
-            "components": [{"period": p.period, "orientation": p.orientation, "cycles_per_degree": p.cycles_per_degree,
-                            "contrast": p.contrast, "iso_limit": p.iso_limit, "ratio": p.visibility,
-                            "pass": p.iso_pass} for p in peaks]}
+            "model": model, "worst_ratio": rows[0]["ratio"], "worst_margin": rows[0]["iso_limit"] - rows[0]["contrast"],
+            "pass": bool(all(r["pass"] for r in rows)), "components": rows}

@@ -75,8 +75,9 @@ class Design:
         objective: ``"visibility"`` or ``"iso"`` (then ``visibility_*``, the landscape and the starts hold the pooled
             ratio of the components' contrasts to the ISO 9241-303 limit, Minkowski ``β = ISO_BETA``: a smooth
             maximum).
-        iso: the optimum's ISO 9241-303 judgement (:func:`~wavemoire.moire.visibility.iso_judgement`): the worst
-            component's ratio to the limit and whether every component passes.
+        model: the optics optimised (``options["model"]``, default ``"wave"``).
+        iso (property): the optimum's ISO 9241-303 judgement (:func:`~wavemoire.moire.visibility.iso_judgement`):
+            the worst component's ratio to the limit and whether every component passes.
     """
 
     scene: object
@@ -95,7 +96,19 @@ class Design:
     error: float = math.nan
     seconds: dict = field(default_factory=dict)
     objective: str = "visibility"
-    iso: dict = field(default_factory=dict)
+    model: str = "wave"
+
+    @property
+    def iso(self) -> dict:
+        """The optimum's ISO 9241-303 judgement (:func:`~wavemoire.moire.visibility.iso_judgement`, under the
+        optimised ``model``), computed when first asked for (one more compiled closed form)."""
+        cached = self.__dict__.get("_iso")
+        if cached is None:
+            from ..moire.visibility import iso_judgement
+
+            cached = iso_judgement(self.scene, model=self.model)
+            object.__setattr__(self, "_iso", cached)
+        return cached
 
     @property
     def improvement(self) -> float:
@@ -318,7 +331,7 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
     """
     fn = "optimize"
     from ..moire.iso import ISO_BETA
-    from ..moire.visibility import iso_judgement, visibility
+    from ..moire.visibility import visibility
 
     _checks.scene(fn, scene)
     if isinstance(params, str):
@@ -407,7 +420,6 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
     for i, p in enumerate(paths):
         optimum = p.set(optimum, x[best, i])
     error = float(visibility(optimum, error=True, **options)[1])  # options' source is "theory" (checked above)
-    judged = iso_judgement(optimum, model=options.get("model", "wave"))
     side = {-1: "lower", 1: "upper"}
     active = tuple((params[i], side[int(a)]) for i, a in enumerate(polished[best][3]) if a != 0)
     return Design(scene=optimum, params=tuple(params), bounds=b, value=x[best], visibility_before=before,
@@ -419,4 +431,4 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
                   best=best, landscape={"axes": axes, "visibility": landscape}, trajectory=trajectory,
                   optimality=float(polished[best][2]), active=active, stopped=polished[best][5], error=error,
                   seconds={"sweep": t1 - t0, "refine": t2 - t1, "polish": t3 - t2}, objective=objective,
-                  iso=judged)
+                  model=options.get("model", "wave"))
