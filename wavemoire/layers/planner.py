@@ -24,7 +24,6 @@ from ..eye.focus import residual_defocus
 from ..eye.sampling import _report, psf_reach
 from ..moire.beats import LayerSpectrum, layer_harmonics, predicted_beats
 from .geometry import front_gap, stack_radii
-from .patterns import PenTile
 from .flat_sizes import surface_sizes
 from .plan import PanelPlan, Plan, colour_of
 
