@@ -185,11 +185,11 @@ def gaps(args, repeats, budget, report, data):
 
 
 def iso(args, repeats, budget, report, data):
-    scene = mesh_stack("incoherent", pitch=170e-6, angle=0.0, width=10e-6, rtol=0.03)
+    scene = mesh_stack("incoherent", pitch=170e-6, angle=0.0, width=10e-6, rtol=0.05)
     before = wm.iso_judgement(scene)
     t = time.perf_counter()
     design = wm.optimize(scene, ["layers[0].pattern.angle"], [(0.0, math.radians(45))], objective="iso",
-                         grid=8 if args.quick else 12, starts=2, max_steps=8 if args.quick else 12, progress=False)
+                         grid=8 if args.quick else 12, starts=1, max_steps=8 if args.quick else 12, progress=False)
     seconds = time.perf_counter() - t
     data["iso"] = design
     table = report.table(["design", "angle (°)", "smooth worst ratio", "worst ratio", "worst component (c/deg, "
@@ -216,7 +216,7 @@ def plot(data, path):
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
     ax = axes[0]
-    for name, rows in data.get("partial", {}).items():
+    for name, rows in data.get("partial", {}).items():  # noqa: B007
         k, e = np.array(rows).T
         ax.loglog(k, e, "o-", label=name)
     if data.get("partial"):

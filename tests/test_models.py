@@ -379,7 +379,7 @@ def test_optimize_iso_finds_a_metal_mesh_angle_that_passes():
     with the standard's limit; the landscape is the smooth maximum)."""
     mesh = wm.Layer(wm.MetalMesh((170e-6, 170e-6), linewidth=10e-6))
     oled = wm.Layer(wm.PenTile(channels=("red", "green", "blue")), emitter=True)
-    scene = stack([mesh, oled], 0.2e-3, wavelengths=(632e-9, 532e-9, 473e-9), coherence="incoherent", rtol=0.03)
+    scene = stack([mesh, oled], 0.2e-3, wavelengths=(632e-9, 532e-9, 473e-9), coherence="incoherent", rtol=0.05)
     assert not wm.iso_judgement(scene)["pass"]
     design = wm.optimize(scene, ["layers[0].pattern.angle"], [(0.0, np.radians(45))], objective="iso", grid=8,
                          starts=1, max_steps=8, progress=False)

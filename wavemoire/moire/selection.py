@@ -150,6 +150,7 @@ class Holder:
         h = hashlib.sha256(scene.digest().encode())
         for v in self.variants:
             h.update(v.digest().encode())
+        h.update(repr((NODE_SPACING, MIN_NODES, MAX_NODES)).encode())  # the incoherent quadrature's settings
         self.key = h.hexdigest()
         self.value = None
 

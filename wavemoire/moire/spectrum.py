@@ -132,6 +132,7 @@ def lattice_spectrum(scene, *, fn: str = "visibility", band: float | None = None
     else:
         u, even = emitter_directions(sel.nodes, lat.rd)
 
+        @jax.checkpoint  # reverse mode recomputes each direction's pair products instead of storing them all
         def step(carry, x):
             total, subset = carry
             s = _sums(scene, lattice(scene, tilt=x[0]), bands)
