@@ -115,6 +115,26 @@ def test_a_start_that_fails_does_not_end_the_batch():
     assert design.visibility_after == np.min(design.starts["visibility"])
 
 
+def test_an_optimum_whose_own_selection_does_not_fit_is_reselected_coarser_with_a_warning(monkeypatch):
+    """The optimum's own selection at the tolerance scaled to its value is refused for memory (every selection
+    tighter than the starting scene's is made to look too large): optimize relaxes it to the scene's rtol, says so
+    with the figure, and still reports the visibility of the scene it returns."""
+    from wavemoire.moire import selection as selection_module
+
+    scene = _gratings()
+    start_tau = scene.rtol * selection_module.TAU_PER_RTOL
+    real = selection_module.Selection.work_bytes
+    monkeypatch.setattr(selection_module, "_CACHE", {})
+    monkeypatch.setattr(selection_module.Selection, "work_bytes",
+                        lambda self, itemsize=16: 1e30 if self.tau < 0.999 * start_tau else real(self, itemsize))
+    with pytest.warns(UserWarning, match="does not fit.*made at rtol"):
+        # Bounds of their own: a compiled program of another test would not build (nor check) a selection.
+        design = wm.optimize(scene, ANGLE, [(0.0, 0.7)], starts=2, grid=8, max_steps=2)
+    assert design.visibility_after < design.visibility_before  # the scaled tolerance was tighter than rtol
+    assert design.scene.rtol == scene.rtol
+    assert abs(float(wm.visibility(design.scene)) - design.visibility_after) <= 1e-9 * design.visibility_after
+
+
 def test_optimize_refusals():
     scene = wm.default_scene()
     for params, bounds, words in [

@@ -14,7 +14,10 @@
    (:meth:`~wavemoire.Scene.reselected`; the plan, hence the window (and any pupil pixel's spread of the edge), stays the
    starting scene's, so that every stage minimises the same function; the sweep and the refinement share one
    selection made to serve the whole box), to a tolerance scaled to its visibility (the truncation error is absolute: a design 10x less visible needs
-   a 10x tighter tolerance for the same relative accuracy); its visibility and estimated error are reported.
+   a 10x tighter tolerance for the same relative accuracy; for ``objective="iso"`` the scale is at least the pass
+   limit, a ratio of 1, since the error that decides pass or fail is relative to the limit: a design 10x under
+   the limit needs no finer selection to be judged; one that does not fit in memory is relaxed towards the
+   scene's ``rtol``, with a warning that gives the figure); its visibility and estimated error are reported.
 
 The :class:`Design` keeps the optimum scene, the visibility before and after, every start's result and code, the
 coarse landscape and the best start's iterates.
@@ -24,6 +27,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import equinox as eqx
@@ -34,6 +38,7 @@ import optimistix as optx
 
 from .. import _checks
 from ..layers.scene import Scene
+from ..moire.selection import ClosedFormTooLarge
 from .paths import check_values, parse_path
 from .sweep import sweep, widen
 
@@ -42,6 +47,11 @@ __all__ = ["optimize", "Design", "result_name", "projected_newton", "projected_g
 OBJECTIVES = ("visibility", "iso")
 GRID_BUDGET = 4096
 MAX_GRID = 64
+ISO_PASS = 1.0
+"""The worst ISO ratio at the pass limit: the smallest value the optimum's tolerance is scaled to for ``objective="iso"``."""
+LOCAL_RTOL_STEP = 4.0
+"""The factor by which the optimum's own tolerance is relaxed (up to the scene's ``rtol``, with a warning) while its
+selection does not fit in memory."""
 
 
 def result_name(code: int) -> str:
@@ -405,12 +415,24 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
     optimum = scene
     for i, p in enumerate(paths):
         optimum = p.set(optimum, x[best, i])
-    local_rtol = max(1e-4, min(scene.rtol, scene.rtol * float(values[best]) / max(before, 1e-300)))
-    local = optimum.reselected(rtol=local_rtol)
-    final = projected_newton(
-        lambda y: _bounded_model(local, paths, opts, lo, hi, jnp.asarray(y, dtype)),
-        lambda y: _bounded_value(local, paths, opts, lo, hi, jnp.asarray(y, dtype)),
-        (x[best] - b[:, 0]) / width)
+    scale = max(float(values[best]), ISO_PASS if objective == "iso" else 0.0)
+    local_rtol = max(1e-4, min(scene.rtol, scene.rtol * scale / max(before, 1e-300)))
+    while True:
+        local = optimum.reselected(rtol=local_rtol)
+        try:  # the selection is made (and its memory checked) on the first evaluation, before any heavy work
+            final = projected_newton(
+                lambda y, s=local: _bounded_model(s, paths, opts, lo, hi, jnp.asarray(y, dtype)),
+                lambda y, s=local: _bounded_value(s, paths, opts, lo, hi, jnp.asarray(y, dtype)),
+                (x[best] - b[:, 0]) / width)
+            break
+        except ClosedFormTooLarge as err:
+            if local_rtol >= scene.rtol:
+                raise
+            coarser = min(scene.rtol, LOCAL_RTOL_STEP * local_rtol)
+            warnings.warn(f"{fn}: the optimum's own selection at rtol {local_rtol:.3g} (scaled to its value) does not "
+                          f"fit ({err}); made at rtol {coarser:.3g} instead: its value's relative error is then "
+                          f"about {coarser / local_rtol:.3g} times the scene's rtol", stacklevel=2)
+            local_rtol = coarser
     polished[best] = final
     x[best] = b[:, 0] + width * final[0]
     values[best] = final[1]
