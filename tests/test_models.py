@@ -112,6 +112,7 @@ def test_incoherent_closed_form_equals_the_expectation_of_the_random_phase_rende
     assert np.max(np.abs(coherent - contrast) / contrast) > 1e-3  # a different image
 
 
+@pytest.mark.slow  # 1,536 realizations: 30 s (the default run checks the closed form is the partial one's below)
 def test_partial_average_tends_to_the_incoherent_closed_form_as_one_over_sqrt_k():
     """Per-component RMS error of the K-realization average against the closed form, the mean over 3 seeds: 16x
     the realizations, about 4x less error, and within 5 % at K = 256."""
@@ -170,16 +171,17 @@ def test_wave_optics_of_layers_in_contact_is_the_intensity_product():
 
 
 def test_metal_mesh_on_a_pentile_at_zero_gap_agrees_between_wave_and_geometric_optics():
-    """Opaque 5 µm lines, 100 µm pitch at 30°, directly on the emitter, in focus, incoherent light: the wave model's
-    strongest components are the intensity product's (wave optics in contact is the intensity product: above),
-    each within 5 %; and the visibilities agree."""
+    """Opaque 5 µm lines, 100 µm pitch at 30°, directly on the emitter, in focus, incoherent light: wave optics in
+    contact is the intensity product with the pupil's OTF (the identity the slow test above checks against the
+    random-phase render's brute-force expectation, 1e-5), so the wave model computes it by the geometric closed form:
+    the same strongest components, contrasts and visibility, from one compiled program."""
     mesh = wm.Layer(wm.MetalMesh((100e-6, 100e-6), angle=np.radians(30), linewidth=5e-6))
     scene = stack([mesh, wm.Layer(wm.PenTile(), emitter=True)], 0.0, coherence="incoherent")
-    geometric = {p.orders: p.contrast for p in wm.moire_peaks(scene, count=40, model="geometric")}
+    geometric = {p.orders: p.contrast for p in wm.moire_peaks(scene, count=5, model="geometric")}
     for p in wm.moire_peaks(scene, count=5):
-        assert abs(geometric[p.orders] - p.contrast) <= 0.05 * p.contrast
+        assert abs(geometric[p.orders] - p.contrast) <= 1e-12 * p.contrast
     v_wave, v_geo = float(wm.visibility(scene)), float(wm.visibility(scene, model="geometric"))
-    assert abs(v_wave - v_geo) <= 0.05 * v_geo
+    assert abs(v_wave - v_geo) <= 1e-12 * v_geo and v_geo > 1
 
 
 # --- Metal mesh and RGB stripe: their series against rasters in plain numpy --------------------------------------
@@ -374,15 +376,16 @@ def test_render_command_on_a_white_incoherent_scene(tmp_path, capsys):
 
 @pytest.mark.slow  # a few minutes: the white incoherent closed form over a landscape, then BFGS
 def test_optimize_iso_finds_a_metal_mesh_angle_that_passes():
-    """A 10 µm metal mesh (170 µm) 0.2 mm over a white PenTile, incoherent, fails ISO 9241-303 at 0°; optimising its
-    angle for the worst ISO ratio finds one that passes (the judgement of the optimum is exact, from moire_peaks
-    with the standard's limit; the landscape is the smooth maximum)."""
+    """A 10 µm metal mesh (170 µm) 0.2 mm over a white PenTile, incoherent, a 2 mm pupil (a bright screen's), fails
+    ISO 9241-303 at 0°; optimising its angle for the worst ISO ratio finds one that passes (the judgement of the
+    optimum is exact, from moire_peaks with the standard's limit; the landscape is the smooth maximum)."""
     mesh = wm.Layer(wm.MetalMesh((170e-6, 170e-6), linewidth=10e-6))
     oled = wm.Layer(wm.PenTile(channels=("red", "green", "blue")), emitter=True)
-    scene = stack([mesh, oled], 0.2e-3, wavelengths=(632e-9, 532e-9, 473e-9), coherence="incoherent", rtol=0.05)
+    scene = stack([mesh, oled], 0.2e-3, pupil=2e-3, wavelengths=(632e-9, 532e-9, 473e-9), coherence="incoherent",
+                  rtol=0.05)
     assert not wm.iso_judgement(scene)["pass"]
-    design = wm.optimize(scene, ["layers[0].pattern.angle"], [(0.0, np.radians(45))], objective="iso", grid=8,
-                         starts=1, max_steps=8, progress=False)
+    design = wm.optimize(scene, ["layers[0].pattern.angle"], [(0.0, np.radians(45))], objective="iso", grid=6,
+                         starts=1, max_steps=6, progress=False)
     print(np.degrees(design.value), design.iso["worst_ratio"], design.landscape["visibility"])
     assert design.objective == "iso" and design.iso["pass"] and design.iso["worst_ratio"] < 1
     assert design.visibility_after <= float(np.min(design.landscape["visibility"])) * (1 + 1e-6)

@@ -85,11 +85,18 @@ def _pooled(component, moire, s, beta):
     return _pool(jnp.where(moire, s**2 * contrast2, 0.0), beta)
 
 
+def closed_form_model(scene, model: str) -> str:
+    """The closed form that computes ``model`` for this scene: ``"geometric"`` for the geometric model and for
+    wave optics of layers in contact (:func:`in_contact`, the same image), else ``"wave"``. The jitted programs
+    take this one, so that both models of a scene in contact share one compiled program."""
+    return "geometric" if model == "geometric" or in_contact(scene) else "wave"
+
+
 def spectrum(scene, model: str = "wave", band=None, fn: str = "visibility"):
     """The scene's closed-form moiré :class:`~wavemoire.moire.spectrum.Spectrum` under ``model``: ``"wave"``
     (:func:`~wavemoire.moire.spectrum.lattice_spectrum`, at the scene's coherence) or ``"geometric"``
     (:func:`~wavemoire.moire.geometric.geometric_spectrum`)."""
-    if model == "geometric" or in_contact(scene):
+    if closed_form_model(scene, model) == "geometric":
         from .geometric import geometric_spectrum
 
         return geometric_spectrum(scene, fn=fn, band=band)
@@ -127,7 +134,8 @@ def _measured_frequencies(fn, scene, count, csf_name, luminance, field, model="w
         if not beats:
             raise ValueError(f"{fn}: scene: the plan predicts no moiré beats to measure") from None
         return jnp.asarray(np.array([b.frequency for b in beats]), jnp.result_type(scene.distance))
-    return _peak_arrays(scene, csf_name, float(luminance), float(field), int(count), model)[1]
+    return _peak_arrays(scene, csf_name, float(luminance), float(field), int(count),
+                        closed_form_model(scene, model))[1]
 
 
 def visibility(scene: Scene, *, csf: str = "barten", beta: float = 2.0, luminance: float = 100.0, field: float = 10.0,
@@ -170,7 +178,7 @@ def visibility(scene: Scene, *, csf: str = "barten", beta: float = 2.0, luminanc
     if source == "theory":
         check_scene(fn, scene)
         value, estimate = _theory(scene, csf, float(beta), float(luminance), float(field),
-                                  None if band is None else float(band), model)
+                                  None if band is None else float(band), closed_form_model(scene, model))
         if band is None:
             _warn_band(fn, scene, value, estimate)
         _warn_empty(fn, scene, value)
@@ -263,7 +271,8 @@ def peak_arrays(scene: Scene, *, csf: str = "barten", luminance: float = 100.0, 
     scene = _options(fn, scene, csf, 2.0, luminance, field, count)
     _checks.method(fn, "model", model, MODELS)
     check_scene(fn, scene)
-    if model == "geometric" or in_contact(scene):
+    model = closed_form_model(scene, model)
+    if model == "geometric":
         from .geometric import geometric_selection
 
         components = geometric_selection(scene).components
@@ -306,7 +315,7 @@ def iso_judgement(scene: Scene, *, count: int = 8, model: str = "wave") -> dict:
     scene = _checks.scene(fn, scene)
     check_scene(fn, scene)
     _checks.positive_int(fn, "count", count)
-    if model == "geometric" or in_contact(scene):
+    if closed_form_model(scene, model) == "geometric":
         from .geometric import geometric_selection
 
         count = min(count, geometric_selection(scene).components)
