@@ -111,29 +111,20 @@ SECTION_CONSTRUCTORS = {"viewer": Scene, "eye": Eye, "light": Scene, "window": (
 LAYER = {"name": Key("string", default=""), "emitter": Key("bool", default=False),
          "gap": Key("number", LENGTH, "nonnegative", None), "pattern": Key("table", default=REQUIRED),
          "material": Key("table", default=None), "surface": Key("table", default=None)}
+_PLACED = {"pitch": Key("pair", LENGTH, "positive"), "angle": Key("number", ANGLE, "any"),
+           "offset": Key("pair", LENGTH, "any")}
+"""The keys of a pattern on a 2-D lattice: its pitch, angle and offset."""
+_SUBPIXELS = {"channels": Key("choices", choices=COLOURS), **{c: Key("pair", LENGTH, "positive") for c in COLOURS}}
+"""A pixel pattern's lit colours and each subpixel's box."""
 PATTERNS = {
     "Lines": (Lines, {"pitch": Key("number", LENGTH, "positive"), "angle": Key("number", ANGLE, "any"),
                       "offset": Key("number", LENGTH, "any"), "duty": Key("number", None, "unit")}),
-    "PenTile": (PenTile, {"pitch": Key("pair", LENGTH, "positive"),
-                          "angle": Key("number", ANGLE, "any"), "offset": Key("pair", LENGTH, "any"),
-                          "channels": Key("choices", choices=COLOURS),
-                          "green": Key("pair", LENGTH, "positive"),
-                          "red": Key("pair", LENGTH, "positive"),
-                          "blue": Key("pair", LENGTH, "positive")}),
-    "ITOMesh": (ITOMesh, {"pitch": Key("pair", LENGTH, "positive"),
-                          "angle": Key("number", ANGLE, "any"), "offset": Key("pair", LENGTH, "any"),
-                          "kind": Key("choice", choices=("rect", "diamond")),
+    "PenTile": (PenTile, {**_PLACED, **_SUBPIXELS}),
+    "ITOMesh": (ITOMesh, {**_PLACED, "kind": Key("choice", choices=("rect", "diamond")),
                           "gap": Key("number", LENGTH, "positive")}),
-    "MetalMesh": (MetalMesh, {"pitch": Key("pair", LENGTH, "positive"),
-                              "angle": Key("number", ANGLE, "any"), "offset": Key("pair", LENGTH, "any"),
-                              "linewidth": Key("number", LENGTH, "positive"),
+    "MetalMesh": (MetalMesh, {**_PLACED, "linewidth": Key("number", LENGTH, "positive"),
                               "kind": Key("choice", choices=("square", "diamond"))}),
-    "RGBStripe": (RGBStripe, {"pitch": Key("pair", LENGTH, "positive"),
-                              "angle": Key("number", ANGLE, "any"), "offset": Key("pair", LENGTH, "any"),
-                              "channels": Key("choices", choices=COLOURS),
-                              "red": Key("pair", LENGTH, "positive"),
-                              "green": Key("pair", LENGTH, "positive"),
-                              "blue": Key("pair", LENGTH, "positive")}),
+    "RGBStripe": (RGBStripe, {**_PLACED, **_SUBPIXELS}),
 }
 
 

@@ -272,7 +272,43 @@ class Lines(Pattern):
         return jnp.stack([jnp.cos(self.angle), jnp.sin(self.angle)]) * self.offset
 
 
-class PenTile(Pattern):
+class _Subpixels(Pattern):
+    """A pixel pattern of red, green and blue subpixel boxes on a rectangular lattice (:class:`PenTile`,
+    :class:`RGBStripe`): their fields, checks and lattice."""
+
+    pitch: Float[Array, "2"]
+    angle: Float[Array, ""]
+    offset: Float[Array, "2"]
+    red: Float[Array, "2"]
+    green: Float[Array, "2"]
+    blue: Float[Array, "2"]
+    channels: tuple[str, ...] = eqx.field(static=True)
+    nominal: tuple = eqx.field(static=True)
+
+    def _subpixels(self, fn, pitch, angle, offset, channels, boxes, room, words):
+        """Set the fields (from ``__init__``): each subpixel's box at most ``room`` ``(x, y)`` times the pitch
+        (``words`` says so in the refusal), or neighbouring subpixels overlap."""
+        rd = jnp.result_type(float)
+        self.pitch = _checks.pitch(fn, pitch, rd, name="pitch")
+        self.angle = _real_param(fn, "angle", angle, rd, positive=False, unit="rad")
+        self.offset = _checks.pair(fn, "offset", offset, rd)
+        for name, size in boxes.items():
+            box = _checks.pitch(fn, size, rd, name=name)
+            box = _checks.require(box, lambda b=box: jnp.all(b <= self.pitch * jnp.asarray(room, rd) * (1 + 1e-9)),
+                                  f"{fn}: {name} (a subpixel's box) must be {words} {_checks.describe(self.pitch)} "
+                                  f"(m), or neighbouring subpixels overlap; got {_checks.describe(box)}")
+            setattr(self, name, box)
+        self.channels = _colours(fn, channels)
+        self.nominal = self._nominal()
+
+    def _rectangular(self, cells: int = 1):
+        """The rectangular lattice of ``cells x cells`` pixels of the pitch, rotated by the angle."""
+        z = 0 * self.pitch[0]
+        a = jnp.stack([jnp.stack([cells * self.pitch[0], z]), jnp.stack([z, cells * self.pitch[1]])]).T
+        return _rotation(self.angle) @ a
+
+
+class PenTile(_Subpixels):
     """An RGBG PenTile OLED: green subpixels on the rectangular lattice of the logical pitch ``(px, py)``, red and
     blue alternating on the checkerboard sub-lattice (vectors ``(2 px, 0)`` and ``(px, py)``). The period is
     ``2 px x 2 py`` (4 greens, 2 reds, 2 blues), or ``px x py`` when only green is on.
@@ -281,32 +317,11 @@ class PenTile(Pattern):
     green, red, blue: subpixel box sizes ``(sx, sy)`` (m).
     """
 
-    pitch: Float[Array, "2"]
-    angle: Float[Array, ""]
-    offset: Float[Array, "2"]
-    green: Float[Array, "2"]
-    red: Float[Array, "2"]
-    blue: Float[Array, "2"]
-    channels: tuple[str, ...] = eqx.field(static=True)
-    nominal: tuple = eqx.field(static=True)
-
     def __init__(self, pitch: PitchLike = (162e-6, 174e-6), angle: Param = 0.0, offset: PointLike = (0.0, 0.0),
                  channels: tuple[str, ...] = ("green",), *, green: PitchLike = (40e-6, 40e-6),
                  red: PitchLike = (50e-6, 50e-6), blue: PitchLike = (60e-6, 60e-6)):
-        fn = "PenTile"
-        rd = jnp.result_type(float)
-        self.pitch = _checks.pitch(fn, pitch, rd, name="pitch")
-        self.angle = _real_param(fn, "angle", angle, rd, positive=False, unit="rad")
-        self.offset = _checks.pair(fn, "offset", offset, rd)
-        for name, size in (("green", green), ("red", red), ("blue", blue)):
-            box = _checks.pitch(fn, size, rd, name=name)
-            box = _checks.require(box, lambda b=box: jnp.all(b <= self.pitch * (1 + 1e-9)),
-                                  f"{fn}: {name} (a subpixel's box) must be no larger than the pitch "
-                                  f"{_checks.describe(self.pitch)} (m) along either axis, or neighbouring subpixels "
-                                  f"overlap; got {_checks.describe(box)}")
-            setattr(self, name, box)
-        self.channels = _colours(fn, channels)
-        self.nominal = self._nominal()
+        self._subpixels("PenTile", pitch, angle, offset, channels, {"red": red, "green": green, "blue": blue},
+                        (1.0, 1.0), "no larger than the pitch along either axis")
 
     @property
     def _cells(self) -> int:
@@ -316,10 +331,7 @@ class PenTile(Pattern):
 
     def lattice(self):
         # One RGBG period holds 2 x 2 logical pixels: 4 greens, 2 reds, 2 blues; rotated by the angle.
-        z = 0 * self.pitch[0]
-        m = self._cells
-        a = jnp.stack([jnp.stack([m * self.pitch[0], z]), jnp.stack([z, m * self.pitch[1]])]).T
-        return _rotation(self.angle) @ a
+        return self._rectangular(self._cells)
 
     def polygons(self, channel=None):
         # In the period [0, 2 px) x [0, 2 py): greens at the logical lattice (px, py), reds at (px/2, py/2) on the
@@ -441,44 +453,21 @@ class MetalMesh(Pattern):
         return g, c * expi(-2 * jnp.pi * (g @ self.offset_vector()), cd)
 
 
-class RGBStripe(Pattern):
+class RGBStripe(_Subpixels):
     """An RGB-stripe pixel (LCD-type panels): red, green and blue subpixel boxes side by side along x in each pixel
     of the rectangular lattice ``pitch = (px, py)``, centred at ``-px/3``, ``0`` and ``+px/3`` (the black matrix
     between them). Attributes: pitch (m), angle (rad), offset (m), channels (static: which colours emit), red,
     green, blue: subpixel box sizes ``(sx, sy)`` (m), each at most ``(px/3, py)``.
     """
 
-    pitch: Float[Array, "2"]
-    angle: Float[Array, ""]
-    offset: Float[Array, "2"]
-    red: Float[Array, "2"]
-    green: Float[Array, "2"]
-    blue: Float[Array, "2"]
-    channels: tuple[str, ...] = eqx.field(static=True)
-    nominal: tuple = eqx.field(static=True)
-
     def __init__(self, pitch: PitchLike = (150e-6, 150e-6), angle: Param = 0.0, offset: PointLike = (0.0, 0.0),
                  channels: tuple[str, ...] = COLOURS, *, red: PitchLike = (40e-6, 130e-6),
                  green: PitchLike = (40e-6, 130e-6), blue: PitchLike = (40e-6, 130e-6)):
-        fn = "RGBStripe"
-        rd = jnp.result_type(float)
-        self.pitch = _checks.pitch(fn, pitch, rd, name="pitch")
-        self.angle = _real_param(fn, "angle", angle, rd, positive=False, unit="rad")
-        self.offset = _checks.pair(fn, "offset", offset, rd)
-        for name, size in (("red", red), ("green", green), ("blue", blue)):
-            box = _checks.pitch(fn, size, rd, name=name)
-            box = _checks.require(box, lambda b=box: jnp.all(b <= self.pitch * jnp.stack([1 / 3, 1.0]) * (1 + 1e-9)),
-                                  f"{fn}: {name} (a subpixel's box) must be at most a third of the pitch along x and "
-                                  f"the pitch along y {_checks.describe(self.pitch)} (m), or neighbouring subpixels "
-                                  f"overlap; got {_checks.describe(box)}")
-            setattr(self, name, box)
-        self.channels = _colours(fn, channels)
-        self.nominal = self._nominal()
+        self._subpixels("RGBStripe", pitch, angle, offset, channels, {"red": red, "green": green, "blue": blue},
+                        (1 / 3, 1.0), "at most a third of the pitch along x and the pitch along y")
 
     def lattice(self):
-        z = 0 * self.pitch[0]
-        a = jnp.stack([jnp.stack([self.pitch[0], z]), jnp.stack([z, self.pitch[1]])]).T
-        return _rotation(self.angle) @ a
+        return self._rectangular()
 
     def polygons(self, channel=None):
         px = self.pitch[0]
