@@ -22,9 +22,9 @@ spacing of 0.125, the embedded estimate (the half grid) and the time of one eval
 **4. Where wave optics changes the answer**: the 5 µm metal mesh over a green PenTile and the paper's ITO film,
 incoherent, at gaps from 0 to 1 mm: the wave and geometric visibilities and their ratio.
 
-**5. ISO optimisation**: a 10 µm metal mesh (170 µm) 0.2 mm over a white PenTile, incoherent; ``optimize`` of its
-angle in [0°, 45°] with ``objective="iso"``: the landscape of the smooth worst ratio, the optimum and its exact ISO
-judgement.
+**5. ISO optimisation**: a 10 µm metal mesh (170 µm) 0.2 mm over a white PenTile, incoherent, a 2 mm pupil (a bright
+white screen's), rtol 0.05; ``optimize`` of its angle in [0°, 45°] with ``objective="iso"``: the landscape of the
+smooth worst ratio, the optimum and its exact ISO judgement.
 """
 
 from __future__ import annotations
@@ -55,11 +55,11 @@ def ito_stack(coherence="coherent"):
 
 
 def mesh_stack(coherence="coherent", rear="pentile", gap=0.2e-3, white=True, pitch=100e-6, angle=30.0, width=5e-6,
-               rtol=1e-2):
+               rtol=1e-2, pupil=3e-3):
     mesh = wm.Layer(wm.MetalMesh((pitch, pitch), angle=math.radians(angle), linewidth=width))
     channels = ("red", "green", "blue") if white else ("green",)
     pattern = wm.PenTile(channels=channels) if rear == "pentile" else wm.RGBStripe(channels=channels)
-    return wm.Scene([mesh, wm.Layer(pattern, emitter=True)], gap, wm.Eye(3e-3, L), L,
+    return wm.Scene([mesh, wm.Layer(pattern, emitter=True)], gap, wm.Eye(pupil, L), L,
                     wavelengths=WHITE if white else (532e-9,), coherence=coherence, rtol=rtol)
 
 
@@ -185,7 +185,7 @@ def gaps(args, repeats, budget, report, data):
 
 
 def iso(args, repeats, budget, report, data):
-    scene = mesh_stack("incoherent", pitch=170e-6, angle=0.0, width=10e-6, rtol=0.05)
+    scene = mesh_stack("incoherent", pitch=170e-6, angle=0.0, width=10e-6, rtol=0.05, pupil=2e-3)
     before = wm.iso_judgement(scene)
     t = time.perf_counter()
     design = wm.optimize(scene, ["layers[0].pattern.angle"], [(0.0, math.radians(45))], objective="iso",

@@ -2,7 +2,8 @@
 
 What is measured
 ----------------
-A 10 µm metal mesh (170 µm) 0.2 mm over a white PenTile, incoherent, rtol 0.05: ``optimize`` of its angle in
+A 10 µm metal mesh (170 µm) 0.2 mm over a white PenTile, incoherent, a 2 mm pupil at 0.3 m (a bright white
+screen's; the 3 mm default's wider band makes each evaluation about 3x dearer), rtol 0.05: ``optimize`` of its angle in
 [0°, 45°] with ``objective="iso"`` (one start, a 12-cell landscape): the start's and the optimum's smooth and exact
 worst ratios, the worst component of each, the landscape (table and plot) and the run time.
 """
