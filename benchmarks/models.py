@@ -214,8 +214,12 @@ def plot(data, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
-    ax = axes[0]
+    panels = [k for k in ("partial", "quadrature", "gaps", "iso") if data.get(k)]  # the parts this run measured
+    if not panels:
+        return
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4.4), squeeze=False)
+    axes = dict(zip(panels, axes[0]))
+    ax = axes.get("partial")
     for name, rows in data.get("partial", {}).items():  # noqa: B007
         k, e = np.array(rows).T
         ax.loglog(k, e, "o-", label=name)
@@ -223,18 +227,31 @@ def plot(data, path):
         k = np.array([4, 1024])
         first = next(iter(data["partial"].values()))
         ax.loglog(k, first[0][1] * np.sqrt(k[0] / k), "k:", label="1/sqrt(K)")
-    ax.set_xlabel("random-phase realizations K")
-    ax.set_ylabel("RMS relative error vs the incoherent closed form")
-    ax.legend(fontsize=8)
-    ax = axes[1]
+    if ax is not None:
+        ax.set_xlabel("random-phase realizations K")
+        ax.set_ylabel("RMS relative error vs the incoherent closed form")
+        ax.legend(fontsize=8)
+    ax = axes.get("quadrature")
+    if ax is not None:  # error against time: each spacing's V against the finest one's
+        rows = data["quadrature"]
+        reference = rows[0][2]
+        t = [r[4] for r in rows[1:]]
+        err = [max(abs(r[2] - reference), 1e-16) for r in rows[1:]]
+        ax.loglog(t, err, "o-")
+        for r, x, y in zip(rows[1:], t, err):
+            ax.annotate(f"{r[1][0]}x{r[1][1]}", (x, y), fontsize=8)
+        ax.set_xlabel("one evaluation (s)")
+        ax.set_ylabel("|V - V(spacing 0.125)| (emitter directions)")
+    ax = axes.get("gaps")
     for name, rows in data.get("gaps", {}).items():
         g, vw, vg = np.array(rows).T
         ax.plot(g * 1e3, vw / vg, "o-", label=name)
-    ax.axhline(1, color="k", lw=0.5)
-    ax.set_xlabel("gap (mm)")
-    ax.set_ylabel("V wave (incoherent) / V geometric")
-    ax.legend(fontsize=8)
-    ax = axes[2]
+    if ax is not None:
+        ax.axhline(1, color="k", lw=0.5)
+        ax.set_xlabel("gap (mm)")
+        ax.set_ylabel("V wave (incoherent) / V geometric")
+        ax.legend(fontsize=8)
+    ax = axes.get("iso")
     design = data.get("iso")
     if design is not None:
         a = np.degrees(design.landscape["axes"][0])

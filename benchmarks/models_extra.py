@@ -16,9 +16,9 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 from _bench import run_parts  # noqa: E402
-from models import quadrature  # noqa: E402
+from models import plot, quadrature  # noqa: E402
 
 if __name__ == "__main__":
     run_parts(__doc__, "models_extra", "Real displays: the incoherent quadrature, error against time",
-              {"quadrature": quadrature}, None, "The defaults a user gets but the quadrature's spacing.",
+              {"quadrature": quadrature}, plot, "The defaults a user gets but the quadrature's spacing.",
               quick_help="one timed call", budget=None, repeats=False)
