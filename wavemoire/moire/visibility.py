@@ -92,6 +92,15 @@ def closed_form_model(scene, model: str) -> str:
     return "geometric" if model == "geometric" or in_contact(scene) else "wave"
 
 
+def _components(scene, closed_form: str) -> int:
+    """How many moiré components the scene's closed form (``closed_form_model``'s answer) holds."""
+    if closed_form == "geometric":
+        from .geometric import geometric_selection
+
+        return geometric_selection(scene).components
+    return selection(scene).components
+
+
 def spectrum(scene, model: str = "wave", band=None, fn: str = "visibility"):
     """The scene's closed-form moiré :class:`~wavemoire.moire.spectrum.Spectrum` under ``model``: ``"wave"``
     (:func:`~wavemoire.moire.spectrum.lattice_spectrum`, at the scene's coherence) or ``"geometric"``
@@ -272,12 +281,7 @@ def peak_arrays(scene: Scene, *, csf: str = "barten", luminance: float = 100.0, 
     _checks.method(fn, "model", model, MODELS)
     check_scene(fn, scene)
     model = closed_form_model(scene, model)
-    if model == "geometric":
-        from .geometric import geometric_selection
-
-        components = geometric_selection(scene).components
-    else:
-        components = selection(scene).components
+    components = _components(scene, model)
     if count > components:
         raise ValueError(f"{fn}: count must be at most the {components} moiré components the closed form holds for "
                          f"this scene; got {count}")
@@ -315,12 +319,7 @@ def iso_judgement(scene: Scene, *, count: int = 8, model: str = "wave") -> dict:
     scene = _checks.scene(fn, scene)
     check_scene(fn, scene)
     _checks.positive_int(fn, "count", count)
-    if closed_form_model(scene, model) == "geometric":
-        from .geometric import geometric_selection
-
-        count = min(count, geometric_selection(scene).components)
-    else:
-        count = min(count, selection(scene).components)
+    count = min(count, _components(scene, closed_form_model(scene, model)))
     worst = peak_arrays(scene, count=count, model=model)["iso_worst"]
     rows = []
     for f, u, c in zip(np.asarray(worst["frequency"]), np.asarray(worst["cycles_per_degree"]),

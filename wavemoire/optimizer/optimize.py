@@ -429,7 +429,7 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
             if local_rtol >= scene.rtol:
                 raise
             coarser = min(scene.rtol, LOCAL_RTOL_STEP * local_rtol)
-            warnings.warn(f"{fn}: the optimum's own selection at rtol {local_rtol:.3g} (scaled to its value) does not "
+            warnings.warn(f"{fn}: the optimum's own selection at rtol {local_rtol:.3g} (the tolerance scaled for it) does not "
                           f"fit ({err}); made at rtol {coarser:.3g} instead: its value's relative error is then "
                           f"about {coarser / local_rtol:.3g} times the scene's rtol", stacklevel=2)
             local_rtol = coarser
