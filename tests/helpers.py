@@ -35,6 +35,26 @@ def centred(n: int, d: float) -> np.ndarray:
     return (np.arange(n) - n // 2) * d
 
 
+def fit_components(image, dx: float, frequencies):
+    """The complex amplitudes, relative to the mean, of a real retinal image at front-plane ``frequencies``
+    ``(M, 2)`` (cycles/m, ``(fx, fy)``): a Hann-weighted least-squares fit of DC and ``exp(±2πi f·x)`` for every
+    frequency at once, so that components closer than the window's resolution are told apart (a windowed projection
+    mixes them). The retina is inverted: its sample ``(i, j)`` sees the front-plane point ``-((i - ny//2) dx,
+    (j - nx//2) dx)``. Returns ``(amplitudes (M,), condition number of the normal equations)``."""
+    image = np.asarray(image, float)
+    f = np.asarray(frequencies, float)
+    ny, nx = image.shape
+    y, x = -centred(ny, dx), -centred(nx, dx)
+    wy = np.sin(np.pi * (np.arange(ny) + 0.5) / ny) ** 2
+    wx = np.sin(np.pi * (np.arange(nx) + 0.5) / nx) ** 2
+    s = np.concatenate([np.zeros((1, 2)), f, -f])
+    ey, ex = np.exp(2j * np.pi * np.outer(y, s[:, 1])), np.exp(2j * np.pi * np.outer(x, s[:, 0]))
+    gram = (ey.conj().T @ (wy[:, None] * ey)) * (ex.conj().T @ (wx[:, None] * ex))  # separable window and waves
+    rhs = np.sum(((ey.conj() * wy[:, None]).T @ image) * (ex.conj() * wx[:, None]).T, axis=1)
+    b = np.linalg.solve(gram, rhs)
+    return b[1:1 + len(f)] / b[0].real, float(np.linalg.cond(gram))
+
+
 def fresnel_rect_1d(x, a: float, wavelength: float, z: float):
     """Fresnel diffraction of a slit ``|x'| <= a/2`` (unit amplitude), without ``exp(ikz)``, per axis.
 

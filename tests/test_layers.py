@@ -9,7 +9,7 @@ import pytest
 
 import wavemoire as wm
 from helpers import central_difference, rel_l2
-from scenes import stack, two_gratings
+from scenes import independent_average, stack, two_gratings
 
 pytestmark = pytest.mark.usefixtures("release_after_each_test")
 
@@ -268,8 +268,9 @@ def test_paper_oled_under_ito_moire_contrast_and_its_removal():
 
 
 def test_partial_coherence_tends_to_the_geometric_image_at_zero_gap():
-    """At zero gap incoherent light makes the intensity product (the geometric model) exactly: the random-phase
-    average tends to it as 1/sqrt(K)."""
+    """At zero gap incoherent light makes the intensity product (the geometric model) exactly: independent
+    random-phase realizations tend to it as 1/sqrt(K) (the render's own average, a phase design that converges
+    faster: tests/test_models.py)."""
     window = wm.Window((1.024e-3, 1.024e-3), 8e-6)
     front = wm.Layer(wm.Lines(60e-6), wm.Amplitude(0.3))
 
@@ -277,13 +278,12 @@ def test_partial_coherence_tends_to_the_geometric_image_at_zero_gap():
         return stack([front, wm.Layer(wm.Lines(64e-6, angle=0.05), emitter=True)], 0.0, window=window,
                         coherence=coherence, realizations=k)
 
-    reference = np.asarray(wm.render(scene("coherent"), model="geometric").intensity)
-    errors = {k: rel_l2(wm.render(scene("partial", k), key=jax.random.PRNGKey(3)).intensity, reference)
-              for k in (4, 64)}
-    print(f"partial vs incoherent: {errors}")
+    reference = np.asarray(wm.render(scene("coherent"), model="geometric").intensity[0])
+    errors = {k: rel_l2(independent_average(scene("partial"), jax.random.PRNGKey(3), k), reference) for k in (4, 64)}
+    print(f"independent realizations vs incoherent: {errors}")
     # 1/sqrt(K): 16x more realizations, 4x less error (statistically; allow 2.5-6.5)
     assert 2.5 <= errors[4] / errors[64] <= 6.5
-    coherent = np.asarray(wm.render(scene("coherent")).intensity)
+    coherent = np.asarray(wm.render(scene("coherent")).intensity[0])
     assert rel_l2(coherent, reference) > 3 * errors[64]  # the coherent image is a different one
 
 

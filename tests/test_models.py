@@ -16,7 +16,7 @@ from wavemoire.moire.geometric import geometric_spectrum
 from wavemoire.moire.spectrum import lattice_spectrum
 
 from helpers import central_difference
-from scenes import stack
+from scenes import independent_average, stack
 
 L = 0.3
 
@@ -112,20 +112,66 @@ def test_incoherent_closed_form_equals_the_expectation_of_the_random_phase_rende
     assert np.max(np.abs(coherent - contrast) / contrast) > 1e-3  # a different image
 
 
-@pytest.mark.slow  # 1,536 realizations: 30 s (the default run checks the closed form is the partial one's below)
-def test_partial_average_tends_to_the_incoherent_closed_form_as_one_over_sqrt_k():
-    """Per-component RMS error of the K-realization average against the closed form, the mean over 3 seeds: 16x
-    the realizations, about 4x less error, and within 5 % at K = 256."""
+def rms_error(intensity, contrast, freqs):
+    retina = wm.Retina(jnp.asarray(intensity)[None], jnp.asarray(8e-6), (532e-9,), periodic_stack("partial").plan)
+    return float(np.sqrt(np.mean((measured(retina, freqs) / contrast - 1) ** 2)))
+
+
+@pytest.mark.slow  # 1,632 realizations: 20 s
+def test_independent_realizations_tend_to_the_incoherent_closed_form_as_one_over_sqrt_k():
+    """Per-component RMS error of the textbook average (independent realizations) against the closed form, the mean
+    over 3 seeds: 16x the realizations, about 4x less error."""
     spec = lattice_spectrum(periodic_stack("incoherent"), band=periodic_stack("incoherent").plan.band)
     contrast, freqs = strongest(spec)
-    errors = {}
-    for k in (16, 256):
-        rms = [np.sqrt(np.mean((measured(wm.render(periodic_stack("partial", k=k), key=jax.random.PRNGKey(seed)),
-                                         freqs) / contrast - 1) ** 2)) for seed in range(3)]
-        errors[k] = float(np.mean(rms))
-    print(f"partial vs incoherent closed form: {errors}")
+    one = periodic_stack("partial", k=1)
+    errors = {k: float(np.mean([rms_error(independent_average(one, jax.random.PRNGKey(seed), k), contrast, freqs)
+                                for seed in range(3)])) for k in (16, 256)}
+    print(f"independent realizations vs incoherent closed form: {errors}")
     assert 2.0 <= errors[16] / errors[256] <= 8.0
-    assert errors[256] <= 0.05
+    assert errors[256] <= 0.12
+
+
+def test_the_render_s_phase_design_is_far_closer_to_the_expectation_than_independent_realizations():
+    """``realizations=256``: the rank-1 design (cross terms cancel between samples closer than about 16) is within
+    1.5 % of the closed form on exact bins, several times closer than 256 independent realizations (the means
+    over two seeds)."""
+    inc = periodic_stack("incoherent")
+    contrast, freqs = strongest(lattice_spectrum(inc, band=inc.plan.band))
+    one = periodic_stack("partial", k=1)
+    design, independent = [], []
+    for seed in (0, 1):
+        design.append(rms_error(wm.render(periodic_stack("partial", k=256), key=jax.random.PRNGKey(seed)).intensity[0],
+                                contrast, freqs))
+        independent.append(rms_error(independent_average(one, jax.random.PRNGKey(seed), 256), contrast, freqs))
+    print(f"design {design}, independent {independent}")
+    assert max(design) <= 0.015
+    assert np.mean(design) <= np.mean(independent) / 3
+
+
+def test_the_phase_design_cancels_exactly_the_cross_terms_it_promises():
+    """Over the K realizations, the mean of ``exp(i(φ_n - φ_m))`` is zero unless ``d = n - m`` has
+    ``d_y + q d_x ≡ 0 (mod K)``, where it has modulus 1; the shortest surviving difference is the longest any
+    multiplier gives (a brute-force search over every ``q``), about ``sqrt(K)``; the phases are uniform."""
+    shape = (12, 10)
+    for k in (16, 50, 64):
+        q = R.phase_multiplier(k)
+        phases = np.stack([np.asarray(R._design_phases(jax.random.PRNGKey(7), k, i, {1: None}, shape,
+                                                        jnp.float64)[1]).ravel() for i in range(k)])
+        mean = phases.T @ phases.conj() / k  # (n, m): the mean over k of exp(i(φ_n - φ_m))
+        iy, ix = np.divmod(np.arange(shape[0] * shape[1]), shape[1])
+        dy, dx = iy[:, None] - iy[None, :], ix[:, None] - ix[None, :]
+        survives = (dy + q * dx) % k == 0
+        np.testing.assert_allclose(np.abs(mean[survives]), 1.0, atol=1e-12)
+        assert np.max(np.abs(mean[~survives])) <= 1e-12
+
+        def shortest(q):
+            d = np.array([(y, x) for y in range(-k, k + 1) for x in range(0, k + 1) if (y, x) != (0, 0)
+                          and (y + q * x) % k == 0])
+            return np.min(np.hypot(*d.T))
+
+        assert shortest(q) >= 0.84 * np.sqrt(k)  # 0.85-1.07 sqrt(K) for K = 4 to 65,536
+        assert shortest(q) >= max(shortest(p) for p in range(1, k)) - 1e-12
+        assert abs(np.mean(phases)) <= 0.1  # uniform phases: the mean of exp(iφ) vanishes
 
 
 def test_partial_visibility_is_the_incoherent_expectation():

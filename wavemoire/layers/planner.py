@@ -378,8 +378,9 @@ def _lines(d: _Draft) -> None:
             d.skipped.append(f"gap {k}: zero, no propagation")
     if scene.coherence == "incoherent":
         d.computed.append(f"incoherent: the render averages {scene.realizations} random-phase emitter "
-                          f"realizations (its noise falls as 1/sqrt(realizations)); visibility and moire_peaks give "
-                          f"the incoherent image's moiré exactly, in closed form")
+                          f"realizations in a rank-1 phase design (cross terms cancel between samples closer than "
+                          f"about sqrt(realizations)); visibility and moire_peaks give the incoherent image's moiré "
+                          f"exactly, in closed form")
     elif scene.coherence == "partial":
         d.computed.append(f"partial coherence: {scene.realizations} random-phase emitter realizations averaged "
                           f"(visibility and moire_peaks give their expectation, the incoherent closed form)")

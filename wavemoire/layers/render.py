@@ -11,11 +11,13 @@ its own material; each transmittance is ``t_bare + (t - t_bare) p`` (``exp(iφp)
 frame (``converging=True``), at any focus and pupil. Coherence:
 
 * ``"coherent"`` (the paper's): ``|CdFr M|²``;
-* ``"partial"`` and ``"incoherent"``: each emitter sample carries an independent random phase; the mean of
-  ``|CdFr M|²`` over ``realizations`` (a vmapped axis, batched to bound memory; ``key`` seeds it) tends to the
-  incoherent wave image as ``1/sqrt(K)`` (its expectation is that image: each emitter point radiating alone, its
-  cone of light diffracted at the layers' edges; the closed forms of :mod:`wavemoire.moire.spectrum` give it
-  exactly).
+* ``"partial"`` and ``"incoherent"``: each emitter sample carries a uniform random phase; the mean of
+  ``|CdFr M|²`` over ``realizations`` K (a vmapped axis, batched to bound memory; ``key`` seeds it) has the
+  incoherent wave image as its expectation (each emitter point radiating alone, its cone of light diffracted at the
+  layers' edges; the closed forms of :mod:`wavemoire.moire.spectrum` give it exactly). The K fields are a rank-1
+  phase design (:func:`_partial`): their cross terms cancel exactly between samples closer than about
+  ``sqrt(K)``, so the speckle falls far faster than the ``1/sqrt(K)`` of independent realizations (on the
+  default stack 12x less error at K = 256, benchmarks/models.py part 2).
 
 ``model="geometric"`` renders instead the intensity-product model of geometric optics (the industry's baseline,
 :mod:`wavemoire.moire.geometric`), whatever the coherence: each emitter's geometric intensity
@@ -32,6 +34,7 @@ that of the panel around it, as a larger window's or a neighbouring tile's.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import equinox as eqx
@@ -145,32 +148,72 @@ def _coherent(scene, plan, lam, sources, phases=None):
     return jnp.abs(_eye(scene, plan, _front_field(scene, plan, lam, sources, phases), lam)[0]) ** 2
 
 
-def _random_phases(key, sources, shape, dtype):
-    keys = jax.random.split(key, len(sources))
+@functools.lru_cache(maxsize=64)
+def phase_multiplier(realizations: int) -> int:
+    """``q`` of the rank-1 phase design of ``K = realizations`` fields (:func:`_partial`): the one whose lattice of
+    index differences ``{d : d_y + q d_x ≡ 0 (mod K)}`` has the longest shortest vector (0.85 to 1.07 ``sqrt(K)``
+    samples, near-hexagonal for large ``K``), found by Lagrange-Gauss reduction of the basis ``(K, 0), (-q, 1)``
+    for every ``q``."""
+    k = realizations
+    if k < 3:
+        return 1 if k == 2 else 0
+    q = np.arange(1, k, dtype=np.int64)
+    a = np.stack([np.full_like(q, k), np.zeros_like(q)], -1)
+    b = np.stack([-q, np.ones_like(q)], -1)
+    while True:  # Gauss: keep |a| <= |b|, subtract the nearest multiple of a from b, until b is no shorter
+        na, nb = np.sum(a * a, -1), np.sum(b * b, -1)
+        swap = nb < na
+        a, b = np.where(swap[:, None], b, a), np.where(swap[:, None], a, b)
+        na = np.minimum(na, nb)
+        mu = np.rint(np.sum(a * b, -1) / na).astype(np.int64)
+        if not np.any(mu):
+            break
+        b = b - mu[:, None] * a
+    return int(q[np.argmax(np.sum(a * a, -1))])
+
+
+def _design_phases(key, k_total, index, sources, shape, dtype):
+    """Realization ``index`` of ``k_total`` (:func:`_partial`): each source's sample ``n = (n_y, n_x)`` gets the
+    phase ``2π (u_n + index (n_y + q n_x) / K)``, ``u_n`` uniform on [0, 1) (one draw for all ``K``) and ``q`` from
+    :func:`phase_multiplier`. Each realization alone is an independent uniform random phase per sample."""
+    q = phase_multiplier(k_total)
     cd = jnp.result_type(dtype, jnp.complex64)
-    return {k: jnp.exp(2j * jnp.pi * jax.random.uniform(kk, shape, dtype)).astype(cd)
-            for k, kk in zip(sorted(sources), keys)}
+    ny, nx = shape
+    line = (jnp.arange(ny)[:, None] + q * jnp.arange(nx)[None, :]) % k_total  # whole numbers, exact
+    wave = (index * line % k_total).astype(dtype) / k_total
+    keys = jax.random.split(key, len(sources))
+    return {s: jnp.exp(2j * jnp.pi * (jax.random.uniform(kk, shape, dtype) + wave)).astype(cd)
+            for s, kk in zip(sorted(sources), keys)}
 
 
 def _partial(scene, plan, lam, sources, key):
-    """The mean of ``plan.realizations`` random-phase intensities, summed ``plan.batch`` at a time (the sum carried:
-    memory does not grow with the count)."""
-    dtype = jnp.result_type(scene.distance)
-    keys = jax.random.split(key, plan.realizations)
-    b = plan.batch
-    full = plan.realizations // b * b
+    """The mean of ``K = plan.realizations`` random-phase intensities in a rank-1 design, summed ``plan.batch`` at a
+    time (the sum carried: memory does not grow with the count).
 
-    def batch_sum(ks):
-        return jnp.sum(jax.vmap(lambda k: _coherent(scene, plan, lam, sources,
-                                                    _random_phases(k, sources, plan.shape, dtype)))(ks), axis=0)
+    Realization ``k`` adds the plane wave ``exp(2πi k (n_y + q n_x) / K)`` to one random phase per sample ``n``
+    (:func:`_design_phases`). Over the ``K`` realizations the cross term of two samples cancels exactly unless their
+    index difference ``d`` has ``d_y + q d_x ≡ 0 (mod K)``: the mean is the sum, over ``K`` interleaved sub-lattices
+    of samples about ``sqrt(K)`` apart, of the intensity each one makes alone. Only samples that far apart
+    still interfere, randomly, so the mean is the incoherent image exactly in expectation, and its speckle falls far
+    faster than the ``1/sqrt(K)`` of independent realizations once that spacing spans the eye's point spread
+    (benchmarks/models.py, part 2). On a periodic window the pairs across its seam do not cancel (a strip as wide
+    as the point spread)."""
+    dtype = jnp.result_type(scene.distance)
+    k_total = plan.realizations
+    index = jnp.arange(k_total)
+    b = plan.batch
+    full = k_total // b * b
+
+    def batch_sum(i):
+        return jnp.sum(jax.vmap(lambda n: _coherent(scene, plan, lam, sources, _design_phases(
+            key, k_total, n, sources, plan.shape, dtype)))(i), axis=0)
 
     total = jnp.zeros(plan.shape, dtype)
     if full:
-        total, _ = jax.lax.scan(lambda s, ks: (s + batch_sum(ks), None), total,
-                                keys[:full].reshape(full // b, b, *keys.shape[1:]))
-    if full < plan.realizations:
-        total = total + batch_sum(keys[full:])
-    return total / plan.realizations
+        total, _ = jax.lax.scan(lambda s, i: (s + batch_sum(i), None), total, index[:full].reshape(full // b, b))
+    if full < k_total:
+        total = total + batch_sum(index[full:])
+    return total / k_total
 
 
 def _flip(a):

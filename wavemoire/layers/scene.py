@@ -26,7 +26,7 @@ ROUTES = ("lattice", "plane", "surface", "tiles")
 MAX_DISTANCE = 1e3
 """The farthest viewer (m): at 1 km a 3 mm pupil resolves 0.2 m."""
 MAX_REALIZATIONS = 65536
-"""The most partial-coherence realizations a scene averages (1/sqrt(65536) = 0.4 % noise)."""
+"""The most partial-coherence realizations a scene averages (each costs a coherent render)."""
 
 
 class _Frozen(dict):
@@ -90,8 +90,9 @@ class Scene(eqx.Module):
         eye: the :class:`~wavemoire.Eye` (its focus, pupil, chromatic aberration).
         distance: from the eye lens to the front layer (m, traced).
         wavelengths: the channels (m); 632 / 532 / 473 nm are red / green / blue (static).
-        coherence: ``"coherent"`` (the paper's), ``"partial"`` (random-phase emitter fields averaged over
-            ``realizations``) or ``"incoherent"`` (the geometric intensity path; see docs/layers.md). Static.
+        coherence: ``"coherent"`` (the paper's), ``"partial"`` or ``"incoherent"`` (each emitter point
+            radiating alone: the render averages ``realizations`` random-phase emitter fields, whose expectation
+            the closed forms give exactly; see docs/layers.md). Static.
         realizations: emitter realizations averaged for ``"partial"`` (static).
         window: a :class:`Window`, or ``None`` for the planner to choose it.
         band: the highest pattern harmonic kept on the front plane (cycles/m), or ``None`` for the planner's choice
@@ -186,8 +187,8 @@ class Scene(eqx.Module):
         _checks.method(fn, "coherence", coherence, COHERENCE)
         _checks.positive_int(fn, "realizations", realizations)
         if realizations > MAX_REALIZATIONS:
-            raise ValueError(f"{fn}: realizations must be <= {MAX_REALIZATIONS} (the average's noise falls as "
-                             f"1/sqrt(realizations): {MAX_REALIZATIONS} leave 0.4 %; each costs a coherent render); got "
+            raise ValueError(f"{fn}: realizations must be <= {MAX_REALIZATIONS} (each costs a coherent render; "
+                             f"the closed forms of visibility and moire_peaks give the incoherent moiré exactly); got "
                              f"{realizations!r}")
         if window is not None and not isinstance(window, Window):
             raise ValueError(f"{fn}: window must be a wavemoire.Window or None; got {type(window).__name__}")
