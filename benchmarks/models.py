@@ -9,11 +9,17 @@ over a white PenTile (0.2 mm) and the same mesh over a white RGB stripe (150 µm
 visibility with its estimated error, the time of one evaluation (jitted, compile excluded), the strongest
 component and the ISO 9241-303 worst ratio (contrast over the limit at its cycles/degree; <= 1 passes).
 
-**2. The random-phase average against the incoherent closed form**: the per-component RMS relative error of the
-K-realization render (the six most visible components) against the closed form at the render's band, the mean over four
-seeds: on a periodic window (exact bins: the render's contrasts are exact Fourier coefficients) and on the default
-stack's ITO over a green PenTile, 0.5 mm, on a non-periodic 2.4 mm window (Hann-windowed contrasts: leakage of
-neighbouring components adds a floor).
+**2. The random-phase average against the incoherent closed form**: the per-component RMS relative error of a
+K-realization average (the six most visible moiré components) against the incoherent closed form at the render's
+band, the mean over the seeds, for two estimators of the same expectation: *independent* realizations (the mean of K
+one-realization renders, the textbook average, whose error falls like ``1/sqrt(K)``) and the *render* itself
+(``realizations=K``: the rank-1 phase design of ``render._partial``, whose cross terms cancel between samples
+closer than about ``sqrt(K)``). Two windows: a periodic one (exact bins: the render's contrasts are its exact
+Fourier coefficients) and the default stack (the paper's ITO film over a green PenTile, 0.5 mm) on a non-periodic
+9.6 mm window at 8 µm, where the components are fitted jointly (``tests/helpers.fit_components``: its 4.7 mm beat
+puts components 0.21 cycles/mm apart, half a bin of a 2.4 mm window) against the converged closed form (rtol 1e-3).
+The note gives the fit's own floor (the coherent render against the coherent closed form through the same fit) and
+the default rtol's closed form against the converged one. Times: one average, compile included.
 
 **3. The incoherent quadrature: error against time**: the emitter directions' spacing in widths of the pupil's
 soft edge (``selection.NODE_SPACING``; the default 1.0) on the paper's stack, incoherent: V, its error against a
@@ -40,7 +46,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import wavemoire as wm  # noqa: E402
-from _bench import run_parts  # noqa: E402
+from _bench import helpers, run_parts  # noqa: E402
+from scenes import independent_average  # noqa: E402
 from wavemoire.moire import selection as selection_module  # noqa: E402
 from wavemoire.moire.spectrum import lattice_spectrum  # noqa: E402
 from wavemoire.moire.visibility import _weights  # noqa: E402
@@ -104,42 +111,87 @@ def periodic_stack(coherence, k=4):
                     window=wm.Window((w, w), 8e-6, periodic=True))
 
 
-def window_stack(coherence, k=4):
+WIDE = 9.6e-3  # two periods of the default stack's 4.7 mm beat: its components 0.21 cycles/mm apart are 2 bins apart
+
+
+def window_stack(coherence, k=4, rtol=1e-2):
     ito = wm.Layer(wm.ITOMesh((138e-6, 70e-6)), wm.ThinFilm(50e-9, 1.9))
     return wm.Scene([ito, wm.Layer(wm.PenTile(), emitter=True)], 0.5e-3, wm.Eye(3e-3, L), L, coherence=coherence,
-                    realizations=k, window=wm.Window((2.4e-3, 2.4e-3), 4e-6), route="plane")
+                    realizations=k, window=wm.Window((WIDE, WIDE), 8e-6), route="plane", rtol=rtol)
 
 
 def partial(args, repeats, budget, report, data):
-    table = report.table(["window", "K", "RMS relative error (mean of 4 seeds)", "seeds", "x sqrt(K)",
-                          "render time (s)"], "lrrlrr")
+    table = report.table(["window", "estimator", "K", "RMS relative error", "seeds", "x sqrt(K)",
+                          "render time (s)"], "llrrlrr")
     data["partial"] = {}
-    ks = (4, 16, 64) if args.quick else (4, 16, 64, 256, 1024, 4096)
-    hann_ks = ks[:3]  # the default stack's weak moiré is far below the speckle of a 2.4 mm window: 3 rows show the trend
-    for name, make, hann in (("periodic 1.2 mm (exact bins)", periodic_stack, None),
-                             ("default stack, 2.4 mm (Hann)", window_stack, "hann")):
-        inc = make("incoherent")
+    quick = args.quick
+    cases = (("periodic 1.2 mm (exact bins)", periodic_stack, 4, (4, 16, 64, 256, 1024, 4096),
+              (4, 16, 64, 256, 1024)),
+             ("default stack, 9.6 mm (fitted)", window_stack, 2, (1, 4, 16, 64), (4, 16, 64, 256)))
+    for name, make, seeds, ks_independent, ks_design in cases:
+        if quick:
+            seeds, ks_independent, ks_design = 1, ks_independent[:3], ks_design[:2]
+        exact = make is periodic_stack
+        # The reference: the incoherent closed form at the render's band, converged (rtol 1e-3 on the wide window;
+        # the default 1e-2 is reported beside it: its own error, within its estimate).
+        inc = make("incoherent") if exact else window_stack("incoherent", rtol=1e-3)
         spec = lattice_spectrum(inc, band=inc.plan.band)
-        c = np.asarray(2 * np.abs(spec.component)) * np.asarray(spec.moire)
+        comp = np.asarray(spec.component)
+        c = 2 * np.abs(comp) * np.asarray(spec.moire)
         _, weight = _weights(inc, spec.frequency, "barten", 100.0, 10.0)
-        # The six most visible that the window resolves (at least 3 periods along an axis: visibility's MIN_BINS).
         f = np.asarray(spec.frequency)
-        bins = np.maximum(np.abs(f[:, 0]) * inc.plan.window[1], np.abs(f[:, 1]) * inc.plan.window[0])
-        top = np.argsort(-(c * np.asarray(weight) * (bins >= 3)))[:6]
-        freqs = np.asarray(spec.frequency)[top]
-        for k in ks if hann is None else hann_ks:
-            errs, seconds = [], 0.0
-            for seed in range(4):
+        if exact:  # whole bins: the render's contrasts are its exact Fourier coefficients
+            top = np.argsort(-(c * np.asarray(weight)))[:6]
+
+            def measure(intensity, top=top, f=f):
+                retina = wm.Retina(intensity[None], jnp.asarray(8e-6), (532e-9,), inc.plan)
+                return np.array([float(wm.moire_contrast(retina, jnp.asarray(x), window=None)) for x in f[top]])
+        else:  # every component above 1e-4 fitted at once (tests/helpers.fit_components)
+            top = np.argsort(-(c * np.asarray(weight)))[:6]
+            fitted = np.nonzero(np.abs(comp) > 1e-4)[0]
+            where = np.searchsorted(fitted, top)
+
+            def measure(intensity, fitted=fitted, where=where, f=f):
+                return 2 * np.abs(helpers.fit_components(np.asarray(intensity), 8e-6, f[fitted])[0][where])
+
+            coherent = window_stack("coherent", rtol=1e-3)
+            cspec = lattice_spectrum(coherent, band=coherent.plan.band)
+            cc, cf = np.asarray(cspec.component), np.asarray(cspec.frequency)
+            cfit = np.nonzero(np.abs(cc) > 1e-4)[0]
+            ctop = [int(np.argmin(np.sum((cf - x) ** 2, 1))) for x in f[top]]  # the same components, coherent
+            assert np.all(np.isin(ctop, cfit)) and np.all(np.isin(top, fitted))
+            got = np.abs(helpers.fit_components(np.asarray(wm.render(coherent).intensity[0]), 8e-6,
+                                                cf[cfit])[0][np.searchsorted(cfit, ctop)])
+            floor = float(np.sqrt(np.mean((got / np.abs(cc[ctop]) - 1) ** 2)))
+            default = lattice_spectrum(window_stack("incoherent"), band=inc.plan.band)
+            fd = np.asarray(default.frequency)
+            nearest = [int(np.argmin(np.sum((fd - x) ** 2, 1))) for x in f[top]]
+            own = 2 * np.abs(np.asarray(default.component)[nearest]) / c[top] - 1
+            report.note(f"{name}: the fit's floor, the coherent render against the coherent closed form through the "
+                        f"same fit: RMS {floor:.2g} on the same six components. The default rtol's (1e-2) "
+                        f"closed form against the converged reference on these components: "
+                        f"{', '.join(f'{x:+.3f}' for x in own)} (its own truncation, within its estimate).",
+                        flush=True)
+        one, batch = make("partial", 1), 64 if exact else 4
+        rows = {}
+        for k in ks_independent:
+            for seed in range(seeds):
+                t = time.perf_counter()
+                mean = np.asarray(independent_average(one, jax.random.PRNGKey(1000 * k + seed), k, batch))
+                rows.setdefault(("independent", k), []).append((measure(mean), time.perf_counter() - t))
+        for k in ks_design:
+            for seed in range(seeds):
                 t = time.perf_counter()
                 retina = wm.render(make("partial", k), key=jax.random.PRNGKey(seed))
                 retina.intensity.block_until_ready()
-                seconds += time.perf_counter() - t
-                m = np.array([float(wm.moire_contrast(retina, jnp.asarray(f), window=hann)) for f in freqs])
-                errs.append(float(np.sqrt(np.mean((m / c[top] - 1) ** 2))))
+                rows.setdefault(("render (rank-1 design)", k), []).append(
+                    (measure(retina.intensity[0]), time.perf_counter() - t))
+        for (estimator, k), runs in rows.items():
+            errs = [float(np.sqrt(np.mean((m / c[top] - 1) ** 2))) for m, _ in runs]
             mean = float(np.mean(errs))
-            data["partial"].setdefault(name, []).append((k, mean))
-            table.add(name, k, f"{mean:.3g}", ", ".join(f"{e:.2g}" for e in errs), f"{mean * math.sqrt(k):.3g}",
-                      f"{seconds / 4:.3g}")
+            data["partial"].setdefault(f"{name}, {estimator}", []).append((k, mean))
+            table.add(name, estimator, k, f"{mean:.3g}", ", ".join(f"{e:.2g}" for e in errs),
+                      f"{mean * math.sqrt(k):.3g}", f"{np.mean([t for _, t in runs]):.3g}")
 
 
 def quadrature(args, repeats, budget, report, data):
