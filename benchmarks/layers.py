@@ -21,9 +21,10 @@ the partial average's relative L2 error against the geometric image, the mean ov
 is compared in shape, each image over its mean: the random-phase model puts only the fraction of the light the pupil
 collects from a source radiating over the grid's whole angular band on the retina, the coherent one all of it). Two
 scenes: ``zero gap`` (an amplitude grating directly on an emitting grating: the geometric image is then the exact
-incoherent one, so the error is the average's own statistics and must fall like ``1/sqrt(K)``) and ``0.5 mm gap``
+incoherent one, so the error is the average's own statistics: independent realizations would fall like
+``1/sqrt(K)``, the render's rank-1 phase design falls faster) and ``0.5 mm gap``
 (the default OLED + ITO stack on a 1.2 mm window: the geometric model leaves out the light cone's diffraction at
-the ITO's edges, so the error falls like ``1/sqrt(K)`` to that floor; ``benchmarks/models.py`` measures the average
+the ITO's edges, so the error falls to that floor; ``benchmarks/models.py`` measures the average
 against the exact incoherent closed form instead). The fitted slope of
 ``log error`` against ``log K`` is reported (``-0.5`` for ``1/sqrt(K)``).
 
@@ -157,7 +158,7 @@ def part_coherence(args, repeats, budget, report, data):
                       "" if spread is None else f"{spread:.2f}")
         ks = np.array(sorted(errors))
         slope = float(np.polyfit(np.log(ks), np.log([errors[k] for k in ks]), 1)[0])
-        report.note(f"{name}: partial error vs K slope {slope:.3f} (1/sqrt(K): -0.5); errors "
+        report.note(f"{name}: partial error vs K slope {slope:.3f} (independent realizations: -0.5); errors "
                     + ", ".join(f"K={k}: {errors[k]:.3e}" for k in ks), flush=True)
         data["coherence"][name] = errors
 
