@@ -76,7 +76,8 @@ def test_curved_panel_mesh_lies_on_its_shape():
     assert wm.Surface.from_mesh(mesh).shape == shape
 
 
-@pytest.mark.parametrize("sag, center", [(0.0, (1e-3, -2e-3)), (5e-3, (0.05, 0.12))])
+@pytest.mark.parametrize("sag, center", [pytest.param(0.0, (1e-3, -2e-3), marks=pytest.mark.slow),  # flat: 12 s
+                                         (5e-3, (0.05, 0.12))])
 def test_image_is_the_local_closed_form_plane_waves(sag, center):
     """Near a point ``P``, the image is the closed form's moiré of the flat stack seen along ``P``'s chief ray: the
     plane waves ``2 Re Σ w(|F|) c e^{i2π (F·(s - P) + Σ_l G_l(m_l)·Q_l)}`` (frequencies brought from the eye's frame
@@ -118,6 +119,7 @@ def test_image_is_the_local_closed_form_plane_waves(sag, center):
     assert (theta < 1) if sag == 0 else (25 < theta < 27)
 
 
+@pytest.mark.slow  # 16x the nodes of a 24 x 40 mm region: 35 s (the default run checks the error is reported small)
 def test_interpolation_error_is_what_finer_nodes_change():
     """The reported interpolation error bounds the image's change when the nodes are four times denser (the
     converged reference), off the panel's axis where the local view changes fastest (its edge, 27° off)."""

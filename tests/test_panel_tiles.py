@@ -38,6 +38,8 @@ def _rel(a, b):
     return float(np.linalg.norm(a - b) / np.linalg.norm(b))
 
 
+@pytest.mark.slow  # a 1536² dense grid against a plain-numpy sum of the components: 15 s (the default run compares the
+# dense route with the lattice route off-axis in notebooks/panel.ipynb, and checks this stack's gradient below)
 def test_tilted_stack_is_the_closed_form_off_axis():
     """25° off the normal (azimuth 17°): the dense kernel's low-passed intensity over the central 2 mm of a 9.6 mm
     grid against the closed form's components summed in plain numpy at their layer-frame frequencies, and its

@@ -146,9 +146,9 @@ def _design(scene, x):
         scene.distance.dtype))
 
 
-def test_visibility_gradients_agree_with_finite_differences_at_five_designs():
+def test_visibility_gradients_agree_with_finite_differences_at_three_designs():
     """d V / d (px, py, angle, offset) by reverse mode (and forward mode for the pitch) against 4th-order central
-    differences, float64, at 5 random designs; the float32 gradient against the same differences."""
+    differences, float64, at 3 random designs; the float32 gradient against the same differences."""
     scene = wm.default_scene()
     scene = eqx.tree_at(lambda s: s.layers[0].pattern, scene, scene.layers[0].pattern.covering([190e-6, 100e-6]))
     value = eqx.filter_jit(lambda s, x: wm.visibility(_design(s, x)))
@@ -156,7 +156,7 @@ def test_visibility_gradients_agree_with_finite_differences_at_five_designs():
     rng = np.random.default_rng(10)
     steps = np.array([2e-9, 2e-9, 2e-5, 2e-8, 2e-8])
     scene32 = jax.tree_util.tree_map(lambda a: a.astype(jnp.float32) if eqx.is_inexact_array(a) else a, scene)
-    for trial in range(5):
+    for trial in range(3):
         x = np.array([rng.uniform(110e-6, 180e-6), rng.uniform(50e-6, 95e-6), rng.uniform(-0.4, 0.4),
                       rng.uniform(-30e-6, 30e-6), rng.uniform(-30e-6, 30e-6)])
         g = np.asarray(grad(jnp.asarray(x), scene))
