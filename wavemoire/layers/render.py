@@ -17,7 +17,7 @@ frame (``converging=True``), at any focus and pupil. Coherence:
   layers' edges; the closed forms of :mod:`wavemoire.moire.spectrum` give it exactly). The K fields are a rank-1
   phase design (:func:`_partial`): their cross terms cancel exactly between samples closer than about
   ``sqrt(K)``, so the speckle falls far faster than the ``1/sqrt(K)`` of independent realizations (on the
-  default stack 12x less error at K = 256, benchmarks/models.py part 2).
+  default stack 12x less error at K = 64, benchmarks/models.py part 2).
 
 ``model="geometric"`` renders instead the intensity-product model of geometric optics (the industry's baseline,
 :mod:`wavemoire.moire.geometric`), whatever the coherence: each emitter's geometric intensity
@@ -179,8 +179,11 @@ def _design_phases(key, k_total, index, sources, shape, dtype):
     q = phase_multiplier(k_total)
     cd = jnp.result_type(dtype, jnp.complex64)
     ny, nx = shape
-    line = (jnp.arange(ny)[:, None] + q * jnp.arange(nx)[None, :]) % k_total  # whole numbers, exact
-    wave = (index * line % k_total).astype(dtype) / k_total
+    # Whole numbers mod K in uint32: every product is below K² <= 2^32 (K <= MAX_REALIZATIONS), so none wraps.
+    u32 = jnp.uint32
+    line = (jnp.arange(ny, dtype=u32)[:, None] % k_total
+            + (u32(q) * jnp.arange(nx, dtype=u32))[None, :] % k_total) % k_total
+    wave = (jnp.asarray(index).astype(u32) * line % k_total).astype(dtype) / k_total
     keys = jax.random.split(key, len(sources))
     return {s: jnp.exp(2j * jnp.pi * (jax.random.uniform(kk, shape, dtype) + wave)).astype(cd)
             for s, kk in zip(sorted(sources), keys)}
