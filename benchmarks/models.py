@@ -120,6 +120,22 @@ def window_stack(coherence, k=4, rtol=1e-2):
                     realizations=k, window=wm.Window((WIDE, WIDE), 8e-6), route="plane", rtol=rtol)
 
 
+def _nearest(spec, frequencies):
+    """The indices of ``spec``'s components nearest to each of ``frequencies``."""
+    f = np.asarray(spec.frequency)
+    return np.array([int(np.argmin(np.sum((f - x) ** 2, 1))) for x in frequencies])
+
+
+def _fitted(intensity, spec, picks):
+    """The complex amplitudes (relative to the mean) of ``spec``'s components ``picks`` in a retinal intensity on the
+    wide window: every component of ``spec`` above 1e-4 fitted at once (``tests/helpers.fit_components``)."""
+    fitted = np.nonzero(np.abs(np.asarray(spec.component)) > 1e-4)[0]
+    if not np.all(np.isin(picks, fitted)):
+        raise ValueError("_fitted: a picked component is below the fit's 1e-4")
+    amplitudes = helpers.fit_components(np.asarray(intensity), 8e-6, np.asarray(spec.frequency)[fitted])[0]
+    return amplitudes[np.searchsorted(fitted, picks)]
+
+
 def partial(args, repeats, budget, report, data):
     table = report.table(["window", "estimator", "K", "RMS relative error", "seeds", "x sqrt(K)",
                           "render time (s)"], "llrrlrr")
@@ -140,33 +156,22 @@ def partial(args, repeats, budget, report, data):
         c = 2 * np.abs(comp) * np.asarray(spec.moire)
         _, weight = _weights(inc, spec.frequency, "barten", 100.0, 10.0)
         f = np.asarray(spec.frequency)
+        top = np.argsort(-(c * np.asarray(weight)))[:6]
         if exact:  # whole bins: the render's contrasts are its exact Fourier coefficients
-            top = np.argsort(-(c * np.asarray(weight)))[:6]
-
             def measure(intensity, top=top, f=f):
-                retina = wm.Retina(intensity[None], jnp.asarray(8e-6), (532e-9,), inc.plan)
+                retina = wm.Retina(intensity[None], jnp.asarray(inc.plan.dx), (532e-9,), inc.plan)
                 return np.array([float(wm.moire_contrast(retina, jnp.asarray(x), window=None)) for x in f[top]])
-        else:  # every component above 1e-4 fitted at once (tests/helpers.fit_components)
-            top = np.argsort(-(c * np.asarray(weight)))[:6]
-            fitted = np.nonzero(np.abs(comp) > 1e-4)[0]
-            where = np.searchsorted(fitted, top)
-
-            def measure(intensity, fitted=fitted, where=where, f=f):
-                return 2 * np.abs(helpers.fit_components(np.asarray(intensity), 8e-6, f[fitted])[0][where])
+        else:
+            def measure(intensity, spec=spec, top=top):
+                return 2 * np.abs(_fitted(intensity, spec, top))
 
             coherent = window_stack("coherent", rtol=1e-3)
             cspec = lattice_spectrum(coherent, band=coherent.plan.band)
-            cc, cf = np.asarray(cspec.component), np.asarray(cspec.frequency)
-            cfit = np.nonzero(np.abs(cc) > 1e-4)[0]
-            ctop = [int(np.argmin(np.sum((cf - x) ** 2, 1))) for x in f[top]]  # the same components, coherent
-            assert np.all(np.isin(ctop, cfit)) and np.all(np.isin(top, fitted))
-            got = np.abs(helpers.fit_components(np.asarray(wm.render(coherent).intensity[0]), 8e-6,
-                                                cf[cfit])[0][np.searchsorted(cfit, ctop)])
-            floor = float(np.sqrt(np.mean((got / np.abs(cc[ctop]) - 1) ** 2)))
+            ctop = _nearest(cspec, f[top])  # the same components, coherent
+            got = np.abs(_fitted(wm.render(coherent).intensity[0], cspec, ctop))
+            floor = float(np.sqrt(np.mean((got / np.abs(np.asarray(cspec.component)[ctop]) - 1) ** 2)))
             default = lattice_spectrum(window_stack("incoherent"), band=inc.plan.band)
-            fd = np.asarray(default.frequency)
-            nearest = [int(np.argmin(np.sum((fd - x) ** 2, 1))) for x in f[top]]
-            own = 2 * np.abs(np.asarray(default.component)[nearest]) / c[top] - 1
+            own = 2 * np.abs(np.asarray(default.component)[_nearest(default, f[top])]) / c[top] - 1
             report.note(f"{name}: the fit's floor, the coherent render against the coherent closed form through the "
                         f"same fit: RMS {floor:.2g} on the same six components. The default rtol's (1e-2) "
                         f"closed form against the converged reference on these components: "

@@ -112,8 +112,9 @@ def test_incoherent_closed_form_equals_the_expectation_of_the_random_phase_rende
     assert np.max(np.abs(coherent - contrast) / contrast) > 1e-3  # a different image
 
 
-def rms_error(intensity, contrast, freqs):
-    retina = wm.Retina(jnp.asarray(intensity)[None], jnp.asarray(8e-6), (532e-9,), periodic_stack("partial").plan)
+def rms_error(intensity, plan, contrast, freqs):
+    """The RMS relative error of an intensity's contrasts (on ``plan``'s window) at ``freqs`` against ``contrast``."""
+    retina = wm.Retina(jnp.asarray(intensity)[None], jnp.asarray(plan.dx), (532e-9,), plan)
     return float(np.sqrt(np.mean((measured(retina, freqs) / contrast - 1) ** 2)))
 
 
@@ -124,7 +125,8 @@ def test_independent_realizations_tend_to_the_incoherent_closed_form_as_one_over
     spec = lattice_spectrum(periodic_stack("incoherent"), band=periodic_stack("incoherent").plan.band)
     contrast, freqs = strongest(spec)
     one = periodic_stack("partial", k=1)
-    errors = {k: float(np.mean([rms_error(independent_average(one, jax.random.PRNGKey(seed), k), contrast, freqs)
+    errors = {k: float(np.mean([rms_error(independent_average(one, jax.random.PRNGKey(seed), k), one.plan, contrast,
+                                          freqs)
                                 for seed in range(3)])) for k in (16, 256)}
     print(f"independent realizations vs incoherent closed form: {errors}")
     assert 2.0 <= errors[16] / errors[256] <= 8.0
@@ -141,8 +143,9 @@ def test_the_render_s_phase_design_is_far_closer_to_the_expectation_than_indepen
     design, independent = [], []
     for seed in (0, 1):
         design.append(rms_error(wm.render(periodic_stack("partial", k=256), key=jax.random.PRNGKey(seed)).intensity[0],
-                                contrast, freqs))
-        independent.append(rms_error(independent_average(one, jax.random.PRNGKey(seed), 256), contrast, freqs))
+                                one.plan, contrast, freqs))
+        independent.append(rms_error(independent_average(one, jax.random.PRNGKey(seed), 256), one.plan, contrast,
+                                     freqs))
     print(f"design {design}, independent {independent}")
     assert max(design) <= 0.015
     assert np.mean(design) <= np.mean(independent) / 3
