@@ -16,6 +16,9 @@ from wavemoire.app import cli
 from wavemoire.app import optimize_job as job
 from wavemoire.optimizer.paths import parse_path
 
+# Each test compiles its own scenes: the worker held 1.5 GB by the module's end without this.
+pytestmark = pytest.mark.usefixtures("release_after_each_test")
+
 PITCH_ANGLE = (["layers[0].pattern.pitch[0]", "layers[0].pattern.pitch[1]", "layers[0].pattern.angle"],
                [(40e-6, 200e-6), (30e-6, 150e-6), (0.0, np.pi / 4)])
 
@@ -277,7 +280,8 @@ def test_an_interrupted_run_leaves_no_partial_output(tmp_path, monkeypatch):
 def test_projected_newton_ends_on_the_bound_where_the_constrained_minimum_lies():
     """A convex quadratic whose unconstrained minimum lies outside the box: the constrained minimum (a brute-force
     grid in numpy, then its KKT conditions) is on the face y0 = 1; the polish ends there, with a residual below
-    1e-3 and that bound active. An interior minimum is found with no bound active."""
+    1e-3 and that bound active, with the exact Hessian given and with its default (central differences of the
+    gradient). An interior minimum is found with no bound active."""
     from wavemoire.optimizer.optimize import projected_newton
 
     a = np.array([[2.0, 0.6], [0.6, 1.0]])
@@ -289,23 +293,51 @@ def test_projected_newton_ends_on_the_bound_where_the_constrained_minimum_lies()
 
     def model(y):
         d = np.asarray(y) - centre
-        return 1.0 + d @ a @ d, 2 * a @ d, 2 * a
+        return 1.0 + d @ a @ d, 2 * a @ d
 
     g = np.linspace(0, 1, 2001)
     yy = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1)
     d = yy - centre
     grid = 1.0 + np.einsum("...i,ij,...j->...", d, a, d)
     ref = yy[np.unravel_index(np.argmin(grid), grid.shape)]
-    y, v, residual, active, iterates, stopped = projected_newton(model, value, np.array([0.2, 0.9]))
-    assert stopped == "optimal" and residual <= 1e-3
-    assert y[0] == 1.0 and list(active) == [1, 0]
-    assert np.all(np.abs(y - ref) <= 1e-3) and v <= grid.min() + 1e-12
-    grad = 2 * a @ (y - centre)
-    assert grad[0] < 0 and abs(grad[1]) <= 1e-3 * v  # KKT: pushing out of the upper face, stationary along it
+    for hessian in (lambda y: 2 * a, None):
+        y, v, residual, active, iterates, stopped = projected_newton(model, value, np.array([0.2, 0.9]),
+                                                                     hessian=hessian)
+        assert stopped == "optimal" and residual <= 1e-3
+        assert y[0] == 1.0 and list(active) == [1, 0]
+        assert np.all(np.abs(y - ref) <= 1e-3) and v <= grid.min() + 1e-12
+        grad = 2 * a @ (y - centre)
+        assert grad[0] < 0 and abs(grad[1]) <= 1e-3 * v  # KKT: pushing out of the upper face, stationary along it
     inner = np.array([0.4, 0.7])
     y, v, residual, active, _, stopped = projected_newton(
-        lambda q: (1.0 + (q - inner) @ a @ (q - inner), 2 * a @ (q - inner), 2 * a),
+        lambda q: (1.0 + (q - inner) @ a @ (q - inner), 2 * a @ (q - inner)),
         lambda q: 1.0 + (q - inner) @ a @ (q - inner), np.array([0.9, 0.1]))
     assert stopped == "optimal" and np.allclose(y, inner, atol=1e-9) and not np.any(active)
+
+
+def test_the_polish_s_difference_hessian_is_the_analytic_hessian_inside_and_on_a_bound():
+    """``f = exp(y0 + 2 y1) + sin(3 y0) y1²`` on the unit box: the central differences of its exact gradient (with
+    the step the polish uses in float64, eps^(1/3)) against the Hessian written out by hand, inside the box
+    (error O(step²)) and on a bound (one-sided, O(step)); the gradient is called 2 d times."""
+    from wavemoire.optimizer.optimize import difference_hessian
+
+    calls = []
+
+    def gradient(y):
+        calls.append(1)
+        e = np.exp(y[0] + 2 * y[1])
+        return np.array([e + 3 * np.cos(3 * y[0]) * y[1] ** 2, 2 * e + 2 * np.sin(3 * y[0]) * y[1]])
+
+    def exact(y):
+        e = np.exp(y[0] + 2 * y[1])
+        off = 2 * e + 6 * np.cos(3 * y[0]) * y[1]
+        return np.array([[e - 9 * np.sin(3 * y[0]) * y[1] ** 2, off], [off, 4 * e + 2 * np.sin(3 * y[0])]])
+
+    step = np.finfo(np.float64).eps ** (1 / 3)
+    for y, tol in ((np.array([0.3, 0.6]), 1e-8), (np.array([1.0, 0.0]), 1e-4)):
+        calls.clear()
+        h = difference_hessian(gradient, y, step)
+        assert len(calls) == 4 and np.array_equal(h, h.T)
+        np.testing.assert_allclose(h, exact(y), rtol=tol, atol=tol * np.abs(exact(y)).max())
 
 

@@ -7,7 +7,8 @@
    start that fails (a non-finite value, the step limit) is reported by its result code and does not end the batch.
 4. A polish of every start in the bounded coordinates themselves (the sigmoid's slope vanishes at a bound, so BFGS
    stalls short of one): an active-set projected Newton method (Bertsekas 1982) in ``y = (x - lo) / (hi - lo)``
-   with the exact Hessian, a projected Armijo line search, and the first-order optimality residual
+   with the Hessian from central differences of the exact gradient (made only where a step is taken: one compiled
+   gradient program, no second-order one), a projected Armijo line search, and the first-order optimality residual
    ``max_i |P g_i| / |V|`` (``P g`` the gradient with the components that push against an active bound removed)
    as its stopping rule; it can end on a bound, and says why it stopped.
 5. The best polished start is polished once more on a selection of harmonics made at its own parameters
@@ -42,7 +43,7 @@ from ..moire.selection import ClosedFormTooLarge
 from .paths import check_values, parse_path
 from .sweep import sweep, widen
 
-__all__ = ["optimize", "Design", "result_name", "projected_newton", "projected_gradient"]
+__all__ = ["optimize", "Design", "result_name", "projected_newton", "projected_gradient", "difference_hessian"]
 
 OBJECTIVES = ("visibility", "iso")
 GRID_BUDGET = 4096
@@ -217,17 +218,9 @@ POLISH_STEPS = 40
 
 
 @eqx.filter_jit
-def _bounded_model(scene, paths, options, lo, hi, y):
-    """``V``, its gradient and Hessian in the box coordinates ``y = (x - lo) / (hi - lo)``: forward over reverse, the
-    value and gradient carried out of the same pass (one program, one reverse pass)."""
-    value_and_grad = jax.value_and_grad(_box_objective(paths, options, lo, hi))
-
-    def gradient(y):
-        v, g = value_and_grad(y, scene)
-        return g, (v, g)
-
-    hessian, (value, grad) = jax.jacfwd(gradient, has_aux=True)(y)
-    return value, grad, hessian
+def _bounded_value_and_grad(scene, paths, options, lo, hi, y):
+    """``V`` and its gradient in the box coordinates ``y = (x - lo) / (hi - lo)`` (one reverse pass)."""
+    return jax.value_and_grad(_box_objective(paths, options, lo, hi))(y, scene)
 
 
 @eqx.filter_jit
@@ -255,18 +248,40 @@ def projected_gradient(y: np.ndarray, grad: np.ndarray, eps: float = 1e-12) -> t
     return np.where(active != 0, 0.0, grad), active
 
 
-def projected_newton(model, value, y0, *, tol: float = OPTIMALITY, steps: int = POLISH_STEPS):
+def difference_hessian(gradient, y: np.ndarray, step: float) -> np.ndarray:
+    """The Hessian on the box ``[0, 1]^d`` at ``y`` by central differences of the exact gradient
+    (``gradient(y) -> g``), ``2 d`` gradients: column ``j`` from ``y ± step e_j``, kept inside the box (one-sided
+    at a bound, over the span actually taken), then symmetrised. The error is ``O(step²)`` inside and ``O(step)``
+    on a bound, where only the step's direction depends on it."""
+    y = np.asarray(y, float)
+    d = y.size
+    h = np.empty((d, d))
+    for j in range(d):
+        up, down = y.copy(), y.copy()
+        up[j], down[j] = min(y[j] + step, 1.0), max(y[j] - step, 0.0)
+        h[:, j] = (np.asarray(gradient(up), float) - np.asarray(gradient(down), float)) / (up[j] - down[j])
+    return 0.5 * (h + h.T)
+
+
+def projected_newton(model, value, y0, *, hessian=None, step: float = 1e-5, tol: float = OPTIMALITY,
+                     steps: int = POLISH_STEPS):
     """Minimise on the box ``[0, 1]^d`` from ``y0`` by an active-set projected Newton method (module docstring).
 
-    ``model(y) -> (v, g, H)``, ``value(y) -> v`` (host callables). Returns ``(y, v, residual, active, iterates,
+    ``model(y) -> (v, g)``, ``value(y) -> v`` (host callables); ``hessian(y) -> H``, by default
+    :func:`difference_hessian` of ``model``'s gradient with ``step``. The Hessian is only made where a step is
+    taken: a start that is already optimal costs one gradient. Returns ``(y, v, residual, active, iterates,
     stopped)``: ``residual = max |P g| / max(|v|, tiny)``, ``active`` as :func:`projected_gradient`, ``stopped``
     one of ``"optimal"``, ``"step limit"``, ``"no descent"``, ``"non-finite"``.
     """
+    if hessian is None:
+        def hessian(y):
+            return difference_hessian(lambda q: model(q)[1], y, step)
+
     y = np.clip(np.asarray(y0, float), 0.0, 1.0)
     iterates = [y.copy()]
     stopped = "step limit"
     for _ in range(steps + 1):
-        v, g, h = (np.asarray(a, float) for a in model(y))
+        v, g = (np.asarray(a, float) for a in model(y))
         if not (np.isfinite(v) and np.all(np.isfinite(g))):
             stopped = "non-finite"
             break
@@ -279,7 +294,7 @@ def projected_newton(model, value, y0, *, tol: float = OPTIMALITY, steps: int = 
             break
         free = active == 0
         d = np.zeros_like(y)
-        hf = h[np.ix_(free, free)]
+        hf = np.asarray(hessian(y), float)[np.ix_(free, free)]
         try:
             if not np.all(np.isfinite(hf)):
                 raise np.linalg.LinAlgError("non-finite Hessian")
@@ -395,6 +410,7 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
         raise ValueError(f"{fn}: every start failed ({[result_name(int(c)) for c in np.asarray(codes)]})")
     # The polish of every start in the box coordinates (it can end on a bound).
     width = b[:, 1] - b[:, 0]
+    step = float(np.finfo(dtype).eps) ** (1 / 3)  # the central differences' step: their truncation and rounding balanced
     polished = []
     for j in range(len(x)):
         if not np.isfinite(values[j]):
@@ -402,9 +418,9 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
                              np.zeros((0, d)), "non-finite"))
             continue
         polished.append(projected_newton(
-            lambda y: _bounded_model(scene, paths, opts, lo, hi, jnp.asarray(y, dtype)),
+            lambda y: _bounded_value_and_grad(scene, paths, opts, lo, hi, jnp.asarray(y, dtype)),
             lambda y: _bounded_value(scene, paths, opts, lo, hi, jnp.asarray(y, dtype)),
-            (x[j] - b[:, 0]) / width))
+            (x[j] - b[:, 0]) / width, step=step))
     x = np.array([b[:, 0] + width * p[0] for p in polished])
     values = np.array([p[1] for p in polished])
     finite = np.where(np.isfinite(values), values, np.inf)
@@ -421,9 +437,9 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
         local = optimum.reselected(rtol=local_rtol)
         try:  # the selection is made (and its memory checked) on the first evaluation, before any heavy work
             final = projected_newton(
-                lambda y, s=local: _bounded_model(s, paths, opts, lo, hi, jnp.asarray(y, dtype)),
+                lambda y, s=local: _bounded_value_and_grad(s, paths, opts, lo, hi, jnp.asarray(y, dtype)),
                 lambda y, s=local: _bounded_value(s, paths, opts, lo, hi, jnp.asarray(y, dtype)),
-                (x[best] - b[:, 0]) / width)
+                (x[best] - b[:, 0]) / width, step=step)
             break
         except ClosedFormTooLarge as err:
             if local_rtol >= scene.rtol:
