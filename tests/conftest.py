@@ -68,10 +68,22 @@ def pytest_unconfigure(config):
         shutil.rmtree(config._wavemoire_cache, ignore_errors=True)
 
 
+LONGEST = ("test_layers.py", "test_models.py", "test_visibility.py", "test_optimize.py", "test_precision.py",
+           "test_panel.py", "test_panel_tiles.py", "test_convergence.py", "test_robustness.py", "test_scene_file.py")
+"""The longest test modules, longest first (item time of a parallel run at dcb50c4: 137 s for test_layers down to
+30 s for test_scene_file; the others take 0.3-28 s)."""
+
+
 def pytest_collection_modifyitems(config, items):
     """For a parallel run (``-n 2 --dist loadgroup``, the README's command): each test module stays on one worker
     (its tests share their compiled programs), and the notebooks run one after another on one worker (two kernels at
-    once beside two workers would pass 3 GB)."""
+    once beside two workers would pass 3 GB).
+
+    The work is handed out in the order collected (``--no-loadscope-reorder``): the notebooks first (one worker's
+    first 5-6 minutes), then the longest modules, so that the run ends on short ones and both workers finish
+    together (longest processing time first)."""
+    rank = {name: i for i, name in enumerate(LONGEST)}
+    items.sort(key=lambda item: (item.path.suffix != ".ipynb", rank.get(item.path.name, len(rank))))
     if config.pluginmanager.hasplugin("xdist"):
         for item in items:
             item.add_marker(pytest.mark.xdist_group("notebooks" if item.path.suffix == ".ipynb" else item.path.name))
@@ -83,10 +95,36 @@ except OSError:  # not glibc: nothing to trim
     _LIBC = None
 
 
-def _release():
-    """Drop JAX's compiled programs and hand the memory they held back to the system: glibc keeps freed memory in
-    its arenas, so without the trim a process's footprint only grows (886 -> 472 MB after test_visibility)."""
-    jax.clear_caches()
+def _drop_executables():
+    """Drop JAX's lowered and compiled programs but keep its traces (the jaxprs): a program used again is lowered
+    again and its executable read back from the disk cache, but not traced again. test_layers, releasing after each
+    test: 121 s and 1.00 GB, against 132 s and 0.93 GB dropping everything (``jax.clear_caches``) and 110 s and
+    2.09 GB dropping nothing. These caches are JAX's private ones: where they are not found, everything is dropped."""
+    try:
+        from jax._src import pjit
+        from jax._src.interpreters import pxla
+        from jax._src.lib import _jax
+        caches = (pjit._pjit_lower, pxla._cached_lowering_to_hlo, pxla._cached_compilation)
+        fast = (pjit._cpp_pjit_cache_fun_only, pjit._cpp_pjit_cache_explicit_attributes)
+        clear_all = _jax.PjitFunctionCache.clear_all
+    except (ImportError, AttributeError):
+        jax.clear_caches()
+        return
+    for cache in caches:
+        cache.cache_clear()
+    for cache in fast:
+        cache.clear()
+    clear_all()
+
+
+def _release(traces: bool = True):
+    """Drop JAX's compiled programs (with ``traces``, everything: ``jax.clear_caches``) and hand the memory they
+    held back to the system: glibc keeps freed memory in its arenas, so without the trim a process's footprint only
+    grows (886 -> 472 MB after test_visibility)."""
+    if traces:
+        jax.clear_caches()
+    else:
+        _drop_executables()
     gc.collect()
     if _LIBC is not None:
         _LIBC.malloc_trim(0)
@@ -105,6 +143,7 @@ def _release_compiled_programs():
 def release_after_each_test():
     """Drop them after each test too, for modules whose tests each compile their own large scenes (the suite's peak
     memory): ``pytestmark = pytest.mark.usefixtures("release_after_each_test")``. Measured: dropping them after
-    every test of every module (once the process held 1.5 GB) was 3 minutes slower by 87 % of the run."""
+    every test of every module (once the process held 1.5 GB) was 3 minutes slower by 87 % of the run. The traces
+    stay until the module ends (:func:`_drop_executables`)."""
     yield
-    _release()
+    _release(traces=False)

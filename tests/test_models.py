@@ -18,6 +18,9 @@ from wavemoire.moire.spectrum import lattice_spectrum
 from helpers import central_difference
 from scenes import independent_average, stack
 
+# Each test compiles its own scenes: the worker held 1.9 GB by the module's end without this.
+pytestmark = pytest.mark.usefixtures("release_after_each_test")
+
 L = 0.3
 
 
