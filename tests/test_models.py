@@ -180,6 +180,21 @@ def test_the_phase_design_cancels_exactly_the_cross_terms_it_promises():
         assert abs(np.mean(phases)) <= 0.1  # uniform phases: the mean of exp(iφ) vanishes
 
 
+def test_the_phase_design_s_whole_numbers_are_exact_on_a_wide_grid():
+    """K = 50,000 (not a power of two, so a product that wrapped at 2^32 would be wrong mod K) on a 1 x 300,000
+    grid, where ``q n_x`` alone passes 2^32: realization ``i`` over realization 0 is ``exp(2πi i (n_y + q n_x) / K)``
+    with the whole numbers taken in numpy's int64."""
+    k, shape = 50_000, (1, 300_000)
+    q = R.phase_multiplier(k)
+    assert q * (shape[1] - 1) > 2**32
+    base = np.asarray(R._design_phases(jax.random.PRNGKey(3), k, 0, {1: None}, shape, jnp.float64)[1])
+    n = np.arange(shape[1], dtype=np.int64)
+    for i in (1, 12_345, k - 1):
+        got = np.asarray(R._design_phases(jax.random.PRNGKey(3), k, i, {1: None}, shape, jnp.float64)[1]) / base
+        want = np.exp(2j * np.pi * ((i * ((q * n) % k)) % k) / k)
+        assert np.max(np.abs(got - want[None])) <= 1e-9
+
+
 def test_partial_visibility_is_the_incoherent_expectation():
     """A partial scene's closed form is its expectation, the incoherent one; its embedded errors are small."""
     inc, part = periodic_stack("incoherent"), periodic_stack("partial")

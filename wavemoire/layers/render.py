@@ -179,10 +179,11 @@ def _design_phases(key, k_total, index, sources, shape, dtype):
     q = phase_multiplier(k_total)
     cd = jnp.result_type(dtype, jnp.complex64)
     ny, nx = shape
-    # Whole numbers mod K in uint32: every product is below K² <= 2^32 (K <= MAX_REALIZATIONS), so none wraps.
+    # Whole numbers mod K in uint32: each factor is reduced mod K first, so every product is below K² <= 2^32
+    # (K <= MAX_REALIZATIONS) and none wraps.
     u32 = jnp.uint32
     line = (jnp.arange(ny, dtype=u32)[:, None] % k_total
-            + (u32(q) * jnp.arange(nx, dtype=u32))[None, :] % k_total) % k_total
+            + (u32(q) * (jnp.arange(nx, dtype=u32) % k_total))[None, :] % k_total) % k_total
     wave = (jnp.asarray(index).astype(u32) * line % k_total).astype(dtype) / k_total
     keys = jax.random.split(key, len(sources))
     return {s: jnp.exp(2j * jnp.pi * (jax.random.uniform(kk, shape, dtype) + wave)).astype(cd)
