@@ -2,7 +2,8 @@
 
 1. A coarse sweep: the visibility at the centres of a grid of cells over the bounds (:func:`~wavemoire.sweep`).
 2. Starting points: the grid's local minima, lowest first (then the lowest other cells), ``starts`` of them.
-3. Refinement from every start at once (vmapped): optimistix BFGS in unbounded coordinates
+3. Refinement from every start at once (vmapped, one step per compiled call, so that every iterate is kept for the
+   plots): optimistix BFGS in unbounded coordinates
    ``x = lo + (hi - lo) sigmoid(u)`` (bounds by reparametrisation: every iterate is inside), ``throw=False``: a
    start that fails (a non-finite value, the step limit) is reported by its result code and does not end the batch.
 4. A polish of every start in the bounded coordinates themselves (the sigmoid's slope vanishes at a bound, so BFGS
@@ -182,34 +183,65 @@ def _objective(paths, options, lo, hi):
     return f
 
 
-@eqx.filter_jit
-def _refine(scene, paths, options, lo, hi, u0, solver, max_steps):
-    f = _objective(paths, options, lo, hi)
-
-    def one(u):
-        sol = optx.minimise(f, solver, u, args=scene, max_steps=max_steps, throw=False)
-        return sol.value, sol.result._value, sol.stats["num_steps"], f(sol.value, scene)
-
-    return jax.vmap(one)(u0)
-
-
 def _with_aux(paths, options, lo, hi):
     f = _objective(paths, options, lo, hi)
     return lambda u, scene: (f(u, scene), None)
 
 
-@eqx.filter_jit
-def _init(scene, paths, options, lo, hi, y, solver):
-    fn = _with_aux(paths, options, lo, hi)
-    return solver.init(fn, y, scene, {}, jax.ShapeDtypeStruct((), y.dtype), None, frozenset())
+def _terminated(solver, fn, u, scene, state):
+    """optimistix's stopping test, with its check that the iterate is finite (as ``optx.minimise`` makes it)."""
+    done, result = solver.terminate(fn, u, scene, {}, state, frozenset())
+    return done, optx.RESULTS.where(jnp.all(jnp.isfinite(u)), result, optx.RESULTS.nonfinite)._value
 
 
 @eqx.filter_jit
-def _step(scene, paths, options, lo, hi, y, state, solver):
+def _bfgs_start(scene, paths, options, lo, hi, u0, solver):
+    """Every start's solver state, and whether it stops already (``(state, done, result code)``, vmapped)."""
     fn = _with_aux(paths, options, lo, hi)
-    done, _ = solver.terminate(fn, y, scene, {}, state, frozenset())
-    new_y, new_state, _ = solver.step(fn, y, scene, {}, state, frozenset())
-    return done, new_y, new_state
+
+    def one(u):
+        state = solver.init(fn, u, scene, {}, jax.ShapeDtypeStruct((), u.dtype), None, frozenset())
+        return (state, *_terminated(solver, fn, u, scene, state))
+
+    return eqx.filter_vmap(one)(u0)
+
+
+@eqx.filter_jit
+def _bfgs_step(scene, paths, options, lo, hi, u, state, done, code, solver):
+    """One solver step of every start that has not stopped (vmapped; a stopped start is carried unchanged), as
+    ``optx.minimise``'s loop takes it: ``(u, state, done, code, stepped)``."""
+    fn = _with_aux(paths, options, lo, hi)
+    ok = optx.RESULTS.successful._value
+
+    def one(u, state, done, code):
+        go = ~done & (code == ok)
+        new_u, new_state, _ = solver.step(fn, u, scene, {}, state, frozenset())
+        new_done, new_code = _terminated(solver, fn, u, scene, new_state)
+        new_arrays, static = eqx.partition(new_state, eqx.is_array)
+        old_arrays = eqx.filter(state, eqx.is_array)
+        kept = jax.tree.map(lambda a, b: jnp.where(go, a, b), new_arrays, old_arrays)
+        return (jnp.where(go, new_u, u), eqx.combine(kept, static), jnp.where(go, new_done, done),
+                jnp.where(go, new_code, code), go)
+
+    return eqx.filter_vmap(one)(u, state, done, code)
+
+
+def _refine(scene, paths, options, lo, hi, u0, solver, max_steps):
+    """BFGS from every start at once, one vmapped step per call (the host loops until every start has stopped, or
+    ``max_steps``): ``optx.minimise``'s loop with ``throw=False``, but keeping every iterate (for the plots), from
+    one compiled step program. Returns ``(u, result codes, steps, iterates (steps + 1, starts, d))``."""
+    state, done, code = _bfgs_start(scene, paths, options, lo, hi, u0, solver)
+    ok = int(optx.RESULTS.successful._value)
+    u, path, steps = u0, [np.asarray(u0)], np.zeros(u0.shape[0], int)
+    for _ in range(max_steps):
+        if not np.any(~np.asarray(done) & (np.asarray(code) == ok)):
+            break
+        u, state, done, code, stepped = _bfgs_step(scene, paths, options, lo, hi, u, state, done, code, solver)
+        steps += np.asarray(stepped)
+        path.append(np.asarray(u))
+    code, done = np.asarray(code), np.asarray(done)
+    code = np.where((code == ok) & ~done, int(optx.RESULTS.nonlinear_max_steps_reached._value), code)
+    return np.asarray(u), code, steps, np.array(path)
 
 
 OPTIMALITY = 1e-3
@@ -323,21 +355,6 @@ def projected_newton(model, value, y0, *, hessian=None, step: float = 1e-5, tol:
     return y, v, residual, active, np.array(iterates), stopped
 
 
-def _iterates(scene, paths, options, lo, hi, u0, solver, max_steps):
-    """The solver's iterates from one start, one step at a time (the same solver and objective as the
-    refinement; for plots), in parameter space."""
-    state = _init(scene, paths, options, lo, hi, u0, solver)
-    y, out = u0, [np.asarray(u0)]
-    for _ in range(max_steps):
-        done, y_next, state_next = _step(scene, paths, options, lo, hi, y, state, solver)
-        if bool(done):
-            break
-        y, state = y_next, state_next
-        out.append(np.asarray(y))
-    u = np.array(out)
-    return np.asarray(lo) + (np.asarray(hi) - np.asarray(lo)) / (1 + np.exp(-u))
-
-
 def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None = None, max_steps: int = 64,
              rtol: float = 1e-6, atol: float = 1e-6, options: dict | None = None, progress: bool | None = None,
              objective: str = "visibility") -> Design:
@@ -400,10 +417,11 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
     u0 = jnp.asarray(np.log((x0 - b[:, 0]) / (b[:, 1] - x0)), dtype)
     solver = optx.BFGS(rtol=rtol, atol=atol)
     opts = tuple(sorted(options.items()))
-    u, codes, steps, values = _refine(scene, paths, opts, lo, hi, u0, solver, max_steps)
+    u, codes, steps, path = _refine(scene, paths, opts, lo, hi, u0, solver, max_steps)
+    y = 0.5 * (1 + np.tanh(u / 2))  # the box coordinates: the sigmoid (which cannot overflow so)
+    values = np.array([float(_bounded_value(scene, paths, opts, lo, hi, jnp.asarray(yj, dtype))) for yj in y])
     t2 = time.perf_counter()
-    x = np.asarray(lo[None, :] + (hi - lo)[None, :] * jax.nn.sigmoid(u))
-    values = np.asarray(values)
+    x = b[:, 0] + (b[:, 1] - b[:, 0]) * y
     finite = np.where(np.isfinite(values), values, np.inf)
     best = int(np.argmin(finite))
     if not np.isfinite(finite[best]):
@@ -425,7 +443,7 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
     values = np.array([p[1] for p in polished])
     finite = np.where(np.isfinite(values), values, np.inf)
     best = int(np.argmin(finite))
-    trajectory = _iterates(scene, paths, opts, lo, hi, u0[best], solver, max_steps)
+    trajectory = b[:, 0] + width * 0.5 * (1 + np.tanh(path[:steps[best] + 1, best] / 2))
     trajectory = np.concatenate([trajectory, b[:, 0] + width * polished[best][4]], axis=0)
     # The best start once more, on a selection made at its own parameters, to a tolerance scaled to its value.
     optimum = scene
