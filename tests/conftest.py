@@ -27,6 +27,12 @@ that the slower code does not cost it back. The slow run executes large computat
 evaluates a dense 16³ sweep and eight BFGS starts), where the slower code did: 408 s with these flags, so it runs
 without them."""
 
+NOTEBOOK_COMPILE = "--xla_backend_optimization_level=1 --xla_cpu_use_fusion_emitters=false"
+"""The notebooks' kernels instead compile at LLVM's level 1: they evaluate the same programs many times (sweeps over
+a landscape, a panel's nodes), where level 0's code runs 2.5x slower (the default scene's visibility: 25 against
+10 ms an evaluation, its gradient 80 against 25 ms, for the same 4.2-4.7 s compile). The six notebooks, each run
+at both levels one after the other: 258 s at level 0, 229 s at level 1 (panel 88 -> 61 s)."""
+
 ONE_THREAD = "--xla_cpu_multi_thread_eigen=false"
 """A worker of a parallel run (``-n 2``) runs its Eigen operations (FFTs, matrix products) on one thread: two
 workers on two cores, each with a pool of two, only contend."""
@@ -41,6 +47,9 @@ def pytest_configure(config):
     wanted = ([] if slow else FAST_COMPILE.split()) + (
         ONE_THREAD.split() if "PYTEST_XDIST_WORKER" in os.environ else [])
     os.environ["XLA_FLAGS"] = " ".join(flags + [f for f in wanted if f not in flags])
+    if not slow:  # the notebooks' kernels (started with this process's environment) compile at their own level
+        jax.devices()  # this process's backend reads the flags now, before they are switched for a kernel
+        config.pluginmanager.register(_NotebookFlags(os.environ["XLA_FLAGS"]), "wavemoire-notebook-flags")
     # glibc's default of one malloc arena per thread holds freed memory in many arenas: two keep the workers', the
     # notebooks' kernels' and the subprocesses' footprints down (they inherit it; this process has started already).
     os.environ.setdefault("MALLOC_ARENA_MAX", "2")
@@ -61,6 +70,23 @@ def pytest_configure(config):
     jax.config.update("jax_compilation_cache_dir", mine)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+
+
+class _NotebookFlags:
+    """While a notebook runs, the environment its kernel starts with has :data:`NOTEBOOK_COMPILE` instead of
+    :data:`FAST_COMPILE` (a plugin, not a hook of this conftest: those are called only for the tests under it)."""
+
+    def __init__(self, flags: str):
+        self.flags = flags
+        fast = FAST_COMPILE.split()
+        self.notebook = " ".join([f for f in flags.split() if f not in fast] + NOTEBOOK_COMPILE.split())
+
+    def pytest_runtest_setup(self, item):
+        if item.path.suffix == ".ipynb":
+            os.environ["XLA_FLAGS"] = self.notebook
+
+    def pytest_runtest_teardown(self, item):
+        os.environ["XLA_FLAGS"] = self.flags
 
 
 def pytest_unconfigure(config):
