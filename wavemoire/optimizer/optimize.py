@@ -419,7 +419,8 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
     opts = tuple(sorted(options.items()))
     u, codes, steps, path = _refine(scene, paths, opts, lo, hi, u0, solver, max_steps)
     y = 0.5 * (1 + np.tanh(u / 2))  # the box coordinates: the sigmoid (which cannot overflow so)
-    values = np.array([float(_bounded_value(scene, paths, opts, lo, hi, jnp.asarray(yj, dtype))) for yj in y])
+    values = np.array([float(_bounded_value(scene, paths, opts, lo, hi, jnp.asarray(yj, dtype)))
+                       if np.all(np.isfinite(yj)) else math.nan for yj in y])  # a non-finite start is reported
     t2 = time.perf_counter()
     x = b[:, 0] + (b[:, 1] - b[:, 0]) * y
     finite = np.where(np.isfinite(values), values, np.inf)
