@@ -229,7 +229,8 @@ def _bfgs_step(scene, paths, options, lo, hi, u, state, done, code, solver):
 def _refine(scene, paths, options, lo, hi, u0, solver, max_steps):
     """BFGS from every start at once, one vmapped step per call (the host loops until every start has stopped, or
     ``max_steps``): ``optx.minimise``'s loop with ``throw=False``, but keeping every iterate (for the plots), from
-    one compiled step program. Returns ``(u, result codes, steps, iterates (steps + 1, starts, d))``."""
+    one compiled step program. Returns ``(result codes, steps, iterates (steps + 1, starts, d))``: the last iterate
+    is each start's result."""
     state, done, code = _bfgs_start(scene, paths, options, lo, hi, u0, solver)
     ok = int(optx.RESULTS.successful._value)
     u, path, steps = u0, [np.asarray(u0)], np.zeros(u0.shape[0], int)
@@ -241,7 +242,7 @@ def _refine(scene, paths, options, lo, hi, u0, solver, max_steps):
         path.append(np.asarray(u))
     code, done = np.asarray(code), np.asarray(done)
     code = np.where((code == ok) & ~done, int(optx.RESULTS.nonlinear_max_steps_reached._value), code)
-    return np.asarray(u), code, steps, np.array(path)
+    return code, steps, np.array(path)
 
 
 OPTIMALITY = 1e-3
@@ -417,18 +418,18 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
     u0 = jnp.asarray(np.log((x0 - b[:, 0]) / (b[:, 1] - x0)), dtype)
     solver = optx.BFGS(rtol=rtol, atol=atol)
     opts = tuple(sorted(options.items()))
-    u, codes, steps, path = _refine(scene, paths, opts, lo, hi, u0, solver, max_steps)
-    y = 0.5 * (1 + np.tanh(u / 2))  # the box coordinates: the sigmoid (which cannot overflow so)
+    codes, steps, path = _refine(scene, paths, opts, lo, hi, u0, solver, max_steps)
+    path = 0.5 * (1 + np.tanh(path / 2))  # in the box coordinates: the sigmoid (which cannot overflow so)
     values = np.array([float(_bounded_value(scene, paths, opts, lo, hi, jnp.asarray(yj, dtype)))
-                       if np.all(np.isfinite(yj)) else math.nan for yj in y])  # a non-finite start is reported
+                       if np.all(np.isfinite(yj)) else math.nan for yj in path[-1]])  # a non-finite start is reported
     t2 = time.perf_counter()
-    x = b[:, 0] + (b[:, 1] - b[:, 0]) * y
+    width = b[:, 1] - b[:, 0]
+    x = b[:, 0] + width * path[-1]
     finite = np.where(np.isfinite(values), values, np.inf)
     best = int(np.argmin(finite))
     if not np.isfinite(finite[best]):
         raise ValueError(f"{fn}: every start failed ({[result_name(int(c)) for c in np.asarray(codes)]})")
     # The polish of every start in the box coordinates (it can end on a bound).
-    width = b[:, 1] - b[:, 0]
     step = float(np.finfo(dtype).eps) ** (1 / 3)  # the central differences' step: their truncation and rounding balanced
     polished = []
     for j in range(len(x)):
@@ -444,7 +445,7 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
     values = np.array([p[1] for p in polished])
     finite = np.where(np.isfinite(values), values, np.inf)
     best = int(np.argmin(finite))
-    trajectory = b[:, 0] + width * 0.5 * (1 + np.tanh(path[:steps[best] + 1, best] / 2))
+    trajectory = b[:, 0] + width * path[:steps[best] + 1, best]
     trajectory = np.concatenate([trajectory, b[:, 0] + width * polished[best][4]], axis=0)
     # The best start once more, on a selection made at its own parameters, to a tolerance scaled to its value.
     optimum = scene
