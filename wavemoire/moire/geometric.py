@@ -154,9 +154,13 @@ def otf(scene, frequency, lam, nodes: int, extra_defocus, cd):
     rd = frequency.dtype
     edge = (jnp.reshape(scene.eye.pupil_diameter, ()) / 2 + MARGIN * jnp.reshape(scene.eye.pupil_edge, ()))
     reach = edge / (lam * scene.distance)  # cycles/m: the disc with its soft edge
-    k = jnp.asarray((np.arange(nodes) - nodes / 2 + 0.5) / (nodes / 2), rd)  # (-1, 1), symmetric
-    nu = jnp.stack(jnp.meshgrid(k, k, indexing="ij"), axis=-1).reshape(-1, 2) * reach  # (Q, 2)
-    even = jnp.asarray(np.logical_and.outer(np.arange(nodes) % 2 == 0, np.arange(nodes) % 2 == 0).reshape(-1), rd)
+    k = (np.arange(nodes) - nodes / 2 + 0.5) / (nodes / 2)  # (-1, 1), symmetric
+    # The pupil is radial, so the product at -ν is the conjugate of that at ν: the half grid of ν's first
+    # coordinate > 0 (rows i >= nodes/2) gives the real sum over the whole grid at half the work, each node standing
+    # for itself and its mirror (n-1-i, n-1-j), of both parities the other: the even-even grid is its i + j even.
+    i, j = np.meshgrid(np.arange(nodes // 2, nodes), np.arange(nodes), indexing="ij")
+    nu = jnp.asarray(np.stack([k[i], k[j]], axis=-1).reshape(-1, 2), rd) * reach  # (Q/2, 2)
+    even = jnp.asarray(((i + j) % 2 == 0).reshape(-1), rd)
 
     def pupil(f):
         return eye_transfer(scene, jnp.sum(f**2, axis=-1), lam, scene.plan.window, cd, extra_defocus)
@@ -165,12 +169,12 @@ def otf(scene, frequency, lam, nodes: int, extra_defocus, cd):
     flat = jnp.reshape(frequency, (-1, 2))
 
     def one(f):
-        prod = pupil(nu + f[None] / 2) * jnp.conj(pupil(nu - f[None] / 2))
+        prod = jnp.real(pupil(nu + f[None] / 2) * jnp.conj(pupil(nu - f[None] / 2)))
         return jnp.stack([jnp.sum(prod), jnp.sum(even * prod)])
 
     out = jax.lax.map(one, flat, batch_size=64)
-    full = jnp.real(out[:, 0]) / jnp.sum(norm)
-    half = jnp.real(out[:, 1]) / jnp.sum(even * norm)
+    full = out[:, 0] / jnp.sum(norm)
+    half = out[:, 1] / jnp.sum(even * norm)
     shape = frequency.shape[:-1]
     return jnp.reshape(full, shape), jnp.reshape(half, shape)
 
