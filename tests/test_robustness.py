@@ -180,6 +180,22 @@ def test_a_traced_nonphysical_value_raises_at_run_time_naming_it(scene, get, val
     assert words in str(err.value) and "got " + repr(np.asarray(value).tolist()) in str(err.value), str(err.value)
 
 
+def test_one_run_time_check_of_a_traced_scene_names_the_value_that_failed(scene):
+    """A scene traced whole (every value a tracer) has its limits checked by one run-time check, not one a value:
+    its message names the value outside its limit wherever it is in the scene, and the first (in the scene's
+    order: the scene's own values, the eye's, each layer's) where several are."""
+    run = eqx.filter_jit(wm.visibility)
+    assert np.isfinite(float(run(scene)))
+    index, distance = TRACED[2], TRACED[1]
+    for cases, words in (([index], index[3]), ([distance], distance[3]), ([index, distance], distance[3])):
+        bad = eqx.tree_at(lambda s: [get(s) for _, get, _, _ in cases], scene, [value for _, _, value, _ in cases])
+        with pytest.raises(eqx.EquinoxRuntimeError) as err:
+            jax.block_until_ready(run(bad))
+        assert words in str(err.value), str(err.value)
+        others = [c[3] for c in TRACED if c[3] != words]
+        assert not any(w in str(err.value) for w in others), str(err.value)
+
+
 def test_the_command_line_prints_one_line_for_an_unexpected_error(tmp_path, capsys, monkeypatch):
     """Never a traceback: an error the code did not foresee is one line naming its type, exit 1."""
     import wavemoire.app.cli as cli

@@ -43,15 +43,33 @@ def require(x, ok, message: str):
     ``ok`` may be a zero-argument function; it is then evaluated under ``jax.ensure_compile_time_eval`` so that
     constants inside a jitted function (a Python float wavelength, a fixed grid) are still refused at trace time.
     """
-    if callable(ok):
-        with jax.ensure_compile_time_eval():
-            ok = ok()
-    ok_value = concrete(ok)
-    if ok_value is not None:
-        if not bool(np.all(ok_value)):
+    return require_all([(x, ok, message)])[0]
+
+
+def require_all(checks) -> list:
+    """``[x for x, ok, message in checks]``, each checked as :func:`require` checks it, the traced ones by one
+    ``error_if`` that raises the first failing one's message. One, not one a value: each ``error_if`` walks and
+    formats the Python stack while tracing and adds a callback to the program (a traced scene's twenty limits cost
+    the default visibility's gradient 0.7 s of its 2.5 s trace)."""
+    out, traced = [], []
+    for x, ok, message in checks:
+        if callable(ok):
+            with jax.ensure_compile_time_eval():
+                ok = ok()
+        ok_value = concrete(ok)
+        if ok_value is None:
+            traced.append((len(out), ~jnp.all(ok), message))
+        elif not bool(np.all(ok_value)):
             raise ValueError(message)
-        return x
-    return eqx.error_if(x, ~jnp.all(ok), message)
+        out.append(x)
+    if traced:
+        where = [i for i, _, _ in traced]
+        bad = jnp.stack([b for _, b, _ in traced])
+        checked = eqx.branched_error_if([out[i] for i in where], jnp.any(bad), jnp.argmax(bad),
+                                        [m for _, _, m in traced])
+        for i, x in zip(where, checked):
+            out[i] = x
+    return out
 
 
 def describe(x) -> str:

@@ -111,7 +111,7 @@ def checked_values(fn: str, scene):
     ``ValueError`` naming its path; traced values are returned with an ``error_if`` naming theirs (the run raises
     where one is outside). Concrete scenes come back unchanged."""
     limits = _limits()
-    getters, values = [], []
+    getters, checks = [], []
     for prefix, module, get in _modules(scene):
         pitch = getattr(module, "pitch", None)
         known_pitch = None if pitch is None else _checks.concrete(_checks.primal(pitch))
@@ -126,16 +126,16 @@ def checked_values(fn: str, scene):
                 if not np.all(ok(known, known_pitch) & (abs(known) < np.inf)):
                     raise ValueError(message.format(_checks.describe(known)))
                 continue
-            checked = _checks.require(value, lambda v=value, ok=ok: jnp.all(ok(v, pitch) & (jnp.abs(v) < jnp.inf)),
-                                      message.format(_checks.describe(value)))
-            if checked is not value:
-                getters.append(lambda s, get=get, name=name: getattr(get(s), name))
-                values.append(checked)
-    if not getters:
+            getters.append(lambda s, get=get, name=name: getattr(get(s), name))
+            checks.append((value, lambda v=value, ok=ok, pitch=pitch: jnp.all(ok(v, pitch) & (jnp.abs(v) < jnp.inf)),
+                           message.format(_checks.describe(value))))
+    values = _checks.require_all(checks)  # the traced ones by one run-time check
+    changed = [(g, v) for g, v, (value, _, _) in zip(getters, values, checks) if v is not value]
+    if not changed:
         return scene
     import equinox as eqx
 
-    return eqx.tree_at(lambda s: [g(s) for g in getters], scene, values)
+    return eqx.tree_at(lambda s: [g(s) for g, _ in changed], scene, [v for _, v in changed])
 
 
 __all__ = ["checked_values"]
