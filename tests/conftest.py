@@ -89,6 +89,13 @@ class _NotebookFlags:
         os.environ["XLA_FLAGS"] = self.flags
 
 
+def pytest_collection_finish(session):
+    """What the imports and the collection made (modules, their functions, the checker's wrappers: 230,000 objects)
+    lives for the whole run: frozen, the collections of :func:`_release` no longer walk it (test_visibility: 4.7 ->
+    1.8 s in its twelve, the same peak memory)."""
+    gc.freeze()
+
+
 def pytest_unconfigure(config):
     if hasattr(config, "_wavemoire_cache"):
         shutil.rmtree(config._wavemoire_cache, ignore_errors=True)
