@@ -41,7 +41,13 @@ def eye_focal_length(focus_distance: Param, eye_length: Param) -> Float[Array, "
     rd = real_dtype(focus_distance, eye_length)
     L = _checks.positive(fn, "focus_distance", focus_distance, rd)
     d = _checks.positive(fn, "eye_length", eye_length, rd)
-    return 1 / (1 / L + 1 / d)
+    return thin_lens(L, d)
+
+
+def thin_lens(focus_distance, eye_length):
+    """:func:`eye_focal_length` of values already checked (an :class:`~wavemoire.Eye`'s own, by its constructor
+    and, traced, by the scene's limits): no check of its own to trace."""
+    return 1 / (1 / focus_distance + 1 / eye_length)
 
 
 def _prepare(fn, u, dx, wavelength, distance, eye_length, focal_length, pupil_diameter, defocus):

@@ -10,7 +10,7 @@ from .. import _checks
 from .._numerics import real_dtype
 from .._types import Array, Complex, FieldLike, Float, Param, PitchLike, Shape2
 from ..field import Field
-from .cdfr import cdfr, eye_focal_length, icdfr
+from .cdfr import cdfr, icdfr, thin_lens
 from .chromatic import thibos_defocus
 from .sampling import EyeSampling, eye_sampling
 
@@ -68,7 +68,7 @@ class Eye(eqx.Module):
     @property
     def focal_length(self) -> Float[Array, "..."]:
         """``1 / (1/L_focus + 1/d)`` in metres."""
-        return eye_focal_length(self.focus_distance, self.eye_length)
+        return thin_lens(self.focus_distance, self.eye_length)
 
     def defocus(self, wavelength: Param) -> Float[Array, "..."]:
         """Extra dioptres at ``wavelength``: the Thibos chromatic defocus, or 0 without chromatic aberration."""

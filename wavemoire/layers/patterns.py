@@ -34,7 +34,7 @@ from .._grid import coords
 from .._numerics import expi, safe_sqrt, sinc, taper
 from .._types import Array, Float, Param, PitchLike, PointLike, Shape2
 from ..facets.texture import FourierTexture
-from ..facets.triangle import triangle_spectrum
+from ..facets.triangle import _triangle_core
 
 __all__ = ["Pattern", "Lines", "PenTile", "ITOMesh", "MetalMesh", "RGBStripe", "COLOURS"]
 
@@ -117,6 +117,7 @@ class Pattern(eqx.Module):
         """``(G (K, 2) cycles/m, c_G (K,) complex)`` at integer orders ``(K, 2)`` of the lattice vectors (a float
         array of whole numbers, static or traced: the moiré closed form asks for orders that move with the
         parameters)."""
+        orders = _checks.finite(f"{type(self).__name__}.coefficients", "orders", orders, None, unit="lattice orders")
         a = self.lattice()
         g = orders @ self.reciprocal().T  # (K, 2) rotated reciprocal lattice
         rot = _rotation(self.rotation_angle())
@@ -125,9 +126,13 @@ class Pattern(eqx.Module):
         g_local = g @ rot
         total = 0
         for polygon in self.polygons(channel):
+            # The triangles' kernel without triangle_spectrum's checks: its vertices and frequencies are the
+            # pattern's own values (checked by its constructor and, traced, by the scene's limits) and finite orders,
+            # and each check of a traced value costs its trace a walk of the Python stack (_checks.require_all).
             tri = _polygon_triangles(polygon)[:, None]  # (t, 1, 3, 2)
-            spec = triangle_spectrum(tri, g_local[None, :, 0], g_local[None, :, 1])  # (t, K)
-            total = total + jnp.sum(spec, axis=0)
+            rd = jnp.result_type(tri, g_local)
+            spec = _triangle_core(tri.astype(rd), g_local[None, :, 0].astype(rd), g_local[None, :, 1].astype(rd))
+            total = total + jnp.sum(spec, axis=0)  # (t, K) summed
         phase = expi(-2 * jnp.pi * (g @ self.offset_vector()), total.dtype)
         return g, total * phase / area
 
