@@ -256,9 +256,20 @@ def _bounded_value_and_grad(scene, paths, options, lo, hi, y):
     return jax.value_and_grad(_box_objective(paths, options, lo, hi))(y, scene)
 
 
-@eqx.filter_jit
-def _bounded_value(scene, paths, options, lo, hi, y):
-    return _box_objective(paths, options, lo, hi)(y, scene)
+def _bounded_model(scene, paths, options, lo, hi, dtype):
+    """``(model, value)`` for :func:`projected_newton` from the one compiled program ``_bounded_value_and_grad``
+    (a value-only program would be a second compile of each selection, 2-3 s, for line-search trials of 10-80 ms),
+    remembering its last point: an accepted trial is the next iteration's point, and the last the result's."""
+    last = {}
+
+    def model(y):
+        key = np.asarray(y, float).tobytes()
+        if key not in last:
+            last.clear()
+            last[key] = _bounded_value_and_grad(scene, paths, options, lo, hi, jnp.asarray(y, dtype))
+        return last[key]
+
+    return model, lambda y: model(y)[0]
 
 
 def _box_objective(paths, options, lo, hi):
@@ -420,7 +431,7 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
     opts = tuple(sorted(options.items()))
     codes, steps, path = _refine(scene, paths, opts, lo, hi, u0, solver, max_steps)
     path = 0.5 * (1 + np.tanh(path / 2))  # in the box coordinates: the sigmoid (which cannot overflow so)
-    values = np.array([float(_bounded_value(scene, paths, opts, lo, hi, jnp.asarray(yj, dtype)))
+    values = np.array([float(_bounded_value_and_grad(scene, paths, opts, lo, hi, jnp.asarray(yj, dtype))[0])
                        if np.all(np.isfinite(yj)) else math.nan for yj in path[-1]])  # a non-finite start is reported
     t2 = time.perf_counter()
     width = b[:, 1] - b[:, 0]
@@ -437,10 +448,8 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
             polished.append((np.clip((x[j] - b[:, 0]) / width, 0, 1), values[j], math.inf, np.zeros(d, int),
                              np.zeros((0, d)), "non-finite"))
             continue
-        polished.append(projected_newton(
-            lambda y: _bounded_value_and_grad(scene, paths, opts, lo, hi, jnp.asarray(y, dtype)),
-            lambda y: _bounded_value(scene, paths, opts, lo, hi, jnp.asarray(y, dtype)),
-            (x[j] - b[:, 0]) / width, step=step))
+        polished.append(projected_newton(*_bounded_model(scene, paths, opts, lo, hi, dtype), (x[j] - b[:, 0]) / width,
+                                         step=step))
     x = np.array([b[:, 0] + width * p[0] for p in polished])
     values = np.array([p[1] for p in polished])
     finite = np.where(np.isfinite(values), values, np.inf)
@@ -456,10 +465,8 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
     while True:
         local = optimum.reselected(rtol=local_rtol)
         try:  # the selection is made (and its memory checked) on the first evaluation, before any heavy work
-            final = projected_newton(
-                lambda y, s=local: _bounded_value_and_grad(s, paths, opts, lo, hi, jnp.asarray(y, dtype)),
-                lambda y, s=local: _bounded_value(s, paths, opts, lo, hi, jnp.asarray(y, dtype)),
-                (x[best] - b[:, 0]) / width, step=step)
+            final = projected_newton(*_bounded_model(local, paths, opts, lo, hi, dtype), (x[best] - b[:, 0]) / width,
+                                     step=step)
             break
         except ClosedFormTooLarge as err:
             if local_rtol >= scene.rtol:
