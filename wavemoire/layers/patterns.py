@@ -227,6 +227,17 @@ class Pattern(eqx.Module):
         return jnp.real((ey * c[:, None]).T @ ex)
 
 
+@eqx.filter_jit
+def _reciprocal(pattern):
+    return pattern.reciprocal()
+
+
+def concrete_reciprocal(pattern: Pattern) -> np.ndarray:
+    """A concrete pattern's reciprocal lattice vectors (columns, cycles/m) as a numpy array, for host-side set-up:
+    one compiled program per kind of pattern (eager, its dozen small operations would each compile)."""
+    return np.asarray(_reciprocal(pattern), float)
+
+
 def _real_param(fn, name, value, rd, positive=True, unit="m"):
     return (_checks.positive if positive else _checks.finite)(fn, name, value, rd, unit)
 

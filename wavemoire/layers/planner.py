@@ -23,6 +23,7 @@ from ..eye.cdfr import eye_focal_length
 from ..eye.focus import residual_defocus
 from ..eye.sampling import _report, psf_reach
 from ..moire.beats import LayerSpectrum, layer_harmonics, predicted_beats
+from .patterns import concrete_reciprocal
 from .geometry import front_gap, stack_radii
 from .flat_sizes import surface_sizes
 from .plan import PanelPlan, Plan, colour_of
@@ -128,7 +129,7 @@ def _fundamental(g):
 def _lattice_fundamental(scene, k, radius, distance) -> float:
     """The shortest nonzero vector (cycles/m) of layer ``k``'s reciprocal lattice on the front plane (seen from
     ``radius``: scaled by ``radius / distance``)."""
-    b = np.asarray(scene.layers[k].pattern.reciprocal(), float) * radius / distance
+    b = concrete_reciprocal(scene.layers[k].pattern) * radius / distance
     orders = np.array([(i, j) for i in range(-2, 3) for j in range(-2, 3) if (i, j) != (0, 0)])
     return float(np.min(np.linalg.norm(orders @ b.T, axis=1)))
 

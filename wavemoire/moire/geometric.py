@@ -33,6 +33,7 @@ import numpy as np
 from ..color import shares as white_shares
 from ..elements.aperture import pupil_spread
 from ..layers.geometry import stack_radii
+from ..layers.patterns import concrete_reciprocal
 from .selection import (BANK_FACTOR, BANK_ORDERS, FINER, MARGIN, TAU_PER_RTOL, Digested, _bank,
                         coefficient_envelope, partner_window)
 from .spectrum import Spectrum, check_scene, eye_transfer, frame, intensity_series
@@ -98,7 +99,7 @@ def _build(scene, key) -> GeometricSelection:
     L = float(np.asarray(scene.distance))
     radii = stack_radii(L, np.asarray(scene.gaps, float))
     pupil = _pupil(scene)
-    finest = max(float(np.max(np.linalg.norm(np.asarray(scene.layers[k].pattern.reciprocal(), float), axis=0)))
+    finest = max(float(np.max(np.linalg.norm(concrete_reciprocal(scene.layers[k].pattern), axis=0)))
                  for k in used)
     if pupil is None:  # every harmonic of the band-limited layers reaches the retina
         limit = scene.band if scene.band is not None else plan.band

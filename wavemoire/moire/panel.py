@@ -39,6 +39,7 @@ import numpy as np
 
 from .. import _checks
 from .._numerics import expi, taper
+from ..layers.patterns import concrete_reciprocal
 from .spectrum import lattice_spectrum
 from .visibility import _pooled, _weights
 
@@ -314,7 +315,7 @@ def render_panel(scene, *, spacing: float | None = None, cutoff: float | None = 
                                                       f"layer's fundamental: the pixels lie above it)"))
     rd = jnp.result_type(local.distance)
     n_layers = len(plan.layers)
-    recips = [np.asarray(local.layers[k].pattern.reciprocal(), float) for k in plan.layers]
+    recips = [concrete_reciprocal(local.layers[k].pattern) for k in plan.layers]
 
     # The nodes, and the centres of their cells (the interpolation's check).
     if spacing is None:

@@ -27,7 +27,9 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass
+from functools import partial
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -35,6 +37,7 @@ import numpy as np
 from .. import _memory
 from ..elements.aperture import pupil_spread
 from ..layers.geometry import stack_radii
+from ..layers.patterns import concrete_reciprocal
 
 __all__ = ["Selection", "selection", "TAU_PER_RTOL", "PAIR_RATIO", "FINER", "BANK_FACTOR"]
 
@@ -177,11 +180,19 @@ def _bank(scene, k, band, scale):
         if not emitters:
             continue
         channel = dict(emitters).get(k) if layer.emitter else None
-        _, h = layer.coefficients(jnp.asarray(orders, float), scene.wavelengths[i], channel=channel, scale=scale)
+        h = _layer_coefficients(layer, jnp.asarray(orders, float), jnp.asarray(scene.wavelengths[i], float), channel,
+                                jnp.asarray(scale, float))
         mags = np.maximum(mags, np.abs(np.asarray(h)))
     a = np.asarray(pattern.nominal, float).reshape(2, 2)
     g = orders @ np.linalg.inv(a) / scale  # G = B n, B = inv(a).T; on the front plane / scale
     return orders, g, mags
+
+
+@partial(eqx.filter_jit, donate="none")
+def _layer_coefficients(layer, orders, wavelength, channel, scale):
+    # One compiled program per layer structure and number of orders, the wavelength and scale traced: eager, the
+    # series' small operations would each compile (about 60 programs, 1 s, for the default scene's selection).
+    return layer.coefficients(orders, wavelength, channel=channel, scale=scale)[1]
 
 
 def _geometry(scene):
@@ -203,7 +214,7 @@ def _geometry(scene):
     fc = float(v["pupil"]) / (2 * lam * L)
     wy, wx = plan.window
     spread = float(pupil_spread(scene.eye.pupil_edge, lam * L / wy, lam * L / wx)) / (lam * L)  # cycles/m
-    finest = max(float(np.max(np.linalg.norm(np.asarray(scene.layers[k].pattern.reciprocal(), float), axis=0)))
+    finest = max(float(np.max(np.linalg.norm(concrete_reciprocal(scene.layers[k].pattern), axis=0)))
                  for k in used)
     return L, radii, (fc + MARGIN * spread) / math.cos(theta), max(BANK_FACTOR * fc, BANK_ORDERS * finest)
 
