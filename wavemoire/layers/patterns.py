@@ -171,7 +171,9 @@ class Pattern(eqx.Module):
 
     def reciprocal(self) -> Float[Array, "2 2"]:
         """Reciprocal lattice vectors as columns ``[b1 b2]`` (cycles/m): harmonic ``(m, n)`` is at ``m b1 + n b2``."""
-        return jnp.linalg.inv(self.lattice()).T
+        a = self.lattice()  # inv(a).T of the 2 x 2 in closed form (jnp.linalg.inv: an LU call in every program)
+        det = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+        return jnp.stack([jnp.stack([a[1, 1], -a[1, 0]]), jnp.stack([-a[0, 1], a[0, 0]])]) / det
 
     def covering(self, pitch) -> "Pattern":
         """This pattern with its set of harmonics (fixed when it was made, ``nominal``) widened to cover its lattice
@@ -227,15 +229,11 @@ class Pattern(eqx.Module):
         return jnp.real((ey * c[:, None]).T @ ex)
 
 
-@eqx.filter_jit
-def _reciprocal(pattern):
-    return pattern.reciprocal()
-
-
 def concrete_reciprocal(pattern: Pattern) -> np.ndarray:
     """A concrete pattern's reciprocal lattice vectors (columns, cycles/m) as a numpy array, for host-side set-up:
-    one compiled program per kind of pattern (eager, its dozen small operations would each compile)."""
-    return np.asarray(_reciprocal(pattern), float)
+    the inverse taken by numpy (``jnp.linalg.inv`` eagerly compiles a dozen small programs for each new pattern; its
+    lattice's few operations are those its constructor ran already)."""
+    return np.linalg.inv(np.asarray(pattern.lattice(), float)).T
 
 
 def _real_param(fn, name, value, rd, positive=True, unit="m"):
