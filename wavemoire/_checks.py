@@ -30,6 +30,14 @@ def concrete(x) -> np.ndarray | None:
         return None
 
 
+def host(x):
+    """``x`` as a numpy array when its value is known now, else ``x``: a check written with operators and array
+    methods (``abs(v) < np.inf``, ``(v > 0).all()``) then runs in numpy, where eager JAX would compile a small
+    program for each operation and shape (a scene's constructors: about 20)."""
+    value = concrete(x)
+    return x if value is None else value
+
+
 def primal(x):
     """``x`` with differentiation's tracers unwrapped (eager ``grad`` or ``jvp``: their value is known now)."""
     while isinstance(x, jax.core.Tracer) and hasattr(x, "primal"):
@@ -116,7 +124,7 @@ def amplitude(fn: str, name: str, x, dtype):
         raise ValueError(f"{fn}: {name} must be a (complex) number or array; got {what}")
     with jax.ensure_compile_time_eval():
         a = jnp.asarray(x, dtype)
-    return require(a, lambda: jnp.isfinite(a), f"{fn}: {name} must be finite; got {describe(a)}")
+    return require(a, lambda v=host(a): abs(v) < np.inf, f"{fn}: {name} must be finite; got {describe(a)}")
 
 
 def positive(fn: str, name: str, x, dtype, unit: str = "m"):
@@ -124,7 +132,7 @@ def positive(fn: str, name: str, x, dtype, unit: str = "m"):
     x = real(fn, name, x, dtype, unit)
     return require(
         x,
-        lambda: jnp.isfinite(x) & (x > 0),
+        lambda v=host(x): (abs(v) < np.inf) & (v > 0),
         f"{fn}: {name} must be finite and > 0 ({unit}); got {describe(x)}",
     )
 
@@ -132,13 +140,13 @@ def positive(fn: str, name: str, x, dtype, unit: str = "m"):
 def finite(fn: str, name: str, x, dtype, unit: str = "m"):
     """A finite physical quantity of any sign (scalar or batch array) cast to ``dtype``."""
     x = real(fn, name, x, dtype, unit)
-    return require(x, lambda: jnp.isfinite(x), f"{fn}: {name} must be finite ({unit}); got {describe(x)}")
+    return require(x, lambda v=host(x): abs(v) < np.inf, f"{fn}: {name} must be finite ({unit}); got {describe(x)}")
 
 
 def nonzero(fn: str, name: str, x, dtype, unit: str = "m", why: str = ""):
     """A finite, nonzero physical quantity of any sign."""
     x = finite(fn, name, x, dtype, unit)
-    return require(x, lambda: x != 0, f"{fn}: {name} must be nonzero ({unit}){why}; got {describe(x)}")
+    return require(x, lambda v=host(x): v != 0, f"{fn}: {name} must be nonzero ({unit}){why}; got {describe(x)}")
 
 
 def scalar(fn: str, name: str, x, hint: str = ""):
@@ -154,7 +162,7 @@ def pair(fn: str, name: str, x, dtype, unit: str = "m", batched: bool = False):
     if (p.shape[-1:] != (2,)) if batched else (p.shape != (2,)):
         raise ValueError(f"{fn}: {name} must be a pair (y, x) in {unit}{' (or a batch (..., 2))' if batched else ''}; "
                          f"got shape {p.shape}")
-    return require(p, lambda: jnp.isfinite(p), f"{fn}: {name} must be finite ({unit}); got {describe(p)}")
+    return require(p, lambda v=host(p): abs(v) < np.inf, f"{fn}: {name} must be finite ({unit}); got {describe(p)}")
 
 
 def pitch(fn: str, dx, dtype, name: str = "dx"):
@@ -242,7 +250,7 @@ def triangles(fn: str, v, ndim: int, name: str = "vertices", *, nondegenerate: b
                          f"got {shape}")
     with jax.ensure_compile_time_eval():
         v = jnp.asarray(v, real_dtype(v))
-    v = require(v, lambda: jnp.isfinite(v), f"{fn}: {name} must be finite (metres)")
+    v = require(v, lambda h=host(v): abs(h) < np.inf, f"{fn}: {name} must be finite (metres)")
     if nondegenerate:
         def ok():
             e1, e2, e3 = v[..., 1, :] - v[..., 0, :], v[..., 2, :] - v[..., 0, :], v[..., 2, :] - v[..., 1, :]

@@ -259,7 +259,8 @@ class Lines(Pattern):
         self.angle = _checks.scalar(fn, "angle", _real_param(fn, "angle", angle, rd, positive=False, unit="rad"))
         self.offset = _checks.scalar(fn, "offset", _real_param(fn, "offset", offset, rd, positive=False))
         d = _checks.scalar(fn, "duty", _real_param(fn, "duty", duty, rd, unit="1"))
-        self.duty = _checks.require(d, lambda: d <= 1, f"{fn}: duty must lie in (0, 1]; got {_checks.describe(d)}")
+        self.duty = _checks.require(d, lambda v=_checks.host(d): v <= 1,
+                                    f"{fn}: duty must lie in (0, 1]; got {_checks.describe(d)}")
         self.nominal = self._nominal()
 
     def lattice(self):
@@ -308,7 +309,8 @@ class _Subpixels(Pattern):
         self.offset = _checks.pair(fn, "offset", offset, rd)
         for name, size in boxes.items():
             box = _checks.pitch(fn, size, rd, name=name)
-            box = _checks.require(box, lambda b=box: jnp.all(b <= self.pitch * jnp.asarray(room, rd) * (1 + 1e-9)),
+            box = _checks.require(box, lambda b=_checks.host(box), p=_checks.host(self.pitch):
+                                  (b <= p * np.asarray(room, b.dtype) * (1 + 1e-9)).all(),
                                   f"{fn}: {name} (a subpixel's box) must be {words} {_checks.describe(self.pitch)} "
                                   f"(m), or neighbouring subpixels overlap; got {_checks.describe(box)}")
             setattr(self, name, box)
@@ -383,7 +385,7 @@ class ITOMesh(Pattern):
         self.offset = _checks.pair(fn, "offset", offset, rd)
         self.kind = _checks.method(fn, "kind", kind, ("rect", "diamond"))
         g = _real_param(fn, "gap", gap, rd)
-        self.gap = _checks.require(g, lambda: g < jnp.min(self.pitch),
+        self.gap = _checks.require(g, lambda v=_checks.host(g), p=_checks.host(self.pitch): v < p.min(),
                                    f"{fn}: gap must be smaller than the pitch; got {_checks.describe(g)}")
         self.nominal = self._nominal()
 

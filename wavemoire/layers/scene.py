@@ -176,7 +176,7 @@ class Scene(eqx.Module):
         if g.shape != (len(layers) - 1,):
             raise ValueError(f"{fn}: gaps must hold one distance per pair of neighbouring layers ({len(layers) - 1} "
                              f"for {len(layers)} layers, m); got shape {g.shape}")
-        g = _checks.require(g, lambda: jnp.all(jnp.isfinite(g)) & jnp.all(g >= 0),
+        g = _checks.require(g, lambda v=_checks.host(g): ((abs(v) < np.inf) & (v >= 0)).all(),
                             f"{fn}: gaps must be finite and >= 0 (m); got {_checks.describe(g)}")
         if not isinstance(eye, Eye):
             raise ValueError(f"{fn}: eye must be a wavemoire.Eye; got {type(eye).__name__}")
@@ -198,7 +198,7 @@ class Scene(eqx.Module):
         out["gaps"] = g
         out["eye"] = eye
         d = _checks.scalar(fn, "distance", _checks.positive(fn, "distance", distance, rd))
-        out["distance"] = _checks.require(d, lambda: d <= MAX_DISTANCE,
+        out["distance"] = _checks.require(d, lambda v=_checks.host(d): v <= MAX_DISTANCE,
                                           f"{fn}: distance must be at most {MAX_DISTANCE:g} m (farther, a pupil "
                                           f"resolves nothing of a display); got {_checks.describe(d)}")
         out["wavelengths"] = tuple(float(x) for x in lam)
@@ -207,7 +207,7 @@ class Scene(eqx.Module):
         out["window"] = window
         out["band"] = None if band is None else float(band)
         angles = _checks.pair(fn, "view_angle", view_angle, rd, unit="rad")
-        out["view_angle"] = _checks.require(angles, lambda: (angles[0] >= 0) & (angles[0] < jnp.pi / 2),
+        out["view_angle"] = _checks.require(angles, lambda v=_checks.host(angles): (v[0] >= 0) & (v[0] < np.pi / 2),
                                             f"{fn}: view_angle θ must lie in [0, π/2) rad; got "
                                             f"{_checks.describe(angles)}")
         if route is not None:

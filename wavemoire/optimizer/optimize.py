@@ -448,8 +448,8 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
             polished.append((np.clip((x[j] - b[:, 0]) / width, 0, 1), values[j], math.inf, np.zeros(d, int),
                              np.zeros((0, d)), "non-finite"))
             continue
-        polished.append(projected_newton(*_bounded_model(scene, paths, opts, lo, hi, dtype), (x[j] - b[:, 0]) / width,
-                                         step=step))
+        model, value = _bounded_model(scene, paths, opts, lo, hi, dtype)
+        polished.append(projected_newton(model, value, (x[j] - b[:, 0]) / width, step=step))
     x = np.array([b[:, 0] + width * p[0] for p in polished])
     values = np.array([p[1] for p in polished])
     finite = np.where(np.isfinite(values), values, np.inf)
