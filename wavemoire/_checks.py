@@ -57,8 +57,8 @@ def require(x, ok, message: str):
 def require_all(checks) -> list:
     """``[x for x, ok, message in checks]``, each checked as :func:`require` checks it, the traced ones by one
     ``error_if`` that raises the first failing one's message. One, not one a value: each ``error_if`` walks and
-    formats the Python stack while tracing and adds a callback to the program (a traced scene's twenty limits cost
-    the default visibility's gradient 0.7 s of its 2.5 s trace)."""
+    formats the Python stack while tracing and adds a callback to the program (one for each of a traced scene's
+    twenty limits: the default visibility's gradient traced in 2.49 s with them, 1.49 s with one)."""
     out, traced = [], []
     for x, ok, message in checks:
         if callable(ok):
