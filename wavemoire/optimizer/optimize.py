@@ -431,8 +431,10 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
     opts = tuple(sorted(options.items()))
     codes, steps, path = _refine(scene, paths, opts, lo, hi, u0, solver, max_steps)
     path = 0.5 * (1 + np.tanh(path / 2))  # in the box coordinates: the sigmoid (which cannot overflow so)
-    values = np.array([float(_bounded_value_and_grad(scene, paths, opts, lo, hi, jnp.asarray(yj, dtype))[0])
-                       if np.all(np.isfinite(yj)) else math.nan for yj in path[-1]])  # a non-finite start is reported
+    # Each start's value where BFGS left it, by the model its polish then starts from (its first point remembered).
+    models = [_bounded_model(scene, paths, opts, lo, hi, dtype) for _ in path[-1]]
+    values = np.array([float(value(yj)) if np.all(np.isfinite(yj)) else math.nan  # a non-finite start is reported
+                       for (_, value), yj in zip(models, path[-1])])
     t2 = time.perf_counter()
     width = b[:, 1] - b[:, 0]
     x = b[:, 0] + width * path[-1]
@@ -448,8 +450,7 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
             polished.append((np.clip((x[j] - b[:, 0]) / width, 0, 1), values[j], math.inf, np.zeros(d, int),
                              np.zeros((0, d)), "non-finite"))
             continue
-        model, value = _bounded_model(scene, paths, opts, lo, hi, dtype)
-        polished.append(projected_newton(model, value, (x[j] - b[:, 0]) / width, step=step))
+        polished.append(projected_newton(*models[j], path[-1][j], step=step))
     x = np.array([b[:, 0] + width * p[0] for p in polished])
     values = np.array([p[1] for p in polished])
     finite = np.where(np.isfinite(values), values, np.inf)
@@ -465,8 +466,8 @@ def optimize(scene: Scene, params, bounds, *, starts: int = 8, grid: int | None 
     while True:
         local = optimum.reselected(rtol=local_rtol)
         try:  # the selection is made (and its memory checked) on the first evaluation, before any heavy work
-            final = projected_newton(*_bounded_model(local, paths, opts, lo, hi, dtype), (x[best] - b[:, 0]) / width,
-                                     step=step)
+            model, value = _bounded_model(local, paths, opts, lo, hi, dtype)
+            final = projected_newton(model, value, (x[best] - b[:, 0]) / width, step=step)
             break
         except ClosedFormTooLarge as err:
             if local_rtol >= scene.rtol:
