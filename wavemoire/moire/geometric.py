@@ -33,9 +33,8 @@ import numpy as np
 from ..color import shares as white_shares
 from ..elements.aperture import pupil_spread
 from ..layers.geometry import stack_radii
-from ..layers.patterns import concrete_reciprocal
 from .selection import (BANK_FACTOR, BANK_ORDERS, FINER, MARGIN, TAU_PER_RTOL, Digested, _bank,
-                        coefficient_envelope, partner_window)
+                        _finest, coefficient_envelope, partner_window)
 from .spectrum import Spectrum, check_scene, eye_transfer, frame, intensity_series
 
 __all__ = ["geometric_spectrum", "GeometricSelection", "otf", "OTF_SPACING"]
@@ -99,8 +98,6 @@ def _build(scene, key) -> GeometricSelection:
     L = float(np.asarray(scene.distance))
     radii = stack_radii(L, np.asarray(scene.gaps, float))
     pupil = _pupil(scene)
-    finest = max(float(np.max(np.linalg.norm(concrete_reciprocal(scene.layers[k].pattern), axis=0)))
-                 for k in used)
     if pupil is None:  # every harmonic of the band-limited layers reaches the retina
         limit = scene.band if scene.band is not None else plan.band
         radius = len(used) * 1.05 * limit / min(L / r for r in radii[: len(used)])
@@ -108,7 +105,7 @@ def _build(scene, key) -> GeometricSelection:
     else:
         fc, spread = pupil
         radius = 2 * (fc + MARGIN * spread)  # the OTF's support
-        bank = max(BANK_FACTOR * fc, BANK_ORDERS * finest)
+        bank = max(BANK_FACTOR * fc, BANK_ORDERS * _finest(scene, used))
     banks = [_bank(scene, k, bank, L / radii[k]) for k in used]
     *fronts, (w_orders, w_g, w_mag) = banks
     envelope = coefficient_envelope(w_g, w_mag)

@@ -214,9 +214,12 @@ def _geometry(scene):
     fc = float(v["pupil"]) / (2 * lam * L)
     wy, wx = plan.window
     spread = float(pupil_spread(scene.eye.pupil_edge, lam * L / wy, lam * L / wx)) / (lam * L)  # cycles/m
-    finest = max(float(np.max(np.linalg.norm(concrete_reciprocal(scene.layers[k].pattern), axis=0)))
-                 for k in used)
-    return L, radii, (fc + MARGIN * spread) / math.cos(theta), max(BANK_FACTOR * fc, BANK_ORDERS * finest)
+    return L, radii, (fc + MARGIN * spread) / math.cos(theta), max(BANK_FACTOR * fc, BANK_ORDERS * _finest(scene, used))
+
+
+def _finest(scene, used) -> float:
+    """The longest reciprocal lattice vector (cycles/m) of the layers ``used``: what a bank reaches at the least."""
+    return max(float(np.max(np.linalg.norm(concrete_reciprocal(scene.layers[k].pattern), axis=0))) for k in used)
 
 
 def _build(scenes, key) -> Selection:
