@@ -80,6 +80,38 @@ def require_all(checks) -> list:
     return out
 
 
+def as_array(x, dtype):
+    """``jnp.asarray(x, dtype)`` without compiling a program for a host value: JAX converts a number or a numpy
+    array (to a strong ``dtype``, or copies it) with one small compiled program for each shape and dtype, where
+    ``jax.device_put`` of the value numpy made only puts it on the device. A number without ``dtype`` stays weakly
+    typed (so that it does not promote a float32 computation), as ``jnp.asarray`` leaves it. Tracers, JAX arrays
+    (their device kept) and sequences without ``dtype`` (whose promotion is JAX's) go through ``jnp.asarray``, also
+    under a trace (``ensure_compile_time_eval``: a constant stays concrete)."""
+    if not isinstance(x, jax.Array):
+        if dtype is None:
+            if isinstance(x, numbers.Number | np.ndarray | np.generic):
+                return put(x)
+        else:
+            dtype = jax.dtypes.canonicalize_dtype(dtype)  # float64 is float32 where x64 is off
+            try:
+                with np.errstate(over="ignore"):  # as JAX casts: too large for float32 is inf (and refused as such)
+                    value = np.asarray(x, dtype)
+            except (TypeError, ValueError, jax.errors.TracerArrayConversionError,
+                    jax.errors.ConcretizationTypeError):
+                value = None  # a sequence holding tracers
+            if value is not None and value.dtype != object:
+                return put(value)
+    with jax.ensure_compile_time_eval():
+        return jnp.asarray(x, dtype)
+
+
+def put(value):
+    """A host value (a number, a numpy array) as a concrete JAX array, also inside a jitted caller (where
+    ``jax.device_put`` alone would be traced)."""
+    with jax.ensure_compile_time_eval():
+        return jax.device_put(value)
+
+
 def describe(x) -> str:
     """A short description of a value for an error message: the value itself when small and concrete."""
     value = concrete(x)
@@ -99,8 +131,11 @@ def numeric_kind(x):
     try:
         if hasattr(x, "dtype") or isinstance(x, numbers.Number):
             dt = jnp.result_type(x)
-        else:  # a sequence: of numbers, arrays or tracers
-            dt = jnp.asarray(x).dtype
+        else:  # a sequence: of numbers or arrays (its kind found by numpy, no program compiled), or of tracers
+            try:
+                dt = np.asarray(x).dtype
+            except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError):
+                dt = jnp.asarray(x).dtype
     except (TypeError, ValueError):
         return None
     return np.dtype(dt).kind if np.dtype(dt).kind in "biufc" else None
@@ -112,8 +147,7 @@ def real(fn: str, name: str, x, dtype, unit: str = "m"):
     if kind not in ("i", "u", "f"):
         what = "bool" if kind == "b" else "complex" if kind == "c" else type(x).__name__
         raise ValueError(f"{fn}: {name} must be a real number or array ({unit}); got {what}")
-    with jax.ensure_compile_time_eval():  # float64 is float32 where x64 is off, without JAX's warning
-        return jnp.asarray(x, None if dtype is None else jax.dtypes.canonicalize_dtype(dtype))
+    return as_array(x, dtype)
 
 
 def amplitude(fn: str, name: str, x, dtype):
@@ -122,8 +156,7 @@ def amplitude(fn: str, name: str, x, dtype):
     if kind not in ("i", "u", "f", "c"):
         what = "bool" if kind == "b" else type(x).__name__
         raise ValueError(f"{fn}: {name} must be a (complex) number or array; got {what}")
-    with jax.ensure_compile_time_eval():
-        a = jnp.asarray(x, dtype)
+    a = as_array(x, dtype)
     return require(a, lambda v=host(a): abs(v) < np.inf, f"{fn}: {name} must be finite; got {describe(a)}")
 
 
@@ -169,8 +202,11 @@ def pitch(fn: str, dx, dtype, name: str = "dx"):
     """Sample pitch as a ``(dy, dx)`` array in metres; a scalar means square pixels."""
     d = real(fn, name, dx, dtype)
     if d.shape == ():
-        with jax.ensure_compile_time_eval():
-            d = jnp.stack([d, d])
+        if concrete(d) is not None and not d.weak_type:
+            d = put(np.stack([host(d)] * 2))  # on the host: no program compiled (as_array)
+        else:
+            with jax.ensure_compile_time_eval():
+                d = jnp.stack([d, d])
     if d.shape != (2,):
         raise ValueError(f"{fn}: {name} must be a scalar or a pair (dy, dx) in metres; got shape {d.shape}")
     return positive(fn, name, d, dtype)
@@ -223,12 +259,18 @@ def field(fn: str, u, name: str = "u", min_ndim: int = 2):
         raise ValueError(f"{fn}: {name} must not have an empty axis; got shape {tuple(u.shape)}")
     if not isinstance(u, jax.core.Tracer):
         with jax.ensure_compile_time_eval():  # a constant captured by a jitted caller is still concrete
-            finite_everywhere = bool(jnp.all(jnp.isfinite(u)))
+            finite_everywhere = bool(_all_finite(u))
         if not finite_everywhere:
             raise ValueError(f"{fn}: {name} must be finite everywhere (found NaN or inf)")
         with jax.ensure_compile_time_eval():  # a numpy field stays concrete inside jit (its support can be judged)
             return jnp.asarray(u, complex_dtype(u))
     return jnp.asarray(u, complex_dtype(u))
+
+
+@jax.jit
+def _all_finite(u):
+    """Whether every value of ``u`` is finite (one compiled program a shape, not one an operation)."""
+    return jnp.all(jnp.isfinite(u))
 
 
 DEGENERATE_TOLERANCE = 1e4
@@ -248,8 +290,7 @@ def triangles(fn: str, v, ndim: int, name: str = "vertices", *, nondegenerate: b
     if len(shape) < 2 or shape[-2:] != (3, ndim):
         raise ValueError(f"{fn}: {name} must have shape (..., 3, {ndim}) (triangles of {ndim}D points, metres); "
                          f"got {shape}")
-    with jax.ensure_compile_time_eval():
-        v = jnp.asarray(v, real_dtype(v))
+    v = as_array(v, real_dtype(v))
     v = require(v, lambda h=host(v): abs(h) < np.inf, f"{fn}: {name} must be finite (metres)")
     if nondegenerate:
         def ok():

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import _checks, _memory
 from ._numerics import materialize
@@ -51,8 +52,17 @@ def batch_params(fn: str, batch: tuple[int, ...] | None = None, **params) -> lis
     """
     if batch is None:
         batch = _checks.broadcast(fn, **{k: jnp.shape(p) for k, p in params.items()})
+    return [_batched(p, batch) for p in params.values()]
+
+
+def _batched(p, batch):
+    """``p`` broadcast to ``batch`` and given two unit grid axes: on the host when it is concrete and strongly typed
+    (no program compiled for each parameter of an eager call)."""
+    value = _checks.concrete(p)
+    if value is not None and not (isinstance(p, int | float | complex) or getattr(p, "weak_type", False)):
+        return _checks.put(np.broadcast_to(value, batch)[..., None, None])
     with jax.ensure_compile_time_eval():
-        return [jnp.broadcast_to(p, batch)[..., None, None] for p in params.values()]
+        return jnp.broadcast_to(p, batch)[..., None, None]
 
 
 def lift(a: Shaped[Array, "*grid"], nbatch: int) -> Shaped[Array, "..."]:
