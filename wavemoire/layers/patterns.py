@@ -23,9 +23,11 @@ Two uses:
 from __future__ import annotations
 
 import copy
+import functools
 import math
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -44,6 +46,36 @@ COLOURS = ("red", "green", "blue")
 def _rotation(angle):
     c, s = jnp.cos(angle), jnp.sin(angle)
     return jnp.stack([jnp.stack([c, -s]), jnp.stack([s, c])])
+
+
+@functools.partial(jax.jit, static_argnames=("kind", "cells", "rotated"))
+def _lattice(pitch, angle, *, kind: str, cells: int = 1, rotated: bool = True):
+    """Lattice vectors as columns (m): ``"rect"`` ``diag(cells px, cells py)``, ``"diamond"`` the centred lattice
+    ``(px/2, ±py/2)``, rotated by ``angle`` (``rotated``). One compiled program a kind and dtype: run eagerly (a
+    pattern's constructor, host-side set-up), its dozen operations would each compile one."""
+    pitch = jnp.broadcast_to(pitch, (2,))  # a line grating's one pitch: square
+    px, py = cells * pitch[0], cells * pitch[1]
+    z = 0 * px
+    if kind == "rect":
+        a = jnp.stack([jnp.stack([px, z]), jnp.stack([z, py])]).T
+    else:
+        a = jnp.stack([jnp.stack([px / 2, py / 2]), jnp.stack([px / 2, -py / 2])]).T
+    return _rotation(angle) @ a if rotated else a
+
+
+@functools.partial(jax.jit, static_argnames="channel")
+def _series(pattern, orders, channel):
+    """:meth:`Pattern.coefficients` of a pattern without its nominal lattice (:func:`_unfixed`): one compiled
+    program a kind of pattern, its channels and the orders' shape."""
+    return pattern._series(orders, channel)
+
+
+def _unfixed(pattern):
+    """``pattern`` without its nominal lattice (a static field, which would make every pattern's values a program of
+    their own); the series does not read it."""
+    out = copy.copy(pattern)
+    object.__setattr__(out, "nominal", ())
+    return out
 
 
 def _polygon_triangles(polygon):
@@ -111,13 +143,17 @@ class Pattern(eqx.Module):
         fn = type(self).__name__
         if not (isinstance(max_frequency, int | float) and 0 < max_frequency < math.inf):
             raise ValueError(f"{fn}: max_frequency must be a finite number > 0 (cycles/m); got {max_frequency!r}")
-        return self.coefficients(jnp.asarray(self._orders(max_frequency), self.offset_vector().dtype), channel)
+        return self.coefficients(_checks.as_array(self._orders(max_frequency), self.offset.dtype), channel)
 
     def coefficients(self, orders, channel: str | None = None):
         """``(G (K, 2) cycles/m, c_G (K,) complex)`` at integer orders ``(K, 2)`` of the lattice vectors (a float
         array of whole numbers, static or traced: the moiré closed form asks for orders that move with the
         parameters)."""
         orders = _checks.finite(f"{type(self).__name__}.coefficients", "orders", orders, None, unit="lattice orders")
+        return _series(_unfixed(self), orders, channel)
+
+    def _series(self, orders, channel):
+        """:meth:`coefficients` of checked orders (traced, in :func:`_series`)."""
         a = self.lattice()
         g = orders @ self.reciprocal().T  # (K, 2) rotated reciprocal lattice
         rot = _rotation(self.rotation_angle())
@@ -156,8 +192,7 @@ class Pattern(eqx.Module):
         taper zeroing the extra)."""
         s = jnp.asarray(scale)
         g, c = self.harmonics(self._band_frequency(band, s), channel)
-        g = g / s
-        return g, c * taper(safe_sqrt(jnp.sum(g**2, axis=-1)), band)  # |G| = 0 at DC: a safe gradient
+        return _tapered(g, c, s, band)
 
     @staticmethod
     def _band_frequency(band: float, scale) -> float:
@@ -210,7 +245,7 @@ class Pattern(eqx.Module):
         """
         fn = f"{type(self).__name__}.rasterize"
         ny, nx = _checks.shape2(fn, shape)
-        rd = self.offset_vector().dtype
+        rd = self.offset.dtype
         d = _checks.pitch(fn, dx, rd)
         nyquist = float(np.min(0.5 / np.asarray(_checks.concrete(d))))
         band = nyquist if band is None else band
@@ -222,11 +257,24 @@ class Pattern(eqx.Module):
         k = g.shape[0]
         _memory.require_memory(fn, float(k) * (ny + nx) * 16 + float(ny) * nx * 16, f"{k} harmonics on a {ny}x{nx} "
                                f"grid")
-        o = _checks.pair(fn, "center", center, rd)
-        y, x = o[0] + coords(ny, d[0]), o[1] + coords(nx, d[1])
-        ey = expi(2 * jnp.pi * g[:, 1][:, None] * y[None, :], c.dtype)  # (K, ny)
-        ex = expi(2 * jnp.pi * g[:, 0][:, None] * x[None, :], c.dtype)  # (K, nx)
-        return jnp.real((ey * c[:, None]).T @ ex)
+        return _synthesis(g, c, _checks.pair(fn, "center", center, rd), d, (ny, nx))
+
+
+@jax.jit
+def _tapered(g, c, scale, band):
+    """:meth:`Pattern.band_limited`'s harmonics of ``p(x / scale)`` tapered to ``band`` (one compiled program)."""
+    g = g / scale
+    return g, c * taper(safe_sqrt(jnp.sum(g**2, axis=-1)), band)  # |G| = 0 at DC: a safe gradient
+
+
+@functools.partial(jax.jit, static_argnames="shape")
+def _synthesis(g, c, center, d, shape):
+    """:meth:`Pattern.rasterize`'s sum of harmonics ``(g, c)`` on the centred grid of ``shape`` and pitch ``d``
+    around ``center``: ``E_y diag(c) E_x`` (one compiled program a shape)."""
+    y, x = center[0] + coords(shape[0], d[0]), center[1] + coords(shape[1], d[1])
+    ey = expi(2 * jnp.pi * g[:, 1][:, None] * y[None, :], c.dtype)  # (K, ny)
+    ex = expi(2 * jnp.pi * g[:, 0][:, None] * x[None, :], c.dtype)  # (K, nx)
+    return jnp.real((ey * c[:, None]).T @ ex)
 
 
 def concrete_reciprocal(pattern: Pattern) -> np.ndarray:
@@ -264,9 +312,8 @@ class Lines(Pattern):
         self.nominal = self._nominal()
 
     def lattice(self):
-        direction = jnp.stack([jnp.cos(self.angle), jnp.sin(self.angle)])
-        normal = jnp.stack([-jnp.sin(self.angle), jnp.cos(self.angle)])
-        return jnp.stack([direction * self.pitch, normal * self.pitch]).T
+        # Columns: the grating vector's direction (cos, sin) and its normal, times the pitch.
+        return _lattice(self.pitch, self.angle, kind="rect")
 
     def _orders(self, max_frequency: float) -> np.ndarray:
         p = float(np.hypot(self.nominal[0], self.nominal[2]))  # |a1|, the pitch the pattern was made with
@@ -274,7 +321,7 @@ class Lines(Pattern):
         m = np.arange(-int(math.ceil(max_frequency * p * 1.05)), int(math.ceil(max_frequency * p * 1.05)) + 1)
         return np.stack([m, np.zeros_like(m)], axis=-1)
 
-    def coefficients(self, orders, channel: str | None = None):
+    def _series(self, orders, channel):
         m = orders[:, 0]
         direction = jnp.stack([jnp.cos(self.angle), jnp.sin(self.angle)])
         g = (m / self.pitch)[:, None] * direction[None, :]
@@ -319,9 +366,7 @@ class _Subpixels(Pattern):
 
     def _rectangular(self, cells: int = 1):
         """The rectangular lattice of ``cells x cells`` pixels of the pitch, rotated by the angle."""
-        z = 0 * self.pitch[0]
-        a = jnp.stack([jnp.stack([cells * self.pitch[0], z]), jnp.stack([z, cells * self.pitch[1]])]).T
-        return _rotation(self.angle) @ a
+        return _lattice(self.pitch, self.angle, kind="rect", cells=cells)
 
 
 class PenTile(_Subpixels):
@@ -390,12 +435,7 @@ class ITOMesh(Pattern):
         self.nominal = self._nominal()
 
     def lattice(self):
-        px, py = self.pitch[0], self.pitch[1]
-        if self.kind == "rect":
-            a = jnp.stack([jnp.stack([px, 0 * px]), jnp.stack([0 * py, py])]).T
-        else:
-            a = jnp.stack([jnp.stack([px / 2, py / 2]), jnp.stack([px / 2, -py / 2])]).T
-        return _rotation(self.angle) @ a
+        return _lattice(self.pitch, self.angle, kind=self.kind)
 
     def polygons(self, channel=None):
         px, py, g = self.pitch[0], self.pitch[1], self.gap
@@ -437,29 +477,25 @@ class MetalMesh(Pattern):
         self.offset = _checks.pair(fn, "offset", offset, rd)
         self.kind = _checks.method(fn, "kind", kind, ("square", "diamond"))
         w = _checks.scalar(fn, "linewidth", _real_param(fn, "linewidth", linewidth, rd))
-        self.linewidth = _checks.require(w, lambda: jnp.all(self._fractions(w) < 1),
+        self.linewidth = _checks.require(w, lambda f=_checks.host(self._fractions(w)): (f < 1).all(),
                                          f"{fn}: linewidth must be narrower than the lines' spacing (the metal would "
                                          f"cover the cell); got {_checks.describe(w)} for pitch "
                                          f"{_checks.describe(self.pitch)}")
         self.nominal = self._nominal()
 
-    def _cell(self):
-        px, py = self.pitch[0], self.pitch[1]
-        if self.kind == "square":
-            return jnp.stack([jnp.stack([px, 0 * px]), jnp.stack([0 * py, py])]).T
-        return jnp.stack([jnp.stack([px / 2, py / 2]), jnp.stack([px / 2, -py / 2])]).T
+    @property
+    def _kind(self) -> str:
+        return "rect" if self.kind == "square" else "diamond"
 
     def _fractions(self, linewidth):
         """``(f_1, f_2)``: the fraction of each lattice coordinate's period that the lines along the other axis
         fill (the perpendicular spacing of the lines along ``a_2`` is ``|cell| / |a_2|``)."""
-        a = self._cell()
-        area = jnp.abs(jnp.linalg.det(a))
-        return linewidth * jnp.stack([jnp.linalg.norm(a[:, 1]), jnp.linalg.norm(a[:, 0])]) / area
+        return _line_fractions(self.pitch, linewidth, kind=self._kind)
 
     def lattice(self):
-        return _rotation(self.angle) @ self._cell()
+        return _lattice(self.pitch, self.angle, kind=self._kind)
 
-    def coefficients(self, orders, channel: str | None = None):
+    def _series(self, orders, channel):
         g = orders @ self.reciprocal().T
         f = self._fractions(self.linewidth)
         m, n = orders[:, 0], orders[:, 1]
@@ -467,6 +503,14 @@ class MetalMesh(Pattern):
         a_m, b_n = f[0] * sinc(m * f[0]), f[1] * sinc(n * f[1])
         c = (a_m * (n == 0) + b_n * (m == 0) - a_m * b_n).astype(cd)
         return g, c * expi(-2 * jnp.pi * (g @ self.offset_vector()), cd)
+
+
+@functools.partial(jax.jit, static_argnames="kind")
+def _line_fractions(pitch, linewidth, *, kind):
+    """:meth:`MetalMesh._fractions` (one program, the constructor's check runs it eagerly)."""
+    a = _lattice(pitch, 0.0, kind=kind, rotated=False)
+    area = jnp.abs(a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0])
+    return linewidth * jnp.stack([jnp.linalg.norm(a[:, 1]), jnp.linalg.norm(a[:, 0])]) / area
 
 
 class RGBStripe(_Subpixels):
