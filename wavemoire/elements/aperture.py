@@ -10,8 +10,11 @@ across and about 1e-7 at 200 (tests/test_elements.py).
 
 from __future__ import annotations
 
+import functools
 import math
+import numbers
 
+import jax
 import jax.numpy as jnp
 import jax.scipy.special
 
@@ -88,8 +91,15 @@ def rect_aperture(
     s = _checks.positive(fn, "size", s, rd)
     c = _checks.pair(fn, "center", center, rd, batched=True)
     _guard(fn, (ny, nx), _checks.broadcast(fn, size=s.shape[:-1], center=c.shape[:-1]), rd)
-    hy, hx, cy, cx = batch_params(fn, size_y=s[..., 0], size_x=s[..., 1], center_y=c[..., 0], center_x=c[..., 1])
-    y, x = _axes((ny, nx), d, hy.ndim - 2)
+    return _rect_core((ny, nx), d, s, c)
+
+
+@functools.partial(jax.jit, static_argnames="shape")
+def _rect_core(shape, d, s, c):
+    """:func:`rect_aperture` of validated sizes and centres (one compiled program a shape)."""
+    hy, hx, cy, cx = batch_params("rect_aperture", size_y=s[..., 0], size_x=s[..., 1], center_y=c[..., 0],
+                                  center_x=c[..., 1])
+    y, x = _axes(shape, d, hy.ndim - 2)
     return _overlap(y, d[0], cy - hy / 2, cy + hy / 2) * _overlap(x, d[1], cx - hx / 2, cx + hx / 2)
 
 
@@ -123,8 +133,15 @@ def circular_aperture(
     diam = _checks.positive(fn, "diameter", diameter, rd)
     c = _checks.pair(fn, "center", center, rd, batched=True)
     _guard(fn, (ny, nx), _checks.broadcast(fn, diameter=diam.shape, center=c.shape[:-1]), rd)
-    radius, cy, cx = batch_params(fn, radius=diam / 2, center_y=c[..., 0], center_x=c[..., 1])
-    y, x = _axes((ny, nx), d, radius.ndim - 2)
+    return _circle_core((ny, nx), d, diam, c)
+
+
+@functools.partial(jax.jit, static_argnames="shape")
+def _circle_core(shape, d, diam, c):
+    """:func:`circular_aperture` of validated diameters and centres (one compiled program a shape: eagerly, the
+    coverage's thirty operations would each compile one)."""
+    radius, cy, cx = batch_params("circular_aperture", radius=diam / 2, center_y=c[..., 0], center_x=c[..., 1])
+    y, x = _axes(shape, d, radius.ndim - 2)
     return circle_coverage(y - cy, x - cx, radius, d[0], d[1])
 
 
@@ -162,6 +179,8 @@ def pupil_spread(edge, dy, dx):
     ``sqrt((dy² + dx²) / 24)`` (a box's standard deviation, averaged over the two axes) where that is wider, so that
     an edge the grid does not resolve is the pixel-wide edge of a sampled disc rather than a staircase. A resolved
     edge is the same on every grid: a periodic tile's pupil is that of a larger periodic window."""
+    if all(isinstance(v, numbers.Real) for v in (edge, dy, dx)):  # a plan's floats: no program compiled
+        return max(edge, math.sqrt((dy**2 + dx**2) / 24))
     return jnp.maximum(edge, jnp.sqrt((dy**2 + dx**2) / 24))
 
 

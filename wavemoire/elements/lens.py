@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
+import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .. import _checks, _memory
 from .._grid import batch_params, coords, lift, outer
@@ -50,17 +53,22 @@ def thin_lens(
                            f"a {ny}x{nx} lens (batch {batch})")
     if check:
 
-        def sampled():
-            return jnp.all(jnp.asarray([ny, nx], rd) * d**2 <= jnp.min(lam * jnp.abs(f)))
-
+        n = np.array([ny, nx], rd)
         f = _checks.require(
             f,
-            sampled,
+            lambda a=_checks.host(lam), b=_checks.host(f), p=_checks.host(d): (n * p**2 <= (a * abs(b)).min()).all(),
             f"{fn}: the lens chirp is aliased at the window edge: N dx² must be <= wavelength |focal_length| on "
             f"both axes; use a finer pitch, a longer focal length, fewer samples, or check=False if the field "
             f"vanishes near the window edges",
         )
-    lam, f = batch_params(fn, wavelength=lam, focal_length=f)
+    return _lens((ny, nx), d, lam, f, cd)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 4))
+def _lens(shape, d, lam, f, cd):
+    """:func:`thin_lens` of validated values (one compiled program a shape and dtype, not one an operation)."""
+    ny, nx = shape
+    lam, f = batch_params("thin_lens", wavelength=lam, focal_length=f)
     nb = lam.ndim - 2
     lf = (lam * f)[..., 0]
     y, x = lift(coords(ny, d[0]), nb), lift(coords(nx, d[1]), nb)

@@ -23,6 +23,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .. import _checks
 from .._grid import to_rank
@@ -35,7 +36,12 @@ __all__ = ["facet_normal", "facet_spectrum", "textured_facet_spectrum", "FacetFr
 
 def facet_normal(vertices: Real[ArrayLike, "*b 3 3"]) -> tuple[Float[Array, "*b 3"], Float[Array, "*b"]]:
     """Unit normal (module rule: ``n̂_z > 0``, ties broken by ``n̂_y``, then ``n̂_x``) and area (m²) of 3D triangles."""
-    vertices = jnp.asarray(vertices)
+    return _normal(_checks.as_array(vertices, None))
+
+
+@jax.jit
+def _normal(vertices):
+    """:func:`facet_normal` (one compiled program a shape and dtype, not one an operation)."""
     e1 = vertices[..., 1, :] - vertices[..., 0, :]
     e2 = vertices[..., 2, :] - vertices[..., 0, :]
     c = jnp.cross(e1, e2)
@@ -51,8 +57,11 @@ def illumination_direction(fn: str, illumination, rd, batched: bool = False) -> 
     c = _checks.real(fn, "illumination", illumination, rd, unit="direction")
     if (c.shape[-1:] != (3,)) if batched else (c.shape != (3,)):
         raise ValueError(f"{fn}: illumination must be a 3-vector{' (..., 3)' if batched else ''}; got shape {c.shape}")
-    c = _checks.require(c, lambda: jnp.all(jnp.isfinite(c)) & jnp.all(jnp.sum(c**2, axis=-1) > 0),
+    c = _checks.require(c, lambda h=_checks.host(c): (abs(h) < np.inf).all() & ((h**2).sum(axis=-1) > 0).all(),
                         f"{fn}: illumination must be a finite nonzero vector; got {_checks.describe(c)}")
+    h = _checks.concrete(c)
+    if h is not None:  # normalised on the host: no program compiled
+        return _checks.put((h / np.sqrt((h**2).sum(axis=-1, keepdims=True))).astype(h.dtype))
     return c / jnp.sqrt(jnp.sum(c**2, axis=-1, keepdims=True))
 
 

@@ -99,13 +99,22 @@ def mesh_spectrum(
                              f"{type(texture).__name__}")
         cm, gm = fourier_terms(fn, texture.coefficients, texture.frequencies, cd)
     else:
-        s_uv = jnp.zeros((n_faces, 3, 2), rd)
+        s_uv = _checks.put(np.zeros((n_faces, 3, 2), rd))
     n_terms = cm.shape[0] if textured else 1
     itemsize = jnp.dtype(cd).itemsize
     k = chunk or _chunk_size(n_faces, fx.size * n_terms, itemsize, memory_budget)
     _memory.require_memory(fn, _memory.facet_bytes(fx.size, n_terms, min(k, n_faces), itemsize),
                            f"{n_faces} faces x {n_terms} texture terms on a {fx.shape} frequency grid "
                            f"(chunk {min(k, n_faces)})")
+    terms = (gm, cm) if textured else None
+    return _summed(v, amp, s_uv, c, fx, fy, lam, terms, chunk=int(k), dtype=jnp.dtype(cd))
+
+
+@partial(jax.jit, static_argnames=("chunk", "dtype"))
+def _summed(v, amp, s_uv, c, fx, fy, lam, terms, *, chunk, dtype):
+    """:func:`mesh_spectrum` of validated faces (``terms``: a texture's ``(gm, cm)`` or ``None``), one compiled
+    program for its shapes."""
+    textured = terms is not None
     nb = fx.ndim
     fxb, fyb = fx[None], fy[None]  # (1, *grid)
     lamb = jnp.broadcast_to(lam, (1,) * (nb + 1))
@@ -116,10 +125,10 @@ def mesh_spectrum(
         ab = block["amplitude"].reshape((-1,) + (1,) * nb)
         if textured:
             sb = block["uv"].reshape((-1,) + (1,) * nb + (3, 2))
-            return facet_spectrum_core(vb, cb, fxb, fyb, lamb, ab, sb, gm, cm)
+            return facet_spectrum_core(vb, cb, fxb, fyb, lamb, ab, sb, *terms)
         return facet_spectrum_core(vb, cb, fxb, fyb, lamb, ab)
 
-    return sum_over_faces(per_face, {"vertices": v, "amplitude": amp, "uv": s_uv}, fx.shape, cd, k)
+    return sum_over_faces(per_face, {"vertices": v, "amplitude": amp, "uv": s_uv}, fx.shape, dtype, chunk)
 
 
 def sum_over_faces(per_face, faces: dict, shape: tuple[int, ...], dtype, chunk: int):
@@ -188,16 +197,31 @@ def mesh_field(
                            rd)
     z = _checks.finite(fn, "z", _checks.scalar(fn, "z", z, " (vmap over distances)"), rd)
     v = v.astype(rd)
-    z = _checks.require(z, lambda: z > jnp.max(v[..., 2]), f"{fn}: z must lie above the mesh (z > max vertex z = "
-                        f"{_checks.describe(jnp.max(v[..., 2]))} m); got {_checks.describe(z)}")
+    top = _checks.host(v)[..., 2].max()
+    z = _checks.require(z, lambda h=_checks.host(z): h > top, f"{fn}: z must lie above the mesh (z > max vertex z = "
+                        f"{_checks.describe(top)} m); got {_checks.describe(z)}")
     # The frequency grids, the spectrum and its transform: 2 real + 3 complex grids besides mesh_spectrum's chunk.
     _memory.require_memory(fn, _memory.grid_bytes((ny, nx), 1, jnp.dtype(cd).itemsize, 4),
                            f"a {ny}x{nx} field")
-    fy = coords(ny, 1 / (ny * d[0]))
-    fx = coords(nx, 1 / (nx * d[1]))
-    FX, FY = jnp.broadcast_to(fx[None, :], (ny, nx)), jnp.broadcast_to(fy[:, None], (ny, nx))
+    FX, FY = _frequency_grid(d, (ny, nx))
     H = mesh_spectrum(v, FX, FY, lam, amplitude=amplitude, illumination=illumination, uv=uv, texture=texture,
                       chunk=chunk, memory_budget=memory_budget)
+    return _propagated(H, FX, FY, lam, z, d, carrier=carrier, cd=jnp.dtype(cd))
+
+
+@partial(jax.jit, static_argnames="shape")
+def _frequency_grid(d, shape):
+    """:func:`mesh_field`'s centred frequency grids ``(FX, FY)`` (cycles/m) of a ``shape`` grid of pitch ``d``."""
+    ny, nx = shape
+    fy = coords(ny, 1 / (ny * d[0]))
+    fx = coords(nx, 1 / (nx * d[1]))
+    return jnp.broadcast_to(fx[None, :], (ny, nx)), jnp.broadcast_to(fy[:, None], (ny, nx))
+
+
+@partial(jax.jit, static_argnames=("carrier", "cd"))
+def _propagated(H, FX, FY, lam, z, d, *, carrier, cd):
+    """:func:`mesh_field`'s spectrum ``H`` propagated by ``z`` and transformed to the plane (one program)."""
+    ny, nx = H.shape
     phase, ok = propagation_residual(lam**2 * (FX**2 + FY**2), z / lam)
     H = jnp.where(ok, H * expi(phase, cd), 0)
     if carrier:

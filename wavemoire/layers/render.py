@@ -319,7 +319,9 @@ def _run_channel(scene, plan, lam_index, key, model="wave"):
 def _channel(scene, plan, lam_index, key, center=None, model="wave"):
     """``(intensity, low)`` of one channel: ``low`` the lattice route's moiré-band part (:class:`Retina`), else
     ``None``. ``center`` (plane route only) replaces the window's centre ``plan.center`` with a traced ``(y, x)``.
-    ``model="geometric"``: the intensity-product model on the plan's grid."""
+    ``model="geometric"``: the intensity-product model on the plan's grid. The channel's realizations draw from
+    ``fold_in(key, lam_index)`` (``key`` None: ``PRNGKey(0)``)."""
+    key = jax.random.fold_in(jax.random.PRNGKey(0) if key is None else key, lam_index)
     lam = jnp.asarray(scene.wavelengths[lam_index], jnp.result_type(scene.distance))
     if plan.route == "lattice" and model == "wave":
         from ..moire.synthesis import lattice_intensity
@@ -375,16 +377,21 @@ def render(scene: Scene, *, key: jax.Array | None = None, progress: Callable[[in
     if plan.route == "tiles":
         raise ValueError("render: scene: route='tiles' renders into an on-disk store tile by tile: call "
                          "render_tiles(scene, out) (or route='plane' for a window that fits in memory)")
-    key = jax.random.PRNGKey(0) if key is None else key
     channels = []
     for i in range(len(scene.wavelengths)):
-        channels.append(_run_channel(scene, plan, i, jax.random.fold_in(key, i), model)
-                        if plan.emitters[i] else None)
+        channels.append(_run_channel(scene, plan, i, key, model) if plan.emitters[i] else None)
         if progress is not None:
             progress(i)
-    zero = jnp.zeros(plan.shape, next(c for c in channels if c is not None)[0].dtype)
-    intensity = jnp.stack([zero if c is None else c[0] for c in channels])
-    low = jnp.stack([zero if c is None else c[1] for c in channels]) if channels and any(
-        c is not None and c[1] is not None for c in channels) else None
-    d_retina = plan.dx * jnp.reshape(scene.eye.eye_length, ()) / scene.distance
+    intensity, low, d_retina = _assemble(channels, plan.dx, scene.eye.eye_length, scene.distance, shape=plan.shape)
     return Retina(intensity, d_retina, tuple(scene.wavelengths), plan, low)
+
+
+@functools.partial(jax.jit, static_argnames="shape")
+def _assemble(channels, dx, eye_length, distance, *, shape):
+    """The retina's channel stack (zeros where a channel is dark), its moiré-band stack (or ``None``) and its pitch
+    ``dx d / L``: one compiled program, not one an operation."""
+    zero = jnp.zeros(shape, next(c for c in channels if c is not None)[0].dtype)
+    intensity = jnp.stack([zero if c is None else c[0] for c in channels])
+    low = jnp.stack([zero if c is None else c[1] for c in channels]) if any(
+        c is not None and c[1] is not None for c in channels) else None
+    return intensity, low, dx * jnp.reshape(eye_length, ()) / distance

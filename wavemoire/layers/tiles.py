@@ -155,7 +155,7 @@ def _plan(fn, scene, tile) -> tuple[TilePlan, Scene]:
 def _tile_intensity(scene, plan, channels, center):
     """The stored channels of one tile ``(C, ty, tx)``: the plane route at the traced ``center``."""
     key = jax.random.PRNGKey(0)
-    return jnp.stack([_channel(scene, plan, i, jax.random.fold_in(key, i), center)[0] for i in channels])
+    return jnp.stack([_channel(scene, plan, i, key, center)[0] for i in channels])
 
 
 def _open_store(fn, out, tp: TilePlan, resume: bool):

@@ -21,10 +21,13 @@ cycles per degree, smooth and differentiable.
 
 from __future__ import annotations
 
+import functools
 import math
 
+import jax
 import jax.numpy as jnp
 
+from .. import _checks
 from .._numerics import safe_sqrt
 from .._types import Array, Float, Param
 from .iso import iso_limit
@@ -101,6 +104,13 @@ def contrast_sensitivity(u: Param, *, csf: str = "barten", luminance=100.0, fiel
     (:func:`~wavemoire.moire.iso.iso_limit`: ``S C <= 1`` passes)."""
     if csf not in CSFS:
         raise ValueError(f"contrast_sensitivity: csf must be one of {list(CSFS)}; got {csf!r}")
+    return _sensitivity(_checks.as_array(u, None), luminance, field, pupil, csf=csf)
+
+
+@functools.partial(jax.jit, static_argnames="csf")
+def _sensitivity(u, luminance, field, pupil, *, csf):
+    """:func:`contrast_sensitivity` (one compiled program a model, shape and dtype: eagerly, each of a model's
+    operations would compile one)."""
     if csf == "barten":
         return barten(u, luminance=luminance, field=field)
     if csf == "barten-1999":

@@ -15,8 +15,10 @@ minimises a smooth maximum of them (Minkowski ``β = ISO_BETA``) and reports the
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
+from .. import _checks
 from .._types import Array, Float, Param
 
 __all__ = ["iso_limit", "iso_ratio", "ISO_FLOOR", "ISO_CORNERS", "ISO_BETA", "ISO_COUNT"]
@@ -36,7 +38,12 @@ ISO_COUNT = 8
 
 def iso_limit(u: Param) -> Float[Array, "..."]:
     """The largest fundamental contrast ISO 9241-303 allows at ``u`` cycles/degree (module docstring)."""
-    u = jnp.asarray(u)
+    return _limit(_checks.as_array(u, None))
+
+
+@jax.jit
+def _limit(u):
+    """:func:`iso_limit` (one compiled program a shape and dtype, not one an operation)."""
     lo, hi = ISO_CORNERS
     t = jnp.clip((u - lo) / (hi - lo), 0.0, 1.0)
     return ISO_FLOOR + (1.0 - ISO_FLOOR) * t

@@ -10,9 +10,13 @@ away): ``"hann"`` (separable, smooth leakage, the peak within one bin of the tru
 
 from __future__ import annotations
 
+import functools
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks
 from .._fft import lowpass
 from .._grid import coords
 from .._numerics import expi
@@ -59,11 +63,16 @@ def moire_contrast(retina: Retina, frequency, *, channel: int | None = None, win
     if window not in WINDOWS:
         raise ValueError(f"{fn}: window must be one of {list(WINDOWS)}; got {window!r}")
     image = _channels(fn, retina, channel)
-    f = jnp.asarray(frequency, image.dtype)
+    f = _checks.as_array(frequency, image.dtype)
     if f.shape != (2,):
         raise ValueError(f"{fn}: frequency must be (fx, fy) cycles/m; got shape {f.shape}")
+    return _contrast(image, f, _checks.as_array(retina.plan.dx, image.dtype), window)
+
+
+@functools.partial(jax.jit, static_argnames="window")
+def _contrast(image, f, pitch, window):
+    """:func:`moire_contrast` of one image (one compiled program a shape and window, not one an operation)."""
     ny, nx = image.shape
-    pitch = jnp.asarray(retina.plan.dx, image.dtype)
     wy, wx = _window(ny, window, image.dtype), _window(nx, window, image.dtype)
     cd = jnp.result_type(image.dtype, jnp.complex64)
     ey = wy * expi(2 * jnp.pi * f[1] * coords(ny, pitch), cd)
