@@ -42,8 +42,10 @@ def _support_index(u):
     a = jnp.max(a.reshape((-1,) + a.shape[-2:]), axis=0)
     inside = a > SUPPORT_THRESHOLD * jnp.max(a)
     ny, nx = a.shape
-    iy = jnp.abs(jnp.arange(ny) - ny // 2)
-    ix = jnp.abs(jnp.arange(nx) - nx // 2)
+    # numpy constants: it runs under ensure_compile_time_eval (support_samples), where JAX would run (and compile)
+    # each operation on constants eagerly.
+    iy = np.abs(np.arange(ny) - ny // 2)
+    ix = np.abs(np.arange(nx) - nx // 2)
     return (jnp.max(jnp.where(jnp.any(inside, axis=1), iy, 0)), jnp.max(jnp.where(jnp.any(inside, axis=0), ix, 0)))
 
 
@@ -61,10 +63,11 @@ def support_samples(u) -> tuple[np.ndarray, bool]:
 def chirp_ok(extent, d, lz_abs):
     """The chirp ``exp(iπ|x|²/(λz))`` is sampled over ``|x| <= extent`` while ``2 extent d <= λ|z|`` on both axes.
 
-    ``extent`` and ``d`` are ``(2,)``, ``lz_abs`` batch-shaped; returns a boolean over the batch.
+    ``extent`` and ``d`` are ``(2,)`` of one dtype, ``lz_abs`` batch-shaped; returns a boolean over the batch.
+    Operators and array methods only: numpy arrays (a concrete check, no program compiled) or JAX arrays alike.
     """
-    need = 2 * jnp.asarray(extent, d.dtype) * d  # (2,)
-    return jnp.all(need.reshape((1,) * lz_abs.ndim + (2,)) <= lz_abs[..., None], axis=-1)
+    need = 2 * extent * d  # (2,)
+    return (need.reshape((1,) * lz_abs.ndim + (2,)) <= lz_abs[..., None]).all(axis=-1)
 
 
 def check_chirp(fn: str, x, u, d, lam, z, *, what: str = "input chirp", name: str = "z"):
@@ -75,11 +78,19 @@ def check_chirp(fn: str, x, u, d, lam, z, *, what: str = "input chirp", name: st
     """
     k, judged = support_samples(u)
     where = "the field's support" if judged else "the window"
-    with jax.ensure_compile_time_eval():
-        lz = jnp.abs(lam * z)[..., 0, 0]
-        extent = jnp.asarray(k, d.dtype) * d
+    values = [_checks.concrete(v) for v in (d, lam, z)]
+    if all(v is not None for v in values):  # on the host
+        d, lam, z = values
+        lz = abs(lam * z)[..., 0, 0]
+        extent = k.astype(d.dtype) * d
         ok = chirp_ok(extent, d, lz)
-        need = _checks.concrete(jnp.max(2 * extent * d) / jnp.min(lz))
+        need = (2 * extent * d).max() / lz.min()
+    else:
+        with jax.ensure_compile_time_eval():
+            lz = jnp.abs(lam * z)[..., 0, 0]
+            extent = jnp.asarray(k, d.dtype) * d
+            ok = chirp_ok(extent, d, lz)
+            need = _checks.concrete(jnp.max(2 * extent * d) / jnp.min(lz))
     figure = f"2 x_max dx / (wavelength |{name}|) = {float(need):.3g} > 1 over {where}; " if need is not None else ""
     return _checks.require(
         x,

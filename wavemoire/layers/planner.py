@@ -19,7 +19,7 @@ import numpy as np
 from .. import _checks, _memory
 from .._fft import fast_length
 from .._sampling import warn
-from ..eye.cdfr import eye_focal_length
+from ..eye.cdfr import thin_lens
 from ..eye.focus import residual_defocus
 from ..eye.sampling import _report, psf_reach
 from ..moire.beats import LayerSpectrum, layer_harmonics, predicted_beats
@@ -115,9 +115,10 @@ def _check_lattice(fn, scene, used, curved, route="lattice") -> None:
 def _residual(d, wavelength) -> float:
     """The eye's residual defocus ``W`` (dioptres) at ``wavelength`` on the front plane (its chromatic part
     included), from the scene's nominal values."""
-    nom = d.nom
-    focal = eye_focal_length(nom["focus_distance"], nom["eye_length"])
-    return float(residual_defocus(d.L, nom["eye_length"], focal, np.asarray(d.scene.eye.defocus(wavelength))))
+    nom, eye = d.nom, d.scene.eye
+    focal = thin_lens(nom["focus_distance"], nom["eye_length"])  # floats the Eye checked: host arithmetic
+    extra = float(np.asarray(eye.defocus(wavelength))) if eye.chromatic else 0.0
+    return float(residual_defocus(d.L, nom["eye_length"], focal, extra))
 
 
 def _fundamental(g):

@@ -31,10 +31,9 @@ from functools import partial
 
 import equinox as eqx
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from .. import _memory
+from .. import _checks, _memory
 from ..elements.aperture import pupil_spread
 from ..layers.geometry import stack_radii
 from ..layers.patterns import concrete_reciprocal
@@ -180,8 +179,8 @@ def _bank(scene, k, band, scale):
         if not emitters:
             continue
         channel = dict(emitters).get(k) if layer.emitter else None
-        h = _layer_coefficients(layer, jnp.asarray(orders, float), jnp.asarray(scene.wavelengths[i], float), channel,
-                                jnp.asarray(scale, float))
+        h = _layer_coefficients(layer, _checks.as_array(orders, float), _checks.as_array(scene.wavelengths[i], float),
+                                channel, _checks.as_array(scale, float))
         mags = np.maximum(mags, np.abs(np.asarray(h)))
     a = np.asarray(pattern.nominal, float).reshape(2, 2)
     g = orders @ np.linalg.inv(a) / scale  # G = B n, B = inv(a).T; on the front plane / scale
@@ -201,7 +200,7 @@ def _geometry(scene):
     plan = scene.plan
     used = list(plan.layers)
     values = {"distance": scene.distance, "gaps": scene.gaps, "pupil": scene.eye.pupil_diameter,
-              "theta": scene.view_angle[0]}
+              "theta": _checks.host(scene.view_angle)[0]}
     v = {k: None if x is None else np.asarray(x, float) for k, x in values.items()}
     L = float(v["distance"])
     radii = stack_radii(L, v["gaps"])

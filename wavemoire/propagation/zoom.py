@@ -11,6 +11,7 @@ from functools import partial
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .. import _checks, _sampling
 from .._czt import zoom_dft2
@@ -70,12 +71,12 @@ def fresnel_zoom(
 
     if check:
         z = _sampling.check_chirp(fn, z, u, d, lam, z)
-        with jax.ensure_compile_time_eval():
-            lz = lam * z  # (..., 1, 1), signed
+        half_count = np.array([my // 2, mx // 2], rd)
 
-        def inside_band():
-            half = jnp.abs(off) + jnp.asarray([my // 2, mx // 2], rd) * d2  # farthest output sample per axis
-            return jnp.all(lift(half, nb) <= jnp.abs(lz[..., 0]) / (2 * d))  # band (..., 2)
+        def inside_band(o=_checks.host(off), p=_checks.host(d), p2=_checks.host(d2), lz=_checks.host(lam) * _checks.host(z)):
+            # Operators and array methods: numpy for concrete values (no program compiled), JAX for traced ones.
+            half = abs(o) + half_count * p2  # farthest output sample per axis
+            return (half.reshape((1,) * nb + (2,)) <= abs(lz[..., 0]) / (2 * p)).all()  # band (..., 2)
 
         z = _checks.require(
             z,
