@@ -12,6 +12,7 @@ import gc
 import os
 import shutil
 import tempfile
+import weakref
 
 import jax
 import pytest
@@ -128,36 +129,63 @@ except OSError:  # not glibc: nothing to trim
     _LIBC = None
 
 
-def _drop_executables():
-    """Drop JAX's lowered and compiled programs but keep its traces (the jaxprs): a program used again is lowered
-    again and its executable read back from the disk cache, but not traced again. test_layers, releasing after each
-    test: 121 s and 1.00 GB, against 132 s and 0.93 GB dropping everything (``jax.clear_caches``) and 110 s and
-    2.09 GB dropping nothing. These caches are JAX's private ones: where they are not found, everything is dropped."""
-    try:
-        from jax._src import pjit
-        from jax._src.interpreters import pxla
-        from jax._src.lib import _jax
-        caches = (pjit._pjit_lower, pxla._cached_lowering_to_hlo, pxla._cached_compilation)
-        fast = (pjit._cpp_pjit_cache_fun_only, pjit._cpp_pjit_cache_explicit_attributes)
-        clear_all = _jax.PjitFunctionCache.clear_all
-    except (ImportError, AttributeError):
-        jax.clear_caches()
-        return
-    for cache in caches:
-        cache.cache_clear()
-    for cache in fast:
-        cache.clear()
-    clear_all()
+class _Programs:
+    """Which compiled programs a release drops: every program of the library and the tests, and none of JAX's own
+    (``jnp.sin``, ``x * 2`` and the other operations run eagerly, each one small program a shape and dtype). Those
+    are compiled again after a full release (``jax.clear_caches``), one lowering and one read of the disk cache
+    each (12 ms against 0.02 ms kept); the run lowered 9,318 programs, 4,289 of them read back from the cache.
+
+    Every ``jax.jit`` made after this module is imported (the library's and the tests' programs, equinox's
+    ``filter_jit`` among them) is remembered, weakly, unless its function is JAX's own; a release clears their
+    compiled programs and JAX's Python-side caches, but not the cache of JAX's jitted functions and of its eagerly
+    run primitives. These are JAX's private caches: where they are not found, everything is dropped."""
+
+    def __init__(self):
+        self.made = weakref.WeakSet()
+        try:
+            from jax._src import dispatch, pjit, util
+            from jax._src.interpreters import pxla
+            from jax._src.lib import _jax
+            self._make = pjit._cpp_pjit
+            self.kept = (dispatch.xla_primitive_callable,)
+            self.caches = util._caches
+            self.executables = (pjit._pjit_lower, pxla._cached_lowering_to_hlo, pxla._cached_compilation)
+            _jax.PjitFunction  # noqa: B018 (present in the jaxlib this was written for)
+        except (ImportError, AttributeError):
+            self.caches = None
+            return
+        pjit._cpp_pjit = self._remembered
+
+    def _remembered(self, fun, jit_info):
+        jitted = self._make(fun, jit_info)
+        if not (getattr(fun, "__module__", None) or "").startswith("jax."):
+            self.made.add(jitted)
+        return jitted
+
+    def drop(self, traces: bool):
+        """Drop the programs (with ``traces``, every Python-side cache of JAX's, the jaxprs included; else the
+        lowered and compiled programs only, so that a program used again is lowered again and read back from the
+        disk cache, not traced again)."""
+        if self.caches is None:
+            jax.clear_caches()
+            return
+        for jitted in list(self.made):
+            jitted._clear_cache()
+        caches = list(self.caches) if traces else self.executables
+        for cache in caches:
+            if cache not in self.kept:
+                cache.cache_clear()
+
+
+_PROGRAMS = _Programs()
 
 
 def _release(traces: bool = True):
-    """Drop JAX's compiled programs (with ``traces``, everything: ``jax.clear_caches``) and hand the memory they
-    held back to the system: glibc keeps freed memory in its arenas, so without the trim a process's footprint only
-    grows (886 -> 472 MB after test_visibility)."""
-    if traces:
-        jax.clear_caches()
-    else:
-        _drop_executables()
+    """Drop the compiled programs (:class:`_Programs`) and hand the memory they held back to the system: glibc
+    keeps freed memory in its arenas, so without the trim a process's footprint only grows (886 -> 472 MB after
+    test_visibility). Dropping everything after each test of test_layers instead of the executables only: 132 s
+    and 0.93 GB, against 121 s and 1.00 GB (and 110 s and 2.09 GB dropping nothing)."""
+    _PROGRAMS.drop(traces)
     gc.collect()
     if _LIBC is not None:
         _LIBC.malloc_trim(0)
@@ -177,6 +205,6 @@ def release_after_each_test():
     """Drop them after each test too, for modules whose tests each compile their own large scenes (the suite's peak
     memory): ``pytestmark = pytest.mark.usefixtures("release_after_each_test")``. Measured: dropping them after
     every test of every module (once the process held 1.5 GB) was 3 minutes slower by 87 % of the run. The traces
-    stay until the module ends (:func:`_drop_executables`)."""
+    stay until the module ends (:meth:`_Programs.drop`)."""
     yield
     _release(traces=False)
