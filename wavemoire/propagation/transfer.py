@@ -46,19 +46,15 @@ def _check_band(fn, shape, z, zmax_fn, *args):
     """Refuse a distance at which the band limit keeps fewer than 2 frequency samples on each side of DC.
 
     ``zmax_fn(xp, *args)`` gives the largest allowed ``|z|`` in metres over the batch, written with the array
-    module ``xp``: numpy when ``z`` and ``args`` are concrete (no program compiled for a check), else jax.numpy;
-    it is quoted when concrete. Returns ``z`` (a traced check rides on the scalar, not on the field, so it costs no
+    module ``xp``: numpy when ``args`` are concrete (no program compiled for a check), else jax.numpy; it is
+    quoted when concrete. Returns ``z`` (a traced check rides on the scalar, not on the field, so it costs no
     pass over the field).
     """
     ny, nx = shape
-    values = [_checks.concrete(v) for v in (z, *args)]
-    if all(v is not None for v in values):
-        zmax = zmax_fn(np, *values[1:])
-        keeps_two = np.abs(values[0][..., 0, 0]) < zmax
-    else:
-        with jax.ensure_compile_time_eval():
-            zmax = zmax_fn(jnp, *args)
-            keeps_two = jnp.abs(z[..., 0, 0]) < zmax
+    zv, *av = (_checks.host(v) for v in (z, *args))  # numpy where concrete (a vmapped z or wavelength is traced)
+    with jax.ensure_compile_time_eval():
+        zmax = zmax_fn(np if all(isinstance(v, np.ndarray) for v in av) else jnp, *av)
+        keeps_two = abs(zv[..., 0, 0]) < zmax  # operators: numpy where both are concrete
     zmax = _checks.concrete(zmax)
     limit = f"|z| <= {float(np.min(zmax)):.4g} m" if zmax is not None else "a shorter |z|"
     return _checks.require(
@@ -111,8 +107,8 @@ def asm(
     limited = bandlimit and not periodic
     if limited and check:
         # 2 Δu passes while (2 λ Δu)² (1 + (2 Δu z)²) < 1, i.e. |z| < sqrt(1/(2λΔu)² - 1) / (2Δu).
-        def zmax(xp, d, lam):
-            du = (1 / (xp.asarray([my, mx], d.dtype) * d)).reshape((1,) * nb + (2,))  # lifted over the batch
+        def zmax(xp, d, lam):  # du in numpy for a concrete pitch, also beside a traced wavelength
+            du = (1 / (np.asarray([my, mx], d.dtype) * d)).reshape((1,) * nb + (2,))  # lifted over the batch
             return xp.min(xp.sqrt(xp.maximum(1 / (2 * lam[..., 0] * du) ** 2 - 1, 0)) / (2 * du), axis=-1)
 
         z = _check_band(fn, (ny, nx), z, zmax, d, lam)
@@ -169,7 +165,8 @@ def fresnel_transfer(
     if limited and check:  # 2 Δu passes while 4 Δu² λ |z| < 1
         def zmax(xp, d, lam):
             duy, dux = 1 / (my * d[0]), 1 / (mx * d[1])
-            return xp.minimum(1 / (4 * duy**2), 1 / (4 * dux**2)) / lam[..., 0, 0]
+            pitch_xp = np if isinstance(d, np.ndarray) else jnp  # the pitch's part in numpy where it is concrete
+            return pitch_xp.minimum(1 / (4 * duy**2), 1 / (4 * dux**2)) / lam[..., 0, 0]
 
         z = _check_band(fn, (ny, nx), z, zmax, d, lam)
     return _fresnel_transfer_core(u, d, lam, z, limited=limited, periodic=periodic, carrier=carrier)
