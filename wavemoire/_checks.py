@@ -262,8 +262,7 @@ def field(fn: str, u, name: str = "u", min_ndim: int = 2):
             finite_everywhere = bool(_all_finite(u))
         if not finite_everywhere:
             raise ValueError(f"{fn}: {name} must be finite everywhere (found NaN or inf)")
-        with jax.ensure_compile_time_eval():  # a numpy field stays concrete inside jit (its support can be judged)
-            return jnp.asarray(u, complex_dtype(u))
+        return as_array(u, complex_dtype(u))  # a numpy field stays concrete inside jit (its support can be judged)
     return jnp.asarray(u, complex_dtype(u))
 
 

@@ -78,19 +78,12 @@ def check_chirp(fn: str, x, u, d, lam, z, *, what: str = "input chirp", name: st
     """
     k, judged = support_samples(u)
     where = "the field's support" if judged else "the window"
-    values = [_checks.concrete(v) for v in (d, lam, z)]
-    if all(v is not None for v in values):  # on the host
-        d, lam, z = values
-        lz = abs(lam * z)[..., 0, 0]
-        extent = k.astype(d.dtype) * d
-        ok = chirp_ok(extent, d, lz)
-        need = (2 * extent * d).max() / lz.min()
-    else:
-        with jax.ensure_compile_time_eval():
-            lz = jnp.abs(lam * z)[..., 0, 0]
-            extent = jnp.asarray(k, d.dtype) * d
-            ok = chirp_ok(extent, d, lz)
-            need = _checks.concrete(jnp.max(2 * extent * d) / jnp.min(lz))
+    # Operators and array methods on numpy where the values are concrete (no program compiled), on JAX where traced.
+    d, lam, z = (_checks.host(v) for v in (d, lam, z))
+    lz = abs(lam * z)[..., 0, 0]
+    extent = k.astype(d.dtype) * d
+    ok = chirp_ok(extent, d, lz)
+    need = _checks.concrete((2 * extent * d).max() / lz.min())
     figure = f"2 x_max dx / (wavelength |{name}|) = {float(need):.3g} > 1 over {where}; " if need is not None else ""
     return _checks.require(
         x,

@@ -52,9 +52,8 @@ def _check_band(fn, shape, z, zmax_fn, *args):
     """
     ny, nx = shape
     zv, *av = (_checks.host(v) for v in (z, *args))  # numpy where concrete (a vmapped z or wavelength is traced)
-    with jax.ensure_compile_time_eval():
-        zmax = zmax_fn(np if all(isinstance(v, np.ndarray) for v in av) else jnp, *av)
-        keeps_two = abs(zv[..., 0, 0]) < zmax  # operators: numpy where both are concrete
+    zmax = zmax_fn(np if all(isinstance(v, np.ndarray) for v in av) else jnp, *av)
+    keeps_two = abs(zv[..., 0, 0]) < zmax  # operators: numpy where both are concrete
     zmax = _checks.concrete(zmax)
     limit = f"|z| <= {float(np.min(zmax)):.4g} m" if zmax is not None else "a shorter |z|"
     return _checks.require(

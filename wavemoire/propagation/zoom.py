@@ -73,7 +73,8 @@ def fresnel_zoom(
         z = _sampling.check_chirp(fn, z, u, d, lam, z)
         half_count = np.array([my // 2, mx // 2], rd)
 
-        def inside_band(o=_checks.host(off), p=_checks.host(d), p2=_checks.host(d2), lz=_checks.host(lam) * _checks.host(z)):
+        def inside_band(o=_checks.host(off), p=_checks.host(d), p2=_checks.host(d2),
+                        lz=_checks.host(lam) * _checks.host(z)):
             # Operators and array methods: numpy for concrete values (no program compiled), JAX for traced ones.
             half = abs(o) + half_count * p2  # farthest output sample per axis
             return (half.reshape((1,) * nb + (2,)) <= abs(lz[..., 0]) / (2 * p)).all()  # band (..., 2)
