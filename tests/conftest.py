@@ -145,12 +145,10 @@ class _Programs:
         try:
             from jax._src import dispatch, pjit, util
             from jax._src.interpreters import pxla
-            from jax._src.lib import _jax
             self._make = pjit._cpp_pjit
             self.kept = (dispatch.xla_primitive_callable,)
             self.caches = util._caches
             self.executables = (pjit._pjit_lower, pxla._cached_lowering_to_hlo, pxla._cached_compilation)
-            _jax.PjitFunction  # noqa: B018 (present in the jaxlib this was written for)
         except (ImportError, AttributeError):
             self.caches = None
             return
