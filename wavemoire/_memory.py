@@ -145,11 +145,13 @@ def render_bytes(shape, layers: int, itemsize: int, route: str, margin: int = 0)
     return grid_bytes(work, 1, itemsize, 6 if route == "lattice" else 14 + 3 * layers)
 
 
-def lattice_bytes(pairs: int, window: int, components: int, combinations: int, itemsize: int = 16) -> float:
-    """Peak bytes of one closed-form evaluation (:mod:`wavemoire.moire.selection`): the ``pairs x window²`` pair
-    products, the components and the ``combinations x window`` amplitudes, with their gradient and a few copies
-    (8 arrays of each)."""
-    return float(itemsize) * 8 * (pairs * window * window + components + combinations * window)
+def lattice_bytes(pairs: int, box: int, components: int, combinations: int, window: int,
+                  itemsize: int = 16) -> float:
+    """Peak bytes of one closed-form evaluation (:mod:`wavemoire.moire.selection`): the ``pairs x box`` products of
+    the pairs' transforms (``box`` the size of an order difference's box of slots), the components and the
+    ``combinations x (window + box)`` amplitudes and transforms, with their gradient and a few copies (8 arrays of
+    each)."""
+    return float(itemsize) * 8 * (pairs * box + components + combinations * (window + box))
 
 
 FACET_WORK_ARRAYS = 6

@@ -118,7 +118,9 @@ class Selection(Digested):
 
     def work_bytes(self, itemsize: int = 16) -> float:
         """Peak bytes of one evaluation (:func:`wavemoire._memory.lattice_bytes`)."""
-        return _memory.lattice_bytes(len(self.pair_s), len(self.window), self.components, len(self.combo), itemsize)
+        box = (2 * self.half[0] + 1) * (2 * self.half[1] + 1)
+        return _memory.lattice_bytes(len(self.pair_s), box, self.components, len(self.combo), len(self.window),
+                                     itemsize)
 
     def describe(self) -> str:
         return (f"{len(self.combo)} front combinations x {len(self.window)} partner orders, {len(self.pair_s)} "

@@ -234,16 +234,13 @@ def _sums(scene, lat, bands) -> list:
     def dc_power(power, i, band):
         return [] if sel.nodes == (1, 1) else [jnp.sum(power[zero[0]])]
 
-    pair_index = _pair_index(sel, lat.anchor, lat.f_delta, lat.anchor_of)
-    extra_offset = jnp.asarray(np.where(sel.pair_coarse, 0, sel.components).astype(np.int32))[:, None, None]
+    correlate = _pair_correlation(sel, lat)
     coarse_combos = jnp.asarray(sel.combo_coarse)
     out = [[] for _ in bands]
     for i in lat.channels:
         amps = channel_amplitude(scene, lat, i, bands)
         for v, amp in enumerate(amps):
-            prod = amp[sel.pair_s][:, :, None] * jnp.conj(amp[sel.pair_t])[:, None, :]  # (Q, W, W)
-            # One scatter for both levels: the pairs only in the finer level go to a second half.
-            both = jnp.zeros(2 * sel.components, lat.cd).at[pair_index + extra_offset].add(prod)
+            both = correlate(amp)  # the pairs only in the finer level in a second half
             reported = both[: sel.components]
             power = jnp.real(amp) ** 2 + jnp.imag(amp) ** 2  # smooth at amp = 0 (|z| is not)
             out[v].append([reported, reported + both[sel.components:],
@@ -364,16 +361,43 @@ def _box(sel):
     return 2 * sel.half[0] + 1, 2 * sel.half[1] + 1
 
 
-def _pair_index(sel, anchor, f_delta, anchor_of):
-    """Component slot of every pair's ``(W, W)`` block of partner-order pairs: the order difference ``Δ`` and the
-    last layer's ``c_s - c_t`` relative to ``Δ``'s own anchor."""
+def _pair_correlation(sel, lat):
+    """``amp (K, W) -> (2 C,)``: every pair's ``Σ A_s(w1) conj(A_t(w2))`` summed into its component slots, the pairs
+    of the reported level in the first ``C`` (:attr:`Selection.components`) and the rest in the second.
+
+    A pair's products land in the box of its order difference ``Δ`` at the last layer's order difference
+    ``(c_s + w1) - (c_t + w2)`` (``c`` the combinations' anchors) relative to ``Δ``'s own anchor: a cross-correlation
+    over the last layer's orders. The box (``2 half + 1`` a side) holds every such difference (``|w1 - w2|`` up to
+    the window's span, the anchors' offset one order), so on its periodic grid nothing wraps and the correlation is
+    exact as a product of discrete Fourier transforms: each combination's amplitudes are transformed once (a
+    ``(W, R)`` matrix, its anchor a phase), the pairs' products are summed per ``Δ`` (``Q x R`` products, ``R`` the
+    box's size, instead of ``Q x W²``) and each ``Δ``'s sum is transformed back. The anchors' phases are unit roots
+    taken from a table by their whole-number orders, exactly."""
     n0, n1 = _box(sel)
-    shift = anchor[sel.pair_s] - anchor[sel.pair_t] - anchor_of(f_delta)[sel.pair_delta]  # (Q, 2), in {-1, 0, 1}
-    shift = jnp.clip(shift, -1, 1)
-    w = np.asarray(sel.window)
-    rel = (w[:, None, :] - w[None, :, :])[None] + shift[:, None, None, :]  # (Q, W, W, 2)
-    slot = (rel[..., 0] + sel.half[0]) * n1 + rel[..., 1] + sel.half[1]
-    return (jnp.asarray(sel.pair_delta)[:, None, None] * (n0 * n1) + slot).astype(jnp.int32)
+    u = len(sel.deltas)
+    k = np.stack(np.meshgrid(np.arange(n0) / n0, np.arange(n1) / n1, indexing="ij"), axis=-1).reshape(-1, 2)
+    dft = jnp.asarray(np.exp(-2j * np.pi * (np.asarray(sel.window, float) @ k.T)), lat.cd)  # (W, R)
+    # The pairs sorted by their slot block (Δ, or Δ of the finer level), a static order.
+    block = np.where(sel.pair_coarse, sel.pair_delta, u + sel.pair_delta)
+    order = np.argsort(block, kind="stable")
+    s, t, block = sel.pair_s[order], sel.pair_t[order], jnp.asarray(block[order])
+
+    def turns(orders):  # (M, R): exp(-2πi k·a) at whole-number orders a (M, 2), unit roots of the box by table
+        a = jax.lax.stop_gradient(jnp.round(orders)).astype(jnp.int32)
+        roots = [jnp.asarray(np.exp(-2j * np.pi * np.arange(m) / m), lat.cd)[
+            (a[:, j, None] * jnp.arange(m, dtype=jnp.int32)[None]) % m] for j, m in enumerate((n0, n1))]
+        return jnp.reshape(roots[0][:, :, None] * roots[1][:, None, :], (len(orders), n0 * n1))
+
+    start = turns(lat.anchor)  # (K, R) each combination's partner orders start at its anchor
+    corner = turns(jnp.asarray(sel.half, lat.rd)[None] - lat.anchor_of(lat.f_delta))  # (U, R) slot 0 of Δ's box
+    corner = jnp.concatenate([corner, corner])
+
+    def correlate(amp):
+        f = (amp @ dft) * start
+        summed = jax.ops.segment_sum(f[s] * jnp.conj(f[t]), block, num_segments=2 * u, indices_are_sorted=True)
+        return jnp.reshape(jnp.fft.ifft2(jnp.reshape(summed * corner, (2 * u, n0, n1))), (-1,))
+
+    return correlate
 
 
 def _components(sel, f_delta, anchor_of, recip_w, projection, rd):
