@@ -2,8 +2,9 @@
 ratios, never absolute times to assert on. 1: the facet kernels (complex64, complex128) against textbook closed
 forms written in jnp here, and their agreement; 2: the propagation kernels against the bare FFTs they need
 (``benchmarks/propagation.py``'s field, distances and baselines); 3: ``jax.grad`` of an intensity loss against the
-forward loss. Each function is jitted, inputs traced, and timed in alternation with its baseline; the definitions
-are in the sections of ``results/speed.md``.
+forward loss; 4: the closed-form moiré's pair sums (a correlation by discrete Fourier transforms) against the
+textbook scatter of every pair's block of products, value and gradient. Each function is jitted, inputs traced, and
+timed in alternation with its baseline; the definitions are in the sections of ``results/speed.md``.
 
 Usage: ``.venv/bin/python benchmarks/speed.py [--quick] [--repeats 5] [--budget 20] [--parts ...] [--write-results]``
 """
@@ -307,7 +308,74 @@ def plot(data, path) -> None:
     save_plot(fig, path, dpi=110)
 
 
-PARTS = {"facets": part_facets, "propagation": part_propagation, "gradients": part_gradients}
+def textbook_pair_sums(sel, lat):
+    """The closed form's pair sums as first written: every pair's ``(W, W)`` block of products ``A_s(w1)
+    conj(A_t(w2))`` scattered into its component slot, ``Δ``'s box at ``w1 - w2`` plus the anchors' offset (the
+    pairs only in the finer level into a second half)."""
+    n0, n1 = 2 * sel.half[0] + 1, 2 * sel.half[1] + 1
+    shift = lat.anchor[sel.pair_s] - lat.anchor[sel.pair_t] - lat.anchor_of(lat.f_delta)[sel.pair_delta]
+    w = np.asarray(sel.window)
+    rel = (w[:, None, :] - w[None, :, :])[None] + shift[:, None, None, :]  # (Q, W, W, 2)
+    slot = (rel[..., 0] + sel.half[0]) * n1 + rel[..., 1] + sel.half[1]
+    index = (jnp.asarray(sel.pair_delta)[:, None, None] * (n0 * n1) + slot).astype(jnp.int32)
+    index = index + jnp.asarray(np.where(sel.pair_coarse, 0, sel.components).astype(np.int32))[:, None, None]
+
+    def sums(amp):
+        prod = amp[sel.pair_s][:, :, None] * jnp.conj(amp[sel.pair_t])[:, None, :]
+        return jnp.zeros(2 * sel.components, amp.dtype).at[index].add(prod)
+
+    return sums
+
+
+def pair_scenes():
+    """(name, scene) of part 4: the default scene, and benchmarks/models.py's stacks under incoherent light."""
+    import models  # benchmarks/models.py: its stacks
+    return [("default scene (coherent)", wm.default_scene()),
+            ("ITO film over green PenTile, incoherent", models.ito_stack("incoherent")),
+            ("5 um metal mesh over white PenTile, incoherent", models.mesh_stack("incoherent")),
+            ("periodic ITO over PenTile, incoherent", models.periodic_stack("incoherent"))]
+
+
+def part_pairs(args, repeats, budget, report, data):
+    from wavemoire.moire.spectrum import _pair_correlation, channel_amplitude, lattice
+
+    report.section(
+        "4. The closed form's pair sums vs the textbook scatter",
+        "The closed-form moiré (`wavemoire/moire/spectrum.py`) sums, for every pair of front combinations (Q) and "
+        "every pair of the last layer's partner orders (W x W), the product `A_s conj(A_t)` into a component slot. "
+        "Textbook: the `(Q, W, W)` products scattered into the slots. Library (`_pair_correlation`): the same sums "
+        "as a correlation over the last layer's orders on the box of order differences (R slots a difference), by "
+        "discrete Fourier transforms: `Q x R` products, a sorted segment sum, one inverse FFT a difference. Inputs: "
+        "the untilted lattice's amplitudes of the scene's first lit channel (incoherent scenes evaluate this once "
+        "per emitter direction: 36-48 times an evaluation), traced; the gradient is `jax.grad` of `sum(|out|^2 W)`. "
+        "Agreement: the largest difference over the largest sum.")
+    table = report.table(["scene", "Q pairs", "W", "R", "wm (ms)", "textbook (ms)", "x", "wm/textbook",
+                          "wm grad (ms)", "textbook grad (ms)", "grad wm/textbook", "difference"], "lrrrrrrrrrrr")
+    rng = np.random.default_rng(4)
+    for name, scene in pair_scenes():
+        lat = lattice(scene)
+        sel = lat.sel
+        amp = channel_amplitude(scene, lat, lat.channels[0])[0]
+        lib, tb = _pair_correlation(sel, lat), textbook_pair_sums(sel, lat)
+        weights = jnp.asarray(rng.uniform(0.5, 1.5, 2 * sel.components))
+
+        def loss(a, w, fn):
+            out = fn(a)
+            return jnp.sum((out.real**2 + out.imag**2) * w)
+
+        with sampling_notes(report.note, name):
+            (tl, tt), (ol, ot) = time_jit([(lib, (amp,)), (tb, (amp,))], repeats, budget, outputs=True)
+            gl, gt = time_jit([(jax.grad(lambda a, w: loss(a, w, lib)), (amp, weights)),
+                               (jax.grad(lambda a, w: loss(a, w, tb)), (amp, weights))], repeats, budget)
+        r, rg = ratio(tl, tt), ratio(gl, gt)
+        box = (2 * sel.half[0] + 1) * (2 * sel.half[1] + 1)
+        table.add(name, len(sel.pair_s), len(sel.window), box, fmt_time(tl), fmt_time(tt), tl.repeats, f"{r:.2f}",
+                  fmt_time(gl), fmt_time(gt), f"{rg:.2f}", fmt_e(np.max(np.abs(ol - ot)) / np.max(np.abs(ot))))
+        data.setdefault("rows", []).append((f"pairs: {name}", "wm / textbook", r, None))
+        data["rows"].append((f"pairs grad: {name}", "wm / textbook", rg, None))
+
+
+PARTS = {"facets": part_facets, "propagation": part_propagation, "gradients": part_gradients, "pairs": part_pairs}
 
 
 def main(argv=None) -> None:
