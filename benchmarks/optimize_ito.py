@@ -12,7 +12,8 @@ it stopped; the lowest cell of a dense 16³ sweep of the same box (cell centres)
 pitch along y, and over the angle alone at 0.05° steps (smoothness), by ``wavemoire.sweep``.
 
 **3. Sweeps.** 32 viewing angles by ``sweep`` (one compiled, vmapped program) against a Python loop of jitted
-``visibility`` calls (one compiled program called 32 times), and per evaluation.
+``visibility`` calls (one compiled program called 32 times), and per evaluation; the same sweep with 1, 2, 4, 8
+evaluations at once and with the chunk vmapped whole (32), which sets ``sweep.CPU_BATCH``.
 
 The closed form's error against time is ``benchmarks/accuracy.py``.
 """
@@ -125,6 +126,35 @@ def part_sweep(args, repeats, budget, report, data):
     report.text(f"sweep {t_sweep * 1e3:.0f} ms ({t_sweep / 32 * 1e3:.1f} ms per angle), loop of jitted calls "
                 f"{t_loop * 1e3:.0f} ms: ratio {t_sweep / t_loop:.2f}; largest difference "
                 f"{np.max(np.abs(v - loop) / loop):.1e} (relative).")
+    # How many evaluations a CPU should run at once (sweep.CPU_BATCH): the same sweep mapped b at a time (b = 32: the
+    # chunk vmapped whole) and the loop, each compiled once, then timed in alternation; medians.
+    from wavemoire.optimizer import sweep as sweep_module
+
+    default, sizes = sweep_module.CPU_BATCH, (1, 2, 4, 8, 32)
+    times = {"loop": []}
+    try:
+        for b in sizes:
+            sweep_module.CPU_BATCH = b
+            wm.sweep(scene, view_angle=theta)  # compile
+        for _ in range(max(3, repeats)):
+            for b in sizes:
+                sweep_module.CPU_BATCH = b
+                t0 = time.perf_counter()
+                wm.sweep(scene, view_angle=theta)
+                times.setdefault(b, []).append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            [float(one(same, jnp.asarray([t, 0.0]))) for t in theta]
+            times["loop"].append(time.perf_counter() - t0)
+    finally:
+        sweep_module.CPU_BATCH = default
+    t_loop = float(np.median(times["loop"]))
+    report.text(f"The same sweep by how many evaluations run at once, timed in alternation with the loop "
+                f"({len(times['loop'])} calls each, medians; the loop {t_loop * 1e3:.0f} ms):")
+    table = report.table(["evaluations at once", "sweep (ms)", "per angle (ms)", "/ loop of jitted calls"], "rrrr")
+    for b in sizes:
+        t = float(np.median(times[b]))
+        label = f"{b} (CPU_BATCH, the default)" if b == default else (f"{b} (vmapped whole)" if b == 32 else str(b))
+        table.add(label, f"{t * 1e3:.0f}", f"{t / 32 * 1e3:.2f}", f"{t / t_loop:.2f}")
 
 
 PARTS = {"optimize": part_optimize, "landscape": part_landscape, "sweep": part_sweep}
