@@ -404,5 +404,6 @@ def _require_combinations(layer: int, layers: int, combinations: int, orders: in
 
 
 class ClosedFormTooLarge(ValueError):
-    """The closed form of a scene does not fit in memory (a near viewer's wide pupil band: thousands of harmonic
-    pairs); the plane route renders the scene without it."""
+    """The closed form of a scene, or its field synthesised on the lattice route's grid, does not fit in memory (a
+    near viewer's wide pupil band: thousands of harmonic pairs, or of plane waves on a wide grid); the plane route
+    renders the scene without it."""
