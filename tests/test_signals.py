@@ -99,6 +99,35 @@ def test_a_signal_stops_the_command_in_one_line_leaving_the_output(tmp_path, mod
     assert_stopped(proc, tmp_path, out, sig)
 
 
+LATE = textwrap.dedent("""
+    import atexit, sys, time
+    def late():  # registered before the guard, so run after its exit callback: the last moments of the process
+        print("finished", flush=True)
+        time.sleep(1.0)
+    atexit.register(late)
+    from wavemoire.app import signals
+    signals.install("render")
+    sys.exit(3)
+""")
+
+
+def test_a_signal_after_the_command_has_finished_leaves_its_exit_status(tmp_path):
+    """SIGINT in the last moments of a complete run (Python's finalization puts back the default action of a
+    handled signal: it killed a finished sweep with status -2) changes nothing: the status is the command's own
+    and nothing is printed."""
+    proc = subprocess.Popen([sys.executable, "-c", LATE], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=tmp_path)
+    assert proc.stdout.readline().strip() == "finished"
+    for _ in range(40):  # across the last second of the callback and the interpreter's teardown after it
+        if proc.poll() is not None:
+            break
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.05)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 3, err[-2000:]
+    assert "stopped by" not in err and "Traceback" not in err, err[-2000:]
+
+
 @pytest.mark.slow
 def test_a_killed_runs_staging_folder_is_removed_by_the_next_run(tmp_path):
     """SIGKILL in the write (no chance to clean up) leaves a staging folder; the next run removes it and writes the

@@ -12,10 +12,16 @@ and one watcher thread, blocked reading that pipe, wakes: it waits for a rename 
 (:data:`wavemoire.app.io.COMMIT`), removes the temporary files and staging folders being written
 (:data:`wavemoire.app.io.PENDING`), prints the line and ends the process with ``os._exit``, which runs no Python
 teardown that could race XLA. A resumable tile store keeps the tiles flagged done; the next run resumes it.
+
+At the interpreter's exit the handlers become ``SIG_IGN`` (an ``atexit`` callback, registered before JAX's, so run
+after them): the command has finished and its outputs are whole, and Python's finalization would otherwise put back
+the default action of every signal that has a Python handler, so that a SIGINT in the last moments of a complete
+run killed it (status -2) instead of leaving its own status.
 """
 
 from __future__ import annotations
 
+import atexit
 import os
 import shutil
 import signal
@@ -41,6 +47,12 @@ def _stop(command: str, signum: int) -> None:
             "nothing was written (an existing output is as it was)")
     os.write(2, f"wavemoire {command}: stopped by {name}; {done}\n".encode())
     os._exit(128 + signum)
+
+
+def _ignore_at_exit() -> None:
+    """The command is over (module docstring): from here to the end of the process a signal changes nothing."""
+    for signum in STOPPING:
+        signal.signal(signum, signal.SIG_IGN)
 
 
 COMMANDS = ("render", "sweep", "optimize", "demo")
@@ -71,6 +83,7 @@ def install(command: str) -> None:
     for signum in STOPPING:
         signal.signal(signum, lambda *_: None)  # the watcher acts; a handler in the main thread could deadlock
     signal.set_wakeup_fd(write, warn_on_full_buffer=False)
+    atexit.register(_ignore_at_exit)
 
     def watch():
         while True:
