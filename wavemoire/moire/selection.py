@@ -112,15 +112,19 @@ class Selection(Digested):
     nodes: tuple[int, int] = (1, 1)
 
     @property
+    def box(self) -> tuple[int, int]:
+        """Shape of one ``Δ``'s box of last-layer order differences, ``2 half + 1`` a side."""
+        return 2 * self.half[0] + 1, 2 * self.half[1] + 1
+
+    @property
     def components(self) -> int:
         """Size of the component array: ``U`` differences times the box of last-layer differences."""
-        return len(self.deltas) * (2 * self.half[0] + 1) * (2 * self.half[1] + 1)
+        return len(self.deltas) * math.prod(self.box)
 
     def work_bytes(self, itemsize: int = 16) -> float:
         """Peak bytes of one evaluation (:func:`wavemoire._memory.lattice_bytes`)."""
-        box = (2 * self.half[0] + 1) * (2 * self.half[1] + 1)
-        return _memory.lattice_bytes(len(self.pair_s), box, self.components, len(self.combo), len(self.window),
-                                     itemsize)
+        return _memory.lattice_bytes(len(self.pair_s), math.prod(self.box), self.components, len(self.combo),
+                                     len(self.window), itemsize)
 
     def describe(self) -> str:
         return (f"{len(self.combo)} front combinations x {len(self.window)} partner orders, {len(self.pair_s)} "
@@ -318,11 +322,8 @@ def _build(scenes, key) -> Selection:
                     window=window, pair_s=s, pair_t=t, pair_delta=pair_delta.ravel(), pair_coarse=pair_coarse,
                     deltas=deltas, delta_layers=layers, half=half, tau=tau, bank=band, radius=radius, digest=key,
                     nodes=_nodes(scene, b) if incoherent else (1, 1))
-    try:
-        _memory.require_memory("visibility", sel.work_bytes(), f"the closed-form moiré ({sel.describe()})",
-                               "raise rtol (fewer harmonic pairs), or " + PLANE_ROUTE)
-    except ValueError as err:
-        raise ClosedFormTooLarge(str(err)) from None
+    require_fit("visibility", sel.work_bytes(), f"the closed-form moiré ({sel.describe()})",
+                "raise rtol (fewer harmonic pairs), or " + PLANE_ROUTE)
     return sel
 
 
@@ -394,16 +395,21 @@ kept and their frequencies)."""
 def _require_combinations(layer: int, layers: int, combinations: int, orders: int) -> None:
     """Refuse, before numpy allocates them, the candidate combinations of ``combinations`` kept so far with the next
     front layer's ``orders`` (a stack of many layers multiplies them layer by layer)."""
-    try:
-        _memory.require_memory("visibility", COMBINATION_BYTES * float(combinations) * orders,
-                               f"the closed form's {float(combinations) * orders:.3g} candidate combinations of the "
-                               f"first {layer + 1} of {layers} front layers' harmonics",
-                               "raise rtol (fewer combinations), or " + PLANE_ROUTE)
-    except ValueError as err:
-        raise ClosedFormTooLarge(str(err)) from None
+    require_fit("visibility", COMBINATION_BYTES * float(combinations) * orders,
+                f"the closed form's {float(combinations) * orders:.3g} candidate combinations of the first "
+                f"{layer + 1} of {layers} front layers' harmonics", "raise rtol (fewer combinations), or " + PLANE_ROUTE)
 
 
 class ClosedFormTooLarge(ValueError):
     """The closed form of a scene, or its field synthesised on the lattice route's grid, does not fit in memory (a
     near viewer's wide pupil band: thousands of harmonic pairs, or of plane waves on a wide grid); the plane route
     renders the scene without it."""
+
+
+def require_fit(fn: str, nbytes: float, what: str, change: str) -> None:
+    """:func:`wavemoire._memory.require_memory`, refusing with :class:`ClosedFormTooLarge` (the command line then
+    takes the plane route)."""
+    try:
+        _memory.require_memory(fn, nbytes, what, change)
+    except ValueError as err:
+        raise ClosedFormTooLarge(str(err)) from None

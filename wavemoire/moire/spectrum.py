@@ -357,10 +357,6 @@ def channel_amplitude(scene, lat: Lattice, i: int, bands=(None,)) -> list[jax.Ar
                        sel.nodes != (1, 1)) for band in bands]
 
 
-def _box(sel):
-    return 2 * sel.half[0] + 1, 2 * sel.half[1] + 1
-
-
 def _pair_correlation(sel, lat):
     """``amp (K, W) -> (2 C,)``: every pair's ``Σ A_s(w1) conj(A_t(w2))`` summed into its component slots, the pairs
     of the reported level in the first ``C`` (:attr:`Selection.components`) and the rest in the second.
@@ -373,7 +369,7 @@ def _pair_correlation(sel, lat):
     ``(W, R)`` matrix, its anchor a phase), the pairs' products are summed per ``Δ`` (``Q x R`` products, ``R`` the
     box's size, instead of ``Q x W²``) and each ``Δ``'s sum is transformed back. The anchors' phases are unit roots
     taken from a table by their whole-number orders, exactly."""
-    n0, n1 = _box(sel)
+    n0, n1 = sel.box
     u = len(sel.deltas)
     k = np.stack(np.meshgrid(np.arange(n0) / n0, np.arange(n1) / n1, indexing="ij"), axis=-1).reshape(-1, 2)
     dft = jnp.asarray(np.exp(-2j * np.pi * (np.asarray(sel.window, float) @ k.T)), lat.cd)  # (W, R)
@@ -402,7 +398,7 @@ def _pair_correlation(sel, lat):
 
 def _components(sel, f_delta, anchor_of, recip_w, projection, rd):
     """Frequencies (eye frame), moiré flags and orders of every component slot."""
-    n0, n1 = _box(sel)
+    n0, n1 = sel.box
     r = np.stack(np.meshgrid(np.arange(n0) - sel.half[0], np.arange(n1) - sel.half[1], indexing="ij"),
                  axis=-1).reshape(-1, 2)
     last = anchor_of(f_delta)[:, None, :] + jnp.asarray(r, rd)[None]  # (U, R, 2)

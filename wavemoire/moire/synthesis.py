@@ -23,7 +23,7 @@ from .. import _memory
 from .._grid import coords
 from .._numerics import expi
 from .._types import Array, Float
-from .selection import ClosedFormTooLarge
+from .selection import require_fit
 from .spectrum import channel_amplitude, lattice
 
 __all__ = ["lattice_intensity"]
@@ -40,13 +40,11 @@ def lattice_intensity(scene, plan, i: int, pad: int = 0) -> Float[Array, "my mx"
     rd, cd = lat.rd, lat.cd
     ny, nx = (n + 2 * pad for n in plan.shape)
     itemsize = jnp.dtype(cd).itemsize
-    try:
-        _memory.require_memory("render", float(itemsize) * ((ny + nx) * amp.shape[0] + 2 * ny * nx),
-                               f"the lattice route's {amp.shape[0]} plane waves on {ny} x {nx} samples (the window "
-                               f"widened by {pad} a side for the moiré filter; two phase tables, the field and its "
-                               f"intensity)", _memory.SMALLER_WINDOW + " or raise rtol (fewer plane waves)")
-    except ValueError as err:  # a near viewer's thousands of plane waves: the plane route renders it without them
-        raise ClosedFormTooLarge(str(err)) from None
+    # A near viewer's thousands of plane waves: refused as a closed form too large, the plane route renders it.
+    require_fit("render", float(itemsize) * ((ny + nx) * amp.shape[0] + 2 * ny * nx),
+                f"the lattice route's {amp.shape[0]} plane waves on {ny} x {nx} samples (the window widened by {pad} "
+                f"a side for the moiré filter; two phase tables, the field and its intensity)",
+                _memory.SMALLER_WINDOW + " or raise rtol (fewer plane waves)")
     oy, ox = plan.center
     # The window's centre as one phase per component, the offsets from it in the tables (float32 keeps the small
     # phases accurate).
